@@ -1,0 +1,21 @@
+# The two commands of the README. Each one sets the machine up first (scripts/setup.sh).
+.PHONY: setup serve test lint bench
+
+VENV ?= .venv
+
+setup:
+	@./scripts/setup.sh
+
+## Run the service on its embedded default (SQLite file, in-process jobs) at http://127.0.0.1:8000
+serve: setup
+	$(VENV)/bin/loom serve
+
+## Run the whole test suite
+test: setup
+	$(VENV)/bin/python -m pytest -q
+
+lint: setup
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/mypy
+
+bench: setup
+	$(VENV)/bin/python bench/uniqueness.py

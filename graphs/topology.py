@@ -1,0 +1,336 @@
+"""From a validated design document to the paper's directed harness tree.
+
+The rules that need the graph live here: every segment names defined nodes,
+ids are unique, the design is one connected piece, the root is a leaf. A cycle
+is allowed at import (real VEC routing examples contain loops) and reported as
+a warning; :func:`build_topology` refuses it, because uniqueness and matching
+are defined on trees only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict, deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+from schemas.errors import InvalidTopology, NotATree
+from schemas.topology import HarnessTopology
+
+__all__ = [
+    "NodeKind",
+    "Segment",
+    "Topology",
+    "TopologySummary",
+    "build_topology",
+    "check_topology",
+    "count_cycles",
+    "summarize",
+]
+
+
+class NodeKind(StrEnum):
+    """Role of a node, by degree: what a camera can see of it."""
+
+    LEAF = "leaf"  # degree 1: a connector end
+    INLINER = "inliner"  # degree 2: kept for features, invisible to topology
+    BRANCH = "branch"  # degree >= 3: a breakout
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A design segment directed parent → child (lengths in metres)."""
+
+    id: str
+    parent: str
+    child: str
+    length: float | None
+    diameter: float | None = None
+    color: str | None = None
+    labels: tuple[str, ...] = ()
+    features: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Topology:
+    """The directed harness tree T of [Topo23]_, rooted at a leaf.
+
+    ``segments`` are in breadth-first order from the root, so ``segments[0]`` is
+    the paper's s0 (the root's segment); ``children[n]`` lists the ids of the
+    segments leaving node ``n``; ``parent_segment[n]`` the id entering it.
+    """
+
+    name: str
+    root: str
+    nodes: tuple[str, ...]
+    segments: tuple[Segment, ...]
+    kind: Mapping[str, NodeKind]
+    children: Mapping[str, tuple[str, ...]]
+    parent_segment: Mapping[str, str]
+    node_labels: Mapping[str, str | None] = field(default_factory=dict)
+
+    @property
+    def leaves(self) -> tuple[str, ...]:
+        return tuple(n for n in self.nodes if self.kind[n] is NodeKind.LEAF)
+
+    def segment(self, segment_id: str) -> Segment:
+        for s in self.segments:
+            if s.id == segment_id:
+                return s
+        raise KeyError(segment_id)
+
+
+@dataclass(frozen=True, slots=True)
+class TopologySummary:
+    """What ``loom topology show`` prints."""
+
+    name: str
+    nodes: int
+    segments: int
+    leaves: int
+    branches: int
+    inliners: int
+    total_length_m: float | None
+    cycles: int
+    warnings: tuple[str, ...] = ()
+
+
+def _degrees(spec: HarnessTopology) -> Counter[str]:
+    degree: Counter[str] = Counter()
+    for s in spec.segments:
+        degree[s.from_] += 1
+        degree[s.to] += 1
+    return degree
+
+
+def _duplicates(ids: list[str]) -> list[tuple[int, str]]:
+    seen: set[str] = set()
+    out = []
+    for i, x in enumerate(ids):
+        if x in seen:
+            out.append((i, x))
+        seen.add(x)
+    return out
+
+
+def count_cycles(spec: HarnessTopology) -> int:
+    """Independent cycles of the design graph (edges − nodes + components)."""
+    parent = {n.id: n.id for n in spec.nodes}
+
+    def find(x: str) -> str:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    cycles = 0
+    for s in spec.segments:
+        a, b = find(s.from_), find(s.to)
+        if a == b:
+            cycles += 1
+        else:
+            parent[a] = b
+    return cycles
+
+
+def check_topology(spec: HarnessTopology) -> list[str]:
+    """Check the structural rules of the contract; return warnings.
+
+    Raises
+    ------
+    InvalidTopology
+        Naming the offending element: no segments, duplicate node or segment
+        ids, a segment referring to an undefined node, a segment from a node to
+        itself, more than one connected component, or a root that is not a leaf.
+    """
+    problems: list[tuple[str | None, str]] = []
+    if not spec.segments:
+        problems.append(("segments", "a harness needs at least one segment"))
+    for i, dup in _duplicates([n.id for n in spec.nodes]):
+        problems.append((f"nodes[{i}].id", f"duplicate node id {dup!r}"))
+    for i, dup in _duplicates([s.id for s in spec.segments]):
+        problems.append((f"segments[{i}].id", f"duplicate segment id {dup!r}"))
+    known = {n.id for n in spec.nodes}
+    for i, s in enumerate(spec.segments):
+        for end, ref in (("from", s.from_), ("to", s.to)):
+            if ref not in known:
+                problems.append((f"segments[{i}].{end}", f"node {ref!r} is not defined"))
+        if s.from_ == s.to:
+            problems.append((f"segments[{i}]", f"segment {s.id!r} starts and ends at {s.to!r}"))
+    if problems:
+        _raise(problems)
+
+    components = _components(spec)
+    if len(components) > 1:
+        main = max(components, key=len)
+        stray = sorted(min(c) for c in components if c is not main)
+        _raise(
+            [
+                (
+                    "segments",
+                    f"the design has {len(components)} separate pieces; nodes "
+                    f"{', '.join(repr(n) for n in stray[:5])} are not connected to the rest",
+                )
+            ]
+        )
+
+    degree = _degrees(spec)
+    if spec.root is not None:
+        if spec.root not in known:
+            _raise([("root", f"root {spec.root!r} is not a defined node")])
+        if degree[spec.root] != 1:
+            _raise(
+                [
+                    (
+                        "root",
+                        f"root {spec.root!r} has {degree[spec.root]} segments; it must be a leaf",
+                    )
+                ]
+            )
+
+    warnings = []
+    cycles = count_cycles(spec)
+    if cycles:
+        warnings.append(
+            f"the design contains {cycles} cycle(s): it imports, but uniqueness and "
+            "matching need a tree"
+        )
+    unknown = sum(1 for s in spec.segments if s.length is None)
+    if unknown:
+        warnings.append(f"{unknown} of {len(spec.segments)} segment lengths are unknown")
+    return warnings
+
+
+def _raise(problems: list[tuple[str | None, str]]) -> None:
+    field_, message = problems[0]
+    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+    raise InvalidTopology(message + more, field=field_, problems=problems)
+
+
+def _components(spec: HarnessTopology) -> list[set[str]]:
+    adjacency: dict[str, list[str]] = defaultdict(list)
+    for s in spec.segments:
+        adjacency[s.from_].append(s.to)
+        adjacency[s.to].append(s.from_)
+    seen: set[str] = set()
+    components = []
+    for n in spec.nodes:
+        if n.id in seen:
+            continue
+        comp = {n.id}
+        queue = deque([n.id])
+        while queue:
+            x = queue.popleft()
+            for y in adjacency[x]:
+                if y not in comp:
+                    comp.add(y)
+                    queue.append(y)
+        seen |= comp
+        components.append(comp)
+    return components
+
+
+def _kind(degree: int) -> NodeKind:
+    if degree == 1:
+        return NodeKind.LEAF
+    if degree == 2:
+        return NodeKind.INLINER
+    return NodeKind.BRANCH
+
+
+def summarize(spec: HarnessTopology, warnings: list[str] | tuple[str, ...] = ()) -> TopologySummary:
+    """Counts of a checked design (inliners included in ``nodes``), lengths in metres."""
+    spec = spec.in_metres()
+    degree = _degrees(spec)
+    kinds = Counter(_kind(degree[n.id]) for n in spec.nodes)
+    lengths = [s.length for s in spec.segments]
+    total = None if any(x is None for x in lengths) else math.fsum(x for x in lengths if x)
+    return TopologySummary(
+        name=spec.name,
+        nodes=len(spec.nodes),
+        segments=len(spec.segments),
+        leaves=kinds[NodeKind.LEAF],
+        branches=kinds[NodeKind.BRANCH],
+        inliners=kinds[NodeKind.INLINER],
+        total_length_m=total,
+        cycles=count_cycles(spec),
+        warnings=tuple(warnings),
+    )
+
+
+def build_topology(spec: HarnessTopology, *, root: str | None = None) -> Topology:
+    """Direct a checked, acyclic design from its root leaf (lengths in metres).
+
+    The root is ``root`` if given, else the design's ``root``, else the leaf whose
+    id sorts first as a string.
+
+    Raises
+    ------
+    InvalidTopology
+        If the design breaks the contract (see :func:`check_topology`) or the
+        requested root is not a leaf.
+    NotATree
+        If the design contains a cycle.
+    """
+    check_topology(spec)
+    cycles = count_cycles(spec)
+    if cycles:
+        raise NotATree(
+            f"the design contains {cycles} cycle(s); uniqueness and matching need a tree",
+            field="segments",
+        )
+    spec = spec.in_metres()
+    degree = _degrees(spec)
+    root = root if root is not None else spec.root
+    if root is None:
+        root = min(n.id for n in spec.nodes if degree[n.id] == 1)
+    elif degree.get(root, 0) != 1:
+        raise InvalidTopology(f"root {root!r} is not a leaf of the design", field="root")
+
+    incident: dict[str, list[int]] = defaultdict(list)
+    for i, s in enumerate(spec.segments):
+        incident[s.from_].append(i)
+        incident[s.to].append(i)
+
+    order: list[Segment] = []
+    children: dict[str, list[str]] = {n.id: [] for n in spec.nodes}
+    parent_segment: dict[str, str] = {}
+    visited = {root}
+    queue = deque([root])
+    while queue:
+        node = queue.popleft()
+        for i in incident[node]:
+            s = spec.segments[i]
+            other = s.to if s.from_ == node else s.from_
+            if other in visited:
+                continue
+            visited.add(other)
+            order.append(
+                Segment(
+                    id=s.id,
+                    parent=node,
+                    child=other,
+                    length=s.length,
+                    diameter=s.diameter,
+                    color=s.color,
+                    labels=tuple(s.labels),
+                    features=dict(s.features),
+                )
+            )
+            children[node].append(s.id)
+            parent_segment[other] = s.id
+            queue.append(other)
+
+    bfs_nodes = [root] + [seg.child for seg in order]
+    return Topology(
+        name=spec.name,
+        root=root,
+        nodes=tuple(bfs_nodes),
+        segments=tuple(order),
+        kind={n: _kind(degree[n]) for n in bfs_nodes},
+        children={n: tuple(c) for n, c in children.items()},
+        parent_segment=parent_segment,
+        node_labels={n.id: n.label for n in spec.nodes},
+    )

@@ -1,0 +1,68 @@
+"""Loom's exception hierarchy, shared by every layer.
+
+Each error carries the offending ``field`` (a JSON-path-like string such as
+``segments[3].length``) so the service can map it to an RFC 9457 problem body
+that names what the caller must fix.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "InvalidGraph",
+    "InvalidTopology",
+    "LoomError",
+    "NotATree",
+    "UnsupportedFormat",
+]
+
+
+class LoomError(Exception):
+    """Base class of every error Loom raises on purpose."""
+
+    #: HTTP status the service answers with.
+    status: int = 400
+    #: Short, stable title of the problem type.
+    title: str = "Loom error"
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        field: str | None = None,
+        problems: list[tuple[str | None, str]] | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.message = message
+        self.field = field
+        #: Every ``(field, message)`` found, the first one being ``field``.
+        self.problems = problems if problems else [(field, message)]
+
+    def __str__(self) -> str:
+        return f"{self.field}: {self.message}" if self.field else self.message
+
+
+class InvalidTopology(LoomError):
+    """A harness design that breaks the topology contract."""
+
+    status = 422
+    title = "Invalid topology"
+
+
+class NotATree(InvalidTopology):
+    """A design with a cycle: importable, but not a harness tree to score or match."""
+
+    title = "Topology is not a tree"
+
+
+class InvalidGraph(LoomError):
+    """An observed graph that breaks the graph contract."""
+
+    status = 422
+    title = "Invalid observed graph"
+
+
+class UnsupportedFormat(LoomError):
+    """Input whose format Loom cannot read (or refuses to read, e.g. unsafe XML)."""
+
+    status = 415
+    title = "Unsupported or unsafe input format"

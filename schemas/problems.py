@@ -1,0 +1,28 @@
+"""RFC 9457 problem details, the body of every error response."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["FieldProblem", "ProblemDetail"]
+
+
+class FieldProblem(BaseModel):
+    """One thing wrong with the input, located by field."""
+
+    field: str | None = Field(description="JSON-path-like location, e.g. segments[2].length")
+    message: str
+
+
+class ProblemDetail(BaseModel):
+    """``application/problem+json`` body (RFC 9457)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: str = "about:blank"
+    title: str
+    status: int
+    detail: str | None = None
+    instance: str | None = None
+    field: str | None = Field(default=None, description="The first offending field, if any")
+    errors: list[FieldProblem] = Field(default_factory=list)

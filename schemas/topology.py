@@ -1,0 +1,88 @@
+"""The harness design a customer uploads (``HarnessTopology``).
+
+The minimal document is accepted exactly as written::
+
+    {"name": "paper-fig2", "units": "m",
+     "nodes": [{"id": "n0"}, {"id": "n1"}],
+     "segments": [{"id": "s0", "from": "n0", "to": "n1", "length": 0.345}],
+     "root": "n0"}
+
+This module checks shape and types only (unknown fields, finite positive
+lengths); the structural rules that need the graph (dangling references, one
+component, a leaf root, cycles) live in :mod:`graphs.topology`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["LENGTH_UNITS", "HarnessTopology", "TopologyNode", "TopologySegment"]
+
+#: Length units a design may be written in, and their size in metres.
+LENGTH_UNITS: dict[str, float] = {"m": 1.0, "mm": 1e-3}
+
+_STRICT = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+
+
+class TopologyNode(BaseModel):
+    """A node of the harness: a leaf (connector end), a branch point or an inliner."""
+
+    model_config = _STRICT
+
+    id: str = Field(min_length=1)
+    label: str | None = Field(default=None, description="Human name, e.g. the KBL `Id` text")
+    connector: str | None = Field(default=None, description="Connector housed at this node")
+
+
+class TopologySegment(BaseModel):
+    """A wire bundle between two nodes; ``length`` is ``null`` when unknown."""
+
+    model_config = _STRICT
+
+    id: str = Field(min_length=1)
+    from_: str = Field(alias="from", min_length=1)
+    to: str = Field(min_length=1)
+    length: float | None = Field(
+        gt=0, allow_inf_nan=False, description="In `units`; null = unknown"
+    )
+    diameter: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    color: str | None = None
+    labels: list[str] = Field(default_factory=list)
+    features: dict[str, Any] = Field(default_factory=dict)
+
+
+class HarnessTopology(BaseModel):
+    """A harness design: its nodes, segments and (optionally) the root leaf."""
+
+    model_config = _STRICT
+
+    name: str = Field(min_length=1)
+    units: Literal["m", "mm"] = "m"
+    nodes: list[TopologyNode]
+    segments: list[TopologySegment]
+    root: str | None = Field(default=None, description="A leaf node id; default: first leaf id")
+
+    def in_metres(self) -> HarnessTopology:
+        """Return the same design with lengths and diameters in metres."""
+        if self.units == "m":
+            return self
+        scale = LENGTH_UNITS[self.units]
+        segments = [
+            s.model_copy(
+                update={
+                    "length": None if s.length is None else s.length * scale,
+                    "diameter": None if s.diameter is None else s.diameter * scale,
+                }
+            )
+            for s in self.segments
+        ]
+        return self.model_copy(update={"units": "m", "segments": segments})
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The wire form (``from`` spelt as on the wire, unset optionals left out)."""
+        return self.model_dump(by_alias=True, exclude_defaults=True) | {
+            "name": self.name,
+            "units": self.units,
+        }

@@ -1,0 +1,167 @@
+"""The ``loom`` command line.
+
+``loom serve`` runs the service; ``loom topology show|uniqueness|convert``
+reads a design (our JSON, KBL, VEC or trackDLO, detected by content).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from schemas.errors import LoomError
+from service.settings import Settings, get_settings
+from service.version import VERSION
+
+__all__ = ["main"]
+
+
+def _tolerance(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="loom", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"loom {VERSION}")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    serve = commands.add_parser("serve", help="run the HTTP service (OpenAPI at /docs)")
+    serve.add_argument("--host", help="interface to bind (LOOM_HOST, default 127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port (LOOM_PORT, default 8000)")
+    serve.add_argument("--database-url", help="SQLAlchemy URL (LOOM_DATABASE_URL)")
+
+    topology = commands.add_parser("topology", help="read and score harness designs")
+    sub = topology.add_subparsers(dest="action", required=True)
+    xsd_help = "folder of KBL/VEC XSDs to validate against (LOOM_XSD_DIR)"
+
+    show = sub.add_parser("show", help="counts of a design")
+    show.add_argument("file", type=Path)
+    show.add_argument("--json", action="store_true", help="print JSON")
+    show.add_argument("--xsd-dir", type=Path, help=xsd_help)
+
+    uniq = sub.add_parser("uniqueness", help="topological (and feature-aware) uniqueness")
+    uniq.add_argument("file", type=Path)
+    uniq.add_argument("--length-tol", type=_tolerance, metavar="M", help="absolute, metres")
+    uniq.add_argument("--length-rel-tol", type=_tolerance, metavar="R", help="relative, fraction")
+    uniq.add_argument("--diameter-tol", type=_tolerance, metavar="M", help="absolute, metres")
+    uniq.add_argument("--json", action="store_true", help="print JSON")
+    uniq.add_argument("--xsd-dir", type=Path, help=xsd_help)
+
+    convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
+    convert.add_argument("file", type=Path)
+    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
+    convert.add_argument("--xsd-dir", type=Path, help=xsd_help)
+    return parser
+
+
+def _settings(args: argparse.Namespace) -> Settings:
+    settings = get_settings()
+    updates = {
+        key: value
+        for key, value in (
+            ("host", getattr(args, "host", None)),
+            ("port", getattr(args, "port", None)),
+            ("database_url", getattr(args, "database_url", None)),
+            ("xsd_dir", getattr(args, "xsd_dir", None)),
+        )
+        if value is not None
+    }
+    return settings.model_copy(update=updates) if updates else settings
+
+
+def _read(args: argparse.Namespace, settings: Settings) -> Any:
+    from service.topology_files import read_topology_file
+
+    return read_topology_file(args.file, settings=settings)
+
+
+def _print_json(data: Any) -> None:
+    print(json.dumps(data, indent=2))
+
+
+def _show(args: argparse.Namespace, settings: Settings) -> None:
+    from service.reports import summary_report
+
+    report = summary_report(_read(args, settings))
+    if args.json:
+        _print_json(report.model_dump())
+        return
+    total = "unknown" if report.total_length_m is None else f"{report.total_length_m:.3f} m"
+    print(f"{report.name} ({report.format})")
+    print(
+        f"  nodes     {report.nodes}  (leaves {report.leaves}, branches {report.branches}, "
+        f"inliners {report.inliners})"
+    )
+    print(f"  segments  {report.segments}, total length {total}, cycles {report.cycles}")
+    for warning in report.warnings:
+        print(f"  warning: {warning}")
+
+
+def _uniqueness(args: argparse.Namespace, settings: Settings) -> None:
+    from graphs.uniqueness import Tolerances
+    from service.reports import uniqueness_report
+
+    tolerances = Tolerances(
+        length_abs=args.length_tol, length_rel=args.length_rel_tol, diameter=args.diameter_tol
+    )
+    report = uniqueness_report(_read(args, settings), tolerances=tolerances)
+    if args.json:
+        _print_json(report.model_dump(exclude_none=True))
+        return
+    n = sum(len(o) for o in report.orbits)
+    print(f"zeta           {report.zeta:.4f}  ({round(report.zeta * n)} of {n} segments unique)")
+    print(f"automorphisms  {report.automorphisms}")
+    for orbit in report.orbits:
+        if len(orbit) > 1:
+            print(f"  alike by topology: {', '.join(orbit)}")
+    if report.zeta_feature is not None:
+        print(f"zeta_feature   {report.zeta_feature:.4f}")
+        for group in report.ambiguous or []:
+            print(f"  alike within tolerance: {', '.join(group)}")
+
+
+def _convert(args: argparse.Namespace, settings: Settings) -> None:
+    imported = _read(args, settings)
+    args.output.write_text(json.dumps(imported.topology.to_json_dict(), indent=2) + "\n")
+    for warning in imported.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"wrote {args.output} ({len(imported.topology.segments)} segments)")
+
+
+def _serve(args: argparse.Namespace, settings: Settings) -> None:
+    import uvicorn
+
+    from service.app import create_app
+
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the process exit status (1 for a Loom error)."""
+    args = _parser().parse_args(argv)
+    settings = _settings(args)
+    handlers = {"show": _show, "uniqueness": _uniqueness, "convert": _convert}
+    try:
+        if args.command == "serve":
+            _serve(args, settings)
+        else:
+            handlers[args.action](args, settings)
+    except LoomError as exc:
+        print(f"loom: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
