@@ -282,7 +282,7 @@ class _CollapsedTree:
 
     # -- counting ------------------------------------------------------------ #
     def automorphisms(self) -> int:
-        factors = []
+        factors: list[int] = []
         for node in self.order:
             multiplicity: dict[int, int] = defaultdict(int)
             for child in self.children[node]:

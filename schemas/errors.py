@@ -7,6 +7,8 @@ that names what the caller must fix.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 __all__ = [
     "InvalidGraph",
     "InvalidTopology",
@@ -29,13 +31,13 @@ class LoomError(Exception):
         message: str,
         *,
         field: str | None = None,
-        problems: list[tuple[str | None, str]] | None = None,
+        problems: Sequence[tuple[str | None, str]] | None = None,
     ) -> None:
         super().__init__(message)
         self.message = message
         self.field = field
         #: Every ``(field, message)`` found, the first one being ``field``.
-        self.problems = problems if problems else [(field, message)]
+        self.problems = list(problems) if problems else [(field, message)]
 
     def __str__(self) -> str:
         return f"{self.field}: {self.message}" if self.field else self.message

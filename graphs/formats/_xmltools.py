@@ -1,0 +1,100 @@
+"""Small, namespace-blind helpers the KBL and VEC readers share.
+
+KBL files put only the root in the KBL namespace (children are unqualified)
+and VEC does the same with its own; other writers qualify everything. The
+readers therefore match on *local* names only, so either spelling reads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator
+
+from lxml import etree
+
+__all__ = [
+    "child",
+    "children",
+    "id_index",
+    "local",
+    "number",
+    "some_ids",
+    "text",
+    "where",
+    "xsi_type",
+]
+
+_XSI_TYPE = "{http://www.w3.org/2001/XMLSchema-instance}type"
+
+
+def local(el: etree._Element) -> str | None:
+    """Local name of an element; ``None`` for comments and processing instructions."""
+    tag = el.tag
+    if not isinstance(tag, str):
+        return None
+    return tag.rpartition("}")[2]
+
+
+def children(el: etree._Element, name: str) -> Iterator[etree._Element]:
+    """Direct children of ``el`` called ``name`` (any namespace), in document order."""
+    for c in el:
+        if local(c) == name:
+            yield c
+
+
+def child(el: etree._Element, name: str) -> etree._Element | None:
+    """The first direct child called ``name``, or ``None``."""
+    return next(children(el, name), None)
+
+
+def text(el: etree._Element, name: str) -> str | None:
+    """Stripped text of the first child ``name``; ``None`` if absent or blank."""
+    c = child(el, name)
+    if c is None or c.text is None:
+        return None
+    value = c.text.strip()
+    return value or None
+
+
+def number(value: str | None) -> float | None:
+    """A finite float from element text ("219.8", or "219,8" from sloppy writers)."""
+    if value is None:
+        return None
+    try:
+        x = float(value.strip().replace(",", "."))
+    except ValueError:
+        return None
+    return x if math.isfinite(x) else None
+
+
+def id_index(root: etree._Element) -> dict[str, etree._Element]:
+    """Every element with an ``id`` attribute, by id (IDREFs resolve through it)."""
+    index: dict[str, etree._Element] = {}
+    for el in root.iter():
+        ident = el.get("id")
+        if ident is not None and ident not in index:
+            index[ident] = el
+    return index
+
+
+def xsi_type(el: etree._Element) -> str | None:
+    """Local part of the element's ``xsi:type`` ("vec:NodeLocation" → "NodeLocation")."""
+    value = el.get(_XSI_TYPE)
+    if not value:
+        return None
+    return value.rpartition(":")[2]
+
+
+def where(el: etree._Element) -> str:
+    """Human pointer to an element: ``Segment 'Segment_3' (line 918)``."""
+    name = local(el) or "element"
+    ident = el.get("id")
+    label = f"{name} {ident!r}" if ident else name
+    return f"{label} (line {el.sourceline})" if el.sourceline else label
+
+
+def some_ids(ids: Iterable[str], *, limit: int = 5) -> str:
+    """``'a', 'b', 'c' and 4 more``: enough to find the elements, short enough to read."""
+    items = list(ids)
+    shown = ", ".join(repr(x) for x in items[:limit])
+    return shown + (f" and {len(items) - limit} more" if len(items) > limit else "")

@@ -1,0 +1,286 @@
+"""KBL (VDA 4964, ``KBL_container``) harness files → :class:`HarnessTopology`.
+
+What is read, and from where (KBL 2.3 SR-1, 2.4 and 2.5 agree on all of it):
+
+* **Nodes** are the container's ``Node`` elements: the XML ``id`` attribute
+  becomes the node id, the human ``Id`` child its ``label``.
+* **Segments** are the ``Segment`` elements, from ``Start_node`` to
+  ``End_node`` (IDREFs to nodes); their ``Id`` text goes into ``labels``.
+* **Length**: ``Virtual_length``, else ``Physical_length``; each is a
+  ``Value_component`` with a ``Unit_component`` IDREF to one of the file's
+  ``Unit`` elements ("metre" + "milli", or a free ``Unit_name``), converted
+  to metres. A value whose unit cannot be resolved is left unknown (with a
+  warning) rather than guessed.
+* **Diameter**: from the first usable ``Cross_section_area_information`` /
+  ``Area`` (value + unit, normally mm²), as d = 2·sqrt(A/π).
+* **Connector**: the Volkswagen files link a node to what sits on it through
+  ``Node/Referenced_components`` (IDREFS). A ``Connector_occurrence`` there
+  names the connector by its ``Id`` (e.g. "XA.C.1"). Ring terminals are
+  referenced as a ``Special_terminal_occurrence`` (or ``Terminal_occurrence``)
+  instead; that terminal is one of the ``Associated_parts`` of a contact
+  point of a ``Connector_occurrence`` (the ring-terminal "housing"), whose
+  ``Id`` is used. A ``Component_box_occurrence`` or ``Component_occurrence``
+  (a fuse box) is named by its own ``Id``. Several distinct names at one node
+  are joined with ", ".
+* **Name**: the first ``Harness``'s ``Part_number`` and ``Description``
+  (VOBES writes "/NULL" for empty fields; those are skipped).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lxml import etree
+
+from graphs.formats._units import Scale, area_to_diameter, named_unit, si_unit
+from graphs.formats._xmltools import child, children, id_index, local, number, some_ids, text
+from graphs.formats._xmltools import where as _where
+from schemas.errors import InvalidTopology
+from schemas.topology import HarnessTopology
+from schemas.validation import validate_as
+
+__all__ = ["KNOWN_VERSIONS", "kbl_version", "read_kbl"]
+
+#: KBL releases this reader was written against (major.minor).
+KNOWN_VERSIONS = ("2.3", "2.4", "2.5")
+
+_LENGTH_TAGS = ("Virtual_length", "Physical_length")
+_NULLS = {"/NULL", "NULL", "-", "n/a"}
+# What a node may reference, best name first.
+_CONNECTOR = "Connector_occurrence"
+_BOXES = ("Component_box_occurrence", "Component_occurrence")
+_TERMINALS = ("Special_terminal_occurrence", "Terminal_occurrence")
+
+
+def kbl_version(root: etree._Element) -> str | None:
+    """The container's ``version_id`` ("2.3 SR-1", "2.4"), or ``None``."""
+    value = root.get("version_id")
+    return value.strip() if value and value.strip() else None
+
+
+def read_kbl(root: etree._Element, *, name: str | None = None) -> tuple[HarnessTopology, list[str]]:
+    """Build the topology of a parsed KBL container (lengths in metres).
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        The ``KBL_container`` element.
+    name : str, optional
+        Topology name used when the file names no harness.
+
+    Returns
+    -------
+    topology : HarnessTopology
+        Units "m"; not yet checked structurally.
+    warnings : list of str
+        What was read leniently: unknown lengths or diameters, unresolved
+        references, an unfamiliar version.
+
+    Raises
+    ------
+    InvalidTopology
+        Naming the element, if a ``Node`` or ``Segment`` lacks its ``id`` or
+        a segment lacks or misnames an end node.
+    """
+    warnings: list[str] = []
+    version = kbl_version(root)
+    if version is None:
+        warnings.append("KBL_container has no version_id; read as KBL 2.x")
+    elif not any(version.startswith(v) for v in KNOWN_VERSIONS):
+        warnings.append(
+            f"KBL version {version!r} is not one Loom knows ({', '.join(KNOWN_VERSIONS)}); "
+            "read as KBL 2.x"
+        )
+    index = id_index(root)
+    units = _Units(index)
+    owners = _terminal_owners(root)
+
+    nodes: list[dict[str, Any]] = []
+    node_ids: set[str] = set()
+    for el in children(root, "Node"):
+        ident = _required_id(el)
+        node_ids.add(ident)
+        node: dict[str, Any] = {"id": ident, "label": text(el, "Id")}
+        connector = _connector_at(el, index, owners, warnings)
+        if connector is not None:
+            node["connector"] = connector
+        nodes.append(node)
+
+    segments: list[dict[str, Any]] = []
+    no_length: list[str] = []
+    no_diameter: list[str] = []
+    for el in children(root, "Segment"):
+        ident = _required_id(el)
+        ends = {tag: _end_node(el, tag, node_ids) for tag in ("Start_node", "End_node")}
+        length = _length(el, units, warnings)
+        diameter = _diameter(el, units, warnings)
+        if length is None:
+            no_length.append(ident)
+        if diameter is None:
+            no_diameter.append(ident)
+        label = text(el, "Id")
+        segments.append(
+            {
+                "id": ident,
+                "from": ends["Start_node"],
+                "to": ends["End_node"],
+                "length": length,
+                "diameter": diameter,
+                "labels": [label] if label else [],
+            }
+        )
+    if no_length:
+        warnings.append(
+            f"{len(no_length)} KBL segment(s) without a usable Virtual_length or "
+            f"Physical_length: {some_ids(no_length)}"
+        )
+    if no_diameter:
+        warnings.append(
+            f"{len(no_diameter)} KBL segment(s) without a usable cross-section area "
+            f"(diameter unknown): {some_ids(no_diameter)}"
+        )
+
+    document = {
+        "name": _harness_name(root, warnings) or name or "unnamed",
+        "units": "m",
+        "nodes": nodes,
+        "segments": segments,
+    }
+    return validate_as(HarnessTopology, document, InvalidTopology), warnings
+
+
+class _Units:
+    """Resolve ``Unit_component`` IDREFs to :class:`Scale` once per unit."""
+
+    def __init__(self, index: dict[str, etree._Element]) -> None:
+        self._index = index
+        self._cache: dict[str, Scale | None] = {}
+
+    def __call__(self, ref: str | None) -> Scale | None:
+        if ref is None:
+            return None
+        if ref not in self._cache:
+            el = self._index.get(ref)
+            self._cache[ref] = None if el is None or local(el) != "Unit" else _unit(el)
+        return self._cache[ref]
+
+
+def _unit(el: etree._Element) -> Scale | None:
+    dimension = {"square": 2, "cubic": 3}.get((text(el, "Si_dimension") or "").lower(), 1)
+    scale = si_unit(text(el, "Si_unit_name"), text(el, "Si_prefix"), dimension)
+    return scale if scale is not None else named_unit(text(el, "Unit_name"))
+
+
+def _value(
+    el: etree._Element, units: _Units, dimension: int, what: str, warnings: list[str]
+) -> float | None:
+    """A ``Value_component``/``Unit_component`` pair in metres^dimension, or ``None``."""
+    raw = text(el, "Value_component")
+    value = number(raw)
+    ref = text(el, "Unit_component")
+    if value is None:
+        warnings.append(f"{what}: value {raw!r} is not a number; ignored")
+        return None
+    scale = units(ref)
+    if scale is None:
+        warnings.append(f"{what}: unit {ref!r} is not a known length/area Unit; ignored")
+        return None
+    if scale.dimension != dimension:
+        if dimension == 2 and scale.dimension == 1:
+            warnings.append(f"{what}: unit {ref!r} is a length, read as its square")
+            return value * scale.factor**2
+        warnings.append(f"{what}: unit {ref!r} has the wrong dimension; ignored")
+        return None
+    return value * scale.factor
+
+
+def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+    for tag in _LENGTH_TAGS:
+        length_el = child(el, tag)
+        if length_el is None:
+            continue
+        what = f"{_where(el)} {tag}"
+        length = _value(length_el, units, 1, what, warnings)
+        if length is not None and length > 0:
+            return length
+        if length is not None:
+            warnings.append(f"{what}: {length!r} m is not positive; ignored")
+    return None
+
+
+def _diameter(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+    for info in children(el, "Cross_section_area_information"):
+        area_el = child(info, "Area")
+        if area_el is None:
+            continue
+        area = _value(area_el, units, 2, f"{_where(el)} cross-section Area", warnings)
+        if area is not None and area > 0:
+            return area_to_diameter(area)
+    return None
+
+
+def _required_id(el: etree._Element) -> str:
+    ident = (el.get("id") or "").strip()
+    if not ident:
+        raise InvalidTopology(f"KBL {_where(el)} has no id attribute", field=local(el))
+    return ident
+
+
+def _end_node(el: etree._Element, tag: str, node_ids: set[str]) -> str:
+    ref = text(el, tag)
+    field = f"Segment[{el.get('id')}].{tag}"
+    if ref is None:
+        raise InvalidTopology(f"KBL {_where(el)} has no {tag}", field=field)
+    if ref not in node_ids:
+        raise InvalidTopology(f"KBL {_where(el)}: {tag} {ref!r} is not a Node", field=field)
+    return ref
+
+
+def _terminal_owners(root: etree._Element) -> dict[str, str]:
+    """Terminal occurrence id → ``Id`` of the connector whose contact point holds it."""
+    owners: dict[str, str] = {}
+    for connector in root.iter():
+        if local(connector) != _CONNECTOR:
+            continue
+        label = text(connector, "Id") or connector.get("id")
+        if not label:
+            continue
+        for point in children(connector, "Contact_points"):
+            for part in (text(point, "Associated_parts") or "").split():
+                owners.setdefault(part, label)
+    return owners
+
+
+def _connector_at(
+    node: etree._Element,
+    index: dict[str, etree._Element],
+    owners: dict[str, str],
+    warnings: list[str],
+) -> str | None:
+    ranked: list[tuple[int, str]] = []
+    for ref in (text(node, "Referenced_components") or "").split():
+        el = index.get(ref)
+        if el is None:
+            warnings.append(f"KBL {_where(node)}: Referenced_components {ref!r} is not defined")
+            continue
+        kind = local(el)
+        own = text(el, "Id") or ref
+        if kind == _CONNECTOR:
+            ranked.append((0, own))
+        elif kind in _BOXES:
+            ranked.append((1, own))
+        elif kind in _TERMINALS:
+            ranked.append((2, owners.get(ref, own)))
+    names = list(dict.fromkeys(label for _, label in sorted(ranked, key=lambda r: r[0])))
+    return ", ".join(names) if names else None
+
+
+def _harness_name(root: etree._Element, warnings: list[str]) -> str | None:
+    harnesses = list(children(root, "Harness"))
+    if not harnesses:
+        return None
+    if len(harnesses) > 1:
+        warnings.append(f"KBL file holds {len(harnesses)} Harness elements; named after the first")
+    parts = [text(harnesses[0], tag) for tag in ("Part_number", "Description")]
+    words = [p for p in parts if p and p not in _NULLS]
+    return " ".join(words) or None

@@ -1,0 +1,312 @@
+"""VEC 2.x (``VecContent``) harness files → :class:`HarnessTopology`.
+
+What is read, and from where (VEC 2.1.0 names):
+
+* **Nodes**: every ``TopologyNode`` (normally inside a
+  ``TopologySpecification``); ``id`` attribute → node id, ``Identification``
+  → ``label``.
+* **Segments**: every ``TopologySegment``, ``StartNode`` → ``EndNode``;
+  ``Identification`` goes into ``labels``.
+* **Length**: ``LengthInformation`` entries (``Length`` + ``Classification``);
+  a "Designed" length (straight from the design tool) is preferred over an
+  "Adapted" (rounded) one, then any other classification in file order. The
+  ``Length`` names a ``Unit`` element (``SIUnit`` Metre/Milli, ``ImperialUnit``
+  Inch, ...) by ``UnitComponent``; values are converted to metres.
+* **Diameter**: first usable ``CrossSectionAreaInformation/Area`` (an area
+  unit, ``Exponent`` 2), as d = 2·sqrt(A/π).
+* **Connector**: an ``OnPointPlacement`` whose ``NodeLocation`` names the
+  node places a role (``PlacedElement``) of a component (``PartOccurrence``);
+  if that component has a ``ConnectorHousingRole``, its ``Identification``
+  ("A1") becomes the node's ``connector``.
+* **Name**: the ``PartNumber`` of a ``PartVersion`` whose primary type is
+  "Harness", else the ``DocumentNumber`` of the document holding the
+  topology.
+
+VEC describes the "150 %" harness: segments that belong only to some
+variants (``ConfigurationConstraint/ConstrainedElements``) are all imported,
+which is how the routing example ends up with a cycle; a warning says so.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lxml import etree
+
+from graphs.formats._units import Scale, area_to_diameter, named_unit, si_unit
+from graphs.formats._xmltools import (
+    child,
+    children,
+    id_index,
+    local,
+    number,
+    some_ids,
+    text,
+    where,
+    xsi_type,
+)
+from schemas.errors import InvalidTopology
+from schemas.topology import HarnessTopology
+from schemas.validation import validate_as
+
+__all__ = ["VEC_NAMESPACE", "read_vec", "vec_version"]
+
+#: Namespace of VEC 1.x and 2.x documents.
+VEC_NAMESPACE = "http://www.prostep.org/ecad-if/2011/vec"
+
+_LENGTH_PREFERENCE = ("designed", "adapted")
+
+
+def vec_version(root: etree._Element) -> str | None:
+    """The document's ``VecVersion`` ("2.1.0"), or ``None``."""
+    return text(root, "VecVersion")
+
+
+def read_vec(root: etree._Element, *, name: str | None = None) -> tuple[HarnessTopology, list[str]]:
+    """Build the topology of a parsed VEC document (lengths in metres).
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        The ``VecContent`` element.
+    name : str, optional
+        Topology name used when the file names no harness.
+
+    Returns
+    -------
+    topology : HarnessTopology
+        Units "m"; not yet checked structurally.
+    warnings : list of str
+        Unknown lengths, unresolvable units, variant-specific segments, an
+        unfamiliar version or namespace.
+
+    Raises
+    ------
+    InvalidTopology
+        Naming the element, if a ``TopologyNode``/``TopologySegment`` lacks
+        its ``id`` or a segment lacks or misnames a start or end node.
+    """
+    warnings: list[str] = []
+    version = vec_version(root)
+    namespace = etree.QName(root).namespace
+    if version is None:
+        warnings.append("VecContent has no VecVersion; read as VEC 2.x")
+    elif not version.startswith("2."):
+        warnings.append(f"VEC version {version!r} is not 2.x; read as VEC 2.x")
+    if namespace != VEC_NAMESPACE:
+        warnings.append(f"VecContent is in namespace {namespace!r}, not {VEC_NAMESPACE!r}")
+    index = id_index(root)
+    units = _Units(index)
+    connectors = _connectors(root, index)
+
+    specs = [el for el in root.iter() if xsi_type(el) == "TopologySpecification"]
+    if len(specs) > 1:
+        warnings.append(f"{len(specs)} TopologySpecifications found; all merged into one design")
+
+    nodes: list[dict[str, Any]] = []
+    segment_els: list[etree._Element] = []
+    for el in root.iter():
+        kind = local(el)
+        if kind == "TopologyNode":
+            ident = _required_id(el)
+            node: dict[str, Any] = {"id": ident, "label": text(el, "Identification")}
+            if ident in connectors:
+                node["connector"] = ", ".join(connectors[ident])
+            nodes.append(node)
+        elif kind == "TopologySegment":
+            segment_els.append(el)
+    node_ids = {n["id"] for n in nodes}
+
+    segments: list[dict[str, Any]] = []
+    segment_ids: set[str] = set()
+    for el in segment_els:
+        ident = _required_id(el)
+        segment_ids.add(ident)
+        label = text(el, "Identification")
+        segments.append(
+            {
+                "id": ident,
+                "from": _end_node(el, "StartNode", node_ids),
+                "to": _end_node(el, "EndNode", node_ids),
+                "length": _length(el, units, warnings),
+                "diameter": _diameter(el, units, warnings),
+                "labels": [label] if label else [],
+            }
+        )
+    variant = _variant_segments(root, segment_ids)
+    if variant:
+        warnings.append(
+            f"{len(variant)} of {len(segments)} VEC segments belong only to some variants "
+            f"(ConfigurationConstraint): {some_ids(variant)}; all variants are imported together"
+        )
+    document = {
+        "name": _harness_name(root, specs) or name or "unnamed",
+        "units": "m",
+        "nodes": nodes,
+        "segments": segments,
+    }
+    return validate_as(HarnessTopology, document, InvalidTopology), warnings
+
+
+class _Units:
+    """Resolve ``UnitComponent`` IDREFs to :class:`Scale` once per unit."""
+
+    def __init__(self, index: dict[str, etree._Element]) -> None:
+        self._index = index
+        self._cache: dict[str, Scale | None] = {}
+
+    def __call__(self, ref: str | None) -> Scale | None:
+        if ref is None:
+            return None
+        if ref not in self._cache:
+            el = self._index.get(ref)
+            self._cache[ref] = None if el is None else _unit(el)
+        return self._cache[ref]
+
+
+def _unit(el: etree._Element) -> Scale | None:
+    exponent_text = text(el, "Exponent")
+    try:
+        exponent = int(exponent_text) if exponent_text else 1
+    except ValueError:
+        return None
+    scale = si_unit(text(el, "SiUnitName"), text(el, "SiPrefix"), exponent)
+    if scale is not None:
+        return scale
+    for tag in ("ImperialUnitName", "UsUnitName", "OtherUnitName", "Identification"):
+        named = named_unit(text(el, tag))
+        if named is not None:
+            if exponent != 1 and named.dimension == 1:
+                return Scale(named.factor**exponent, exponent)
+            return named
+    return None
+
+
+def _value(
+    el: etree._Element, units: _Units, dimension: int, what: str, warnings: list[str]
+) -> float | None:
+    raw = text(el, "ValueComponent")
+    value = number(raw)
+    ref = text(el, "UnitComponent")
+    if value is None:
+        warnings.append(f"{what}: value {raw!r} is not a number; ignored")
+        return None
+    scale = units(ref)
+    if scale is None or scale.dimension != dimension:
+        warnings.append(
+            f"{what}: unit {ref!r} is not a known {_DIMENSION[dimension]} unit; ignored"
+        )
+        return None
+    return value * scale.factor
+
+
+_DIMENSION = {1: "length", 2: "area"}
+
+
+def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+    entries = list(children(el, "LengthInformation"))
+
+    def rank(info: etree._Element) -> int:
+        kind = (text(info, "Classification") or "").lower()
+        return _LENGTH_PREFERENCE.index(kind) if kind in _LENGTH_PREFERENCE else 2
+
+    for info in sorted(entries, key=rank):  # stable: file order within a rank
+        length_el = child(info, "Length")
+        if length_el is None:
+            continue
+        what = f"{where(el)} {text(info, 'Classification') or 'unclassified'} length"
+        length = _value(length_el, units, 1, what, warnings)
+        if length is not None and length > 0:
+            return length
+        if length is not None:
+            warnings.append(f"{what}: {length!r} m is not positive; ignored")
+    return None
+
+
+def _diameter(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+    for info in children(el, "CrossSectionAreaInformation"):
+        area_el = child(info, "Area")
+        if area_el is None:
+            continue
+        area = _value(area_el, units, 2, f"{where(el)} cross-section Area", warnings)
+        if area is not None and area > 0:
+            return area_to_diameter(area)
+    return None
+
+
+def _required_id(el: etree._Element) -> str:
+    ident = (el.get("id") or "").strip()
+    if not ident:
+        raise InvalidTopology(f"VEC {where(el)} has no id attribute", field=local(el))
+    return ident
+
+
+def _end_node(el: etree._Element, tag: str, node_ids: set[str]) -> str:
+    ref = text(el, tag)
+    field = f"TopologySegment[{el.get('id')}].{tag}"
+    if ref is None:
+        raise InvalidTopology(f"VEC {where(el)} has no {tag}", field=field)
+    if ref not in node_ids:
+        raise InvalidTopology(f"VEC {where(el)}: {tag} {ref!r} is not a TopologyNode", field=field)
+    return ref
+
+
+def _connectors(root: etree._Element, index: dict[str, etree._Element]) -> dict[str, list[str]]:
+    """Node id → names of the connector housings placed on it."""
+    found: dict[str, list[str]] = {}
+    for placement in root.iter():
+        if local(placement) != "Placement":
+            continue
+        node_refs = [
+            ref
+            for location in children(placement, "Location")
+            if (ref := text(location, "ReferencedNode")) is not None
+        ]
+        if not node_refs:
+            continue
+        for placed in (text(placement, "PlacedElement") or "").split():
+            component = _component(index.get(placed))
+            if component is None or not _is_connector(component):
+                continue
+            label = text(component, "Identification") or component.get("id")
+            for node in node_refs:
+                names = found.setdefault(node, [])
+                if label and label not in names:
+                    names.append(label)
+    return found
+
+
+def _component(el: etree._Element | None) -> etree._Element | None:
+    if el is None:
+        return None
+    if local(el) == "Component":
+        return el
+    parent = el.getparent()
+    return parent if parent is not None and local(parent) == "Component" else None
+
+
+def _is_connector(component: etree._Element) -> bool:
+    return any(xsi_type(role) == "ConnectorHousingRole" for role in children(component, "Role"))
+
+
+def _variant_segments(root: etree._Element, segment_ids: set[str]) -> list[str]:
+    constrained: list[str] = []
+    for el in root.iter():
+        if local(el) == "ConfigurationConstraint":
+            for ref in (text(el, "ConstrainedElements") or "").split():
+                if ref in segment_ids and ref not in constrained:
+                    constrained.append(ref)
+    return constrained
+
+
+def _harness_name(root: etree._Element, specs: list[etree._Element]) -> str | None:
+    for part in children(root, "PartVersion"):
+        if (text(part, "PrimaryPartType") or "").lower() == "harness":
+            number_ = text(part, "PartNumber")
+            if number_:
+                return number_
+    for spec in specs:
+        document = spec.getparent()
+        if document is not None and text(document, "DocumentNumber"):
+            return text(document, "DocumentNumber")
+    return None
