@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
+from graphs.structure import Edge, check_structure, degrees, raise_problems
+from graphs.structure import count_cycles as _count_cycles
 from schemas.errors import InvalidTopology, NotATree
 from schemas.topology import HarnessTopology
 
@@ -41,7 +43,11 @@ class NodeKind(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class Segment:
-    """A design segment directed parent → child (lengths in metres)."""
+    """A design segment directed parent → child (lengths in metres).
+
+    ``reversed_in_design`` says the design document wrote it child → parent
+    (``from`` = child), so results can report orientation as the customer wrote it.
+    """
 
     id: str
     parent: str
@@ -51,6 +57,12 @@ class Segment:
     color: str | None = None
     labels: tuple[str, ...] = ()
     features: Mapping[str, Any] = field(default_factory=dict)
+    reversed_in_design: bool = False
+
+    @property
+    def design_from(self) -> str:
+        """The node the design document names as this segment's ``from``."""
+        return self.child if self.reversed_in_design else self.parent
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,16 +82,18 @@ class Topology:
     children: Mapping[str, tuple[str, ...]]
     parent_segment: Mapping[str, str]
     node_labels: Mapping[str, str | None] = field(default_factory=dict)
+    by_id: Mapping[str, Segment] = field(default_factory=dict)
 
     @property
     def leaves(self) -> tuple[str, ...]:
         return tuple(n for n in self.nodes if self.kind[n] is NodeKind.LEAF)
 
     def segment(self, segment_id: str) -> Segment:
-        for s in self.segments:
-            if s.id == segment_id:
-                return s
-        raise KeyError(segment_id)
+        return self.by_id[segment_id]
+
+    def degree(self, node: str) -> int:
+        """Number of design segments at ``node``."""
+        return len(self.children[node]) + (node in self.parent_segment)
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,42 +111,17 @@ class TopologySummary:
     warnings: tuple[str, ...] = ()
 
 
+def _edges(spec: HarnessTopology) -> list[Edge]:
+    return [(s.id, s.from_, s.to) for s in spec.segments]
+
+
 def _degrees(spec: HarnessTopology) -> Counter[str]:
-    degree: Counter[str] = Counter()
-    for s in spec.segments:
-        degree[s.from_] += 1
-        degree[s.to] += 1
-    return degree
-
-
-def _duplicates(ids: list[str]) -> list[tuple[int, str]]:
-    seen: set[str] = set()
-    out = []
-    for i, x in enumerate(ids):
-        if x in seen:
-            out.append((i, x))
-        seen.add(x)
-    return out
+    return degrees(_edges(spec))
 
 
 def count_cycles(spec: HarnessTopology) -> int:
     """Independent cycles of the design graph (edges − nodes + components)."""
-    parent = {n.id: n.id for n in spec.nodes}
-
-    def find(x: str) -> str:
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    cycles = 0
-    for s in spec.segments:
-        a, b = find(s.from_), find(s.to)
-        if a == b:
-            cycles += 1
-        else:
-            parent[a] = b
-    return cycles
+    return _count_cycles([n.id for n in spec.nodes], _edges(spec))
 
 
 def check_topology(spec: HarnessTopology) -> list[str]:
@@ -145,37 +134,8 @@ def check_topology(spec: HarnessTopology) -> list[str]:
         ids, a segment referring to an undefined node, a segment from a node to
         itself, more than one connected component, or a root that is not a leaf.
     """
-    problems: list[tuple[str | None, str]] = []
-    if not spec.segments:
-        problems.append(("segments", "a harness needs at least one segment"))
-    for i, dup in _duplicates([n.id for n in spec.nodes]):
-        problems.append((f"nodes[{i}].id", f"duplicate node id {dup!r}"))
-    for i, dup in _duplicates([s.id for s in spec.segments]):
-        problems.append((f"segments[{i}].id", f"duplicate segment id {dup!r}"))
+    check_structure([n.id for n in spec.nodes], _edges(spec), error=InvalidTopology, what="design")
     known = {n.id for n in spec.nodes}
-    for i, s in enumerate(spec.segments):
-        for end, ref in (("from", s.from_), ("to", s.to)):
-            if ref not in known:
-                problems.append((f"segments[{i}].{end}", f"node {ref!r} is not defined"))
-        if s.from_ == s.to:
-            problems.append((f"segments[{i}]", f"segment {s.id!r} starts and ends at {s.to!r}"))
-    if problems:
-        _raise(problems)
-
-    components = _components(spec)
-    if len(components) > 1:
-        main = max(components, key=len)
-        stray = sorted(min(c) for c in components if c is not main)
-        _raise(
-            [
-                (
-                    "segments",
-                    f"the design has {len(components)} separate pieces; nodes "
-                    f"{', '.join(repr(n) for n in stray[:5])} are not connected to the rest",
-                )
-            ]
-        )
-
     degree = _degrees(spec)
     if spec.root is not None:
         if spec.root not in known:
@@ -204,32 +164,7 @@ def check_topology(spec: HarnessTopology) -> list[str]:
 
 
 def _raise(problems: list[tuple[str | None, str]]) -> None:
-    field_, message = problems[0]
-    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-    raise InvalidTopology(message + more, field=field_, problems=problems)
-
-
-def _components(spec: HarnessTopology) -> list[set[str]]:
-    adjacency: dict[str, list[str]] = defaultdict(list)
-    for s in spec.segments:
-        adjacency[s.from_].append(s.to)
-        adjacency[s.to].append(s.from_)
-    seen: set[str] = set()
-    components = []
-    for n in spec.nodes:
-        if n.id in seen:
-            continue
-        comp = {n.id}
-        queue = deque([n.id])
-        while queue:
-            x = queue.popleft()
-            for y in adjacency[x]:
-                if y not in comp:
-                    comp.add(y)
-                    queue.append(y)
-        seen |= comp
-        components.append(comp)
-    return components
+    raise_problems(problems, InvalidTopology)
 
 
 def _kind(degree: int) -> NodeKind:
@@ -317,6 +252,7 @@ def build_topology(spec: HarnessTopology, *, root: str | None = None) -> Topolog
                     color=s.color,
                     labels=tuple(s.labels),
                     features=dict(s.features),
+                    reversed_in_design=s.from_ != node,
                 )
             )
             children[node].append(s.id)
@@ -333,4 +269,5 @@ def build_topology(spec: HarnessTopology, *, root: str | None = None) -> Topolog
         children={n: tuple(c) for n, c in children.items()},
         parent_segment=parent_segment,
         node_labels={n.id: n.label for n in spec.nodes},
+        by_id={seg.id: seg for seg in order},
     )

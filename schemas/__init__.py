@@ -8,6 +8,8 @@ from schemas.errors import (
     InvalidTopology,
     LoomError,
     NotATree,
+    SolutionSpaceTooLarge,
+    Unmatchable,
     UnsupportedFormat,
 )
 from schemas.problems import FieldProblem, ProblemDetail
@@ -21,7 +23,9 @@ __all__ = [
     "LoomError",
     "NotATree",
     "ProblemDetail",
+    "SolutionSpaceTooLarge",
     "TopologyNode",
     "TopologySegment",
+    "Unmatchable",
     "UnsupportedFormat",
 ]

@@ -14,6 +14,8 @@ __all__ = [
     "InvalidTopology",
     "LoomError",
     "NotATree",
+    "SolutionSpaceTooLarge",
+    "Unmatchable",
     "UnsupportedFormat",
 ]
 
@@ -68,3 +70,17 @@ class UnsupportedFormat(LoomError):
 
     status = 415
     title = "Unsupported or unsafe input format"
+
+
+class Unmatchable(LoomError):
+    """An observed graph that no correspondence with the design can explain."""
+
+    status = 422
+    title = "Observed graph does not match the design"
+
+
+class SolutionSpaceTooLarge(LoomError):
+    """A request to enumerate more correspondences than the configured limit."""
+
+    status = 422
+    title = "Solution space too large to enumerate"

@@ -1,0 +1,112 @@
+"""The undirected observed graph G of [Topo23]_, checked and in matcher units.
+
+Lengths of ``m`` and ``mm`` graphs are converted to metres; ``px`` graphs keep
+pixels (the matcher fits one scale factor, px per metre). The matcher needs a
+tree: a cycle in what the camera saw (a crossing that was not resolved) is an
+error naming the graph, not a silent wrong answer.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from graphs.structure import Edge, check_structure, count_cycles
+from schemas.errors import InvalidGraph
+from schemas.graph import GRAPH_UNITS, ObservedGraphSpec
+
+__all__ = ["ObservedEdge", "ObservedGraph", "build_observed"]
+
+
+@dataclass(frozen=True, slots=True)
+class ObservedEdge:
+    """An observed segment; ``length`` in metres, or pixels for ``px`` graphs."""
+
+    id: str
+    a: str
+    b: str
+    length: float
+    diameter: float | None = None
+    color: str | None = None
+    truncated: bool = False
+    features: Mapping[str, Any] = field(default_factory=dict)
+
+    def other(self, node: str) -> str:
+        return self.b if node == self.a else self.a
+
+
+@dataclass(frozen=True, slots=True)
+class ObservedGraph:
+    """G: nodes, segments and, per node, the ids of its segments."""
+
+    units: str  # "m" or "px"
+    nodes: tuple[str, ...]
+    segments: tuple[ObservedEdge, ...]
+    incident: Mapping[str, tuple[str, ...]]
+    by_id: Mapping[str, ObservedEdge]
+
+    def degree(self, node: str) -> int:
+        return len(self.incident[node])
+
+    def edge(self, segment_id: str) -> ObservedEdge:
+        return self.by_id[segment_id]
+
+    @property
+    def leaves(self) -> tuple[str, ...]:
+        return tuple(n for n in self.nodes if len(self.incident[n]) == 1)
+
+
+def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
+    """Check an observed graph and convert it to matcher units.
+
+    Raises
+    ------
+    InvalidGraph
+        Naming the offending element: no segments, duplicate ids, undefined end
+        nodes, a self-loop, more than one piece, or a cycle; a polyline point
+        that is not 2 or 3 finite numbers.
+    """
+    nodes = [n.id for n in spec.nodes]
+    edges: list[Edge] = [(s.id, s.from_, s.to) for s in spec.segments]
+    check_structure(nodes, edges, error=InvalidGraph, what="observed graph")
+    for i, s in enumerate(spec.segments):
+        for j, point in enumerate(s.polyline or []):
+            if len(point) not in (2, 3):
+                raise InvalidGraph(
+                    f"a point has {len(point)} coordinates; expected 2 or 3",
+                    field=f"segments[{i}].polyline[{j}]",
+                )
+    cycles = count_cycles(nodes, edges)
+    if cycles:
+        raise InvalidGraph(
+            f"the observed graph contains {cycles} cycle(s); the matcher needs a tree "
+            "(resolve crossings before matching)",
+            field="segments",
+        )
+    scale = GRAPH_UNITS[spec.units] or 1.0
+    segments = tuple(
+        ObservedEdge(
+            id=s.id,
+            a=s.from_,
+            b=s.to,
+            length=s.length * scale,
+            diameter=None if s.diameter is None else s.diameter * scale,
+            color=s.color,
+            truncated=s.truncated,
+            features=dict(s.features),
+        )
+        for s in spec.segments
+    )
+    incident: dict[str, list[str]] = defaultdict(list)
+    for s in segments:
+        incident[s.a].append(s.id)
+        incident[s.b].append(s.id)
+    return ObservedGraph(
+        units="px" if spec.units == "px" else "m",
+        nodes=tuple(nodes),
+        segments=segments,
+        incident={n: tuple(incident[n]) for n in nodes},
+        by_id={s.id: s for s in segments},
+    )

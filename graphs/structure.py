@@ -1,0 +1,126 @@
+"""Structural checks shared by designs and observed graphs.
+
+Both are lists of nodes and of segments ``(id, from, to)``; both must have
+segments, unique ids, defined end nodes, no self-loops and one connected piece.
+Each failure names the offending element, as ``segments[3].to``.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict, deque
+from collections.abc import Sequence
+
+from schemas.errors import LoomError
+
+__all__ = ["Edge", "check_structure", "count_cycles", "degrees", "raise_problems"]
+
+#: ``(segment id, from node, to node)``
+Edge = tuple[str, str, str]
+
+
+def raise_problems(problems: Sequence[tuple[str | None, str]], error: type[LoomError]) -> None:
+    """Raise ``error`` for the first problem, keeping all of them."""
+    field, message = problems[0]
+    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+    raise error(message + more, field=field, problems=list(problems))
+
+
+def degrees(edges: Sequence[Edge]) -> Counter[str]:
+    degree: Counter[str] = Counter()
+    for _, a, b in edges:
+        degree[a] += 1
+        degree[b] += 1
+    return degree
+
+
+def _duplicates(ids: Sequence[str]) -> list[tuple[int, str]]:
+    seen: set[str] = set()
+    out = []
+    for i, x in enumerate(ids):
+        if x in seen:
+            out.append((i, x))
+        seen.add(x)
+    return out
+
+
+def count_cycles(nodes: Sequence[str], edges: Sequence[Edge]) -> int:
+    """Independent cycles (edges − nodes + components), by union-find."""
+    parent = {n: n for n in nodes}
+
+    def find(x: str) -> str:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    cycles = 0
+    for _, a, b in edges:
+        ra, rb = find(a), find(b)
+        if ra == rb:
+            cycles += 1
+        else:
+            parent[ra] = rb
+    return cycles
+
+
+def _components(nodes: Sequence[str], edges: Sequence[Edge]) -> list[set[str]]:
+    adjacency: dict[str, list[str]] = defaultdict(list)
+    for _, a, b in edges:
+        adjacency[a].append(b)
+        adjacency[b].append(a)
+    seen: set[str] = set()
+    components = []
+    for n in nodes:
+        if n in seen:
+            continue
+        comp = {n}
+        queue = deque([n])
+        while queue:
+            x = queue.popleft()
+            for y in adjacency[x]:
+                if y not in comp:
+                    comp.add(y)
+                    queue.append(y)
+        seen |= comp
+        components.append(comp)
+    return components
+
+
+def check_structure(
+    nodes: Sequence[str], edges: Sequence[Edge], *, error: type[LoomError], what: str
+) -> None:
+    """Check segments exist, ids are unique, ends are defined, one piece.
+
+    ``what`` names the object in messages ("design", "observed graph").
+    """
+    problems: list[tuple[str | None, str]] = []
+    if not edges:
+        problems.append(("segments", f"a {what} needs at least one segment"))
+    for i, dup in _duplicates(nodes):
+        problems.append((f"nodes[{i}].id", f"duplicate node id {dup!r}"))
+    for i, dup in _duplicates([e[0] for e in edges]):
+        problems.append((f"segments[{i}].id", f"duplicate segment id {dup!r}"))
+    known = set(nodes)
+    for i, (sid, a, b) in enumerate(edges):
+        for end, ref in (("from", a), ("to", b)):
+            if ref not in known:
+                problems.append((f"segments[{i}].{end}", f"node {ref!r} is not defined"))
+        if a == b:
+            problems.append((f"segments[{i}]", f"segment {sid!r} starts and ends at {b!r}"))
+    if problems:
+        raise_problems(problems, error)
+
+    components = _components(nodes, edges)
+    if len(components) > 1:
+        main = max(components, key=len)
+        stray = sorted(min(c) for c in components if c is not main)
+        raise_problems(
+            [
+                (
+                    "segments",
+                    f"the {what} has {len(components)} separate pieces; nodes "
+                    f"{', '.join(repr(n) for n in stray[:5])} are not connected to the rest",
+                )
+            ],
+            error,
+        )
