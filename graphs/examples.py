@@ -3,10 +3,23 @@
 from __future__ import annotations
 
 import random
+from collections.abc import Set
+from dataclasses import dataclass
+from typing import Any
 
+from graphs.observed import ObservedGraph, build_observed
+from graphs.topology import Topology
+from schemas.graph import ObservedGraphSpec
 from schemas.topology import HarnessTopology
 
-__all__ = ["PAPER_EDGES", "PAPER_LENGTHS", "paper_harness", "random_tree_edges"]
+__all__ = [
+    "PAPER_EDGES",
+    "PAPER_LENGTHS",
+    "Observation",
+    "observe",
+    "paper_harness",
+    "random_tree_edges",
+]
 
 #: The harness of [Topo23]_ as read in METHOD.md: a caterpillar b1-b2-b3-b4
 #: (n4-n1-n2-n3) with two leaves on each end node and one on each middle node;
@@ -45,3 +58,66 @@ def paper_harness() -> HarnessTopology:
 def random_tree_edges(n_segments: int, rng: random.Random) -> list[tuple[str, str]]:
     """A random recursive tree: node ``v{i}`` attaches to a uniformly chosen earlier node."""
     return [(f"v{rng.randrange(i)}", f"v{i}") for i in range(1, n_segments + 1)]
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """A synthetic observed graph of a design and the true correspondence."""
+
+    graph: ObservedGraph
+    truth: dict[str, list[str]]  # design segment -> observed ids
+    node_names: dict[str, str]  # design node -> observed node
+
+
+def observe(
+    topo: Topology,
+    *,
+    rng: random.Random,
+    noise: float = 0.0,
+    units: str = "m",
+    scale: float = 1.0,
+    keep: Set[str] | None = None,
+    split: Set[str] = frozenset(),
+    truncate: dict[str, float] | None = None,
+) -> Observation:
+    """A shuffled, relabelled observed graph of ``topo`` with relative length noise.
+
+    ``keep`` limits it to those design segments (a partial view); ``split``
+    breaks those design segments by a kink into two observed segments (40/60);
+    ``truncate`` maps leaf segments to the share of their length that is seen
+    (flagged ``truncated``); ``units``/``scale`` write lengths as, e.g., pixels.
+    """
+    segments = [s for s in topo.segments if keep is None or s.id in keep]
+    nodes = sorted({n for s in segments for n in (s.parent, s.child)})
+    shuffled = rng.sample(nodes, len(nodes))
+    names = {n: f"o{i}" for i, n in enumerate(shuffled)}
+    out_nodes = [{"id": v} for v in names.values()]
+    out_segments: list[dict[str, Any]] = []
+    truth: dict[str, list[str]] = {}
+    truncate = truncate or {}
+    for s in rng.sample(segments, len(segments)):
+        length = (s.length or 0.1) * (1 + rng.uniform(-noise, noise)) * scale
+        a, b = s.parent, s.child
+        if s.id in truncate:
+            length *= truncate[s.id]
+        if s.id in split:
+            mid = f"k_{s.id}"
+            out_nodes.append({"id": mid})
+            first = f"e{len(out_segments)}"
+            out_segments.append({"id": first, "from": names[a], "to": mid, "length": length * 0.4})
+            second = f"e{len(out_segments)}"
+            out_segments.append({"id": second, "from": mid, "to": names[b], "length": length * 0.6})
+            truth[s.id] = [first, second] if s.design_from == a else [second, first]
+            continue
+        if rng.random() < 0.5:
+            a, b = b, a
+        sid = f"e{len(out_segments)}"
+        seg = {"id": sid, "from": names[a], "to": names[b], "length": length}
+        if s.id in truncate:
+            seg["truncated"] = True
+        out_segments.append(seg)
+        truth[s.id] = [sid]
+    spec = ObservedGraphSpec.model_validate(
+        {"units": units, "nodes": out_nodes, "segments": out_segments}
+    )
+    return Observation(build_observed(spec), truth, names)

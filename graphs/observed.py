@@ -13,11 +13,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from graphs.json_input import decode_json
 from graphs.structure import Edge, check_structure, count_cycles
 from schemas.errors import InvalidGraph
 from schemas.graph import GRAPH_UNITS, ObservedGraphSpec
+from schemas.validation import validate_as
 
-__all__ = ["ObservedEdge", "ObservedGraph", "build_observed"]
+__all__ = ["ObservedEdge", "ObservedGraph", "build_observed", "parse_observed"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,25 +90,31 @@ def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
     scale = GRAPH_UNITS[spec.units] or 1.0
     segments = tuple(
         ObservedEdge(
-            id=s.id,
-            a=s.from_,
-            b=s.to,
-            length=s.length * scale,
-            diameter=None if s.diameter is None else s.diameter * scale,
-            color=s.color,
-            truncated=s.truncated,
-            features=dict(s.features),
+            id=seg.id,
+            a=seg.from_,
+            b=seg.to,
+            length=seg.length * scale,
+            diameter=None if seg.diameter is None else seg.diameter * scale,
+            color=seg.color,
+            truncated=seg.truncated,
+            features=dict(seg.features),
         )
-        for s in spec.segments
+        for seg in spec.segments
     )
     incident: dict[str, list[str]] = defaultdict(list)
-    for s in segments:
-        incident[s.a].append(s.id)
-        incident[s.b].append(s.id)
+    for edge in segments:
+        incident[edge.a].append(edge.id)
+        incident[edge.b].append(edge.id)
     return ObservedGraph(
         units="px" if spec.units == "px" else "m",
         nodes=tuple(nodes),
         segments=segments,
         incident={n: tuple(incident[n]) for n in nodes},
-        by_id={s.id: s for s in segments},
+        by_id={edge.id: edge for edge in segments},
     )
+
+
+def parse_observed(content: bytes) -> ObservedGraph:
+    """Read an observed graph from uploaded JSON bytes (see :mod:`schemas.graph`)."""
+    spec = validate_as(ObservedGraphSpec, decode_json(content, error=InvalidGraph), InvalidGraph)
+    return build_observed(spec)

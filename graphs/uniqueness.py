@@ -46,11 +46,12 @@ References
 from __future__ import annotations
 
 import math
-import sys
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from decimal import Decimal
 
+from graphs.recursion import ensure_recursion_limit
 from graphs.topology import Segment, Topology
 
 __all__ = [
@@ -178,13 +179,12 @@ def count_automorphisms(topology: Topology) -> int:
 
 
 def format_count(n: int) -> str:
-    """A possibly astronomically large integer as a decimal string."""
-    limit = sys.get_int_max_str_digits()
-    try:
-        sys.set_int_max_str_digits(0)
-        return str(n)
-    finally:
-        sys.set_int_max_str_digits(limit)
+    """A possibly astronomically large integer as a decimal string.
+
+    ``str(int)`` refuses more than 4,300 digits (a process-wide limit that is not
+    ours to change in a threaded service); ``Decimal`` converts exactly.
+    """
+    return str(Decimal(n))
 
 
 # --------------------------------------------------------------------------- #
@@ -424,24 +424,20 @@ class _FeatureAmbiguity:
 
     def groups(self) -> tuple[tuple[str, ...], ...]:
         tree = self.tree
-        limit = sys.getrecursionlimit()
-        sys.setrecursionlimit(max(limit, 4 * len(tree.order) + 1000))
-        try:
-            for node in tree.order:
-                for members in self._classes_of_children(node).values():
-                    if len(members) > 1:
-                        for a, b in self._compatible_pairs(members):
-                            self._exchange(a, b)
-            if tree.flippable and tree.central_chain is not None:
-                central = tree.chains[tree.central_chain].segments
-                a, b = tree.roots
-                if self._segments_agree(central, central[::-1]) and self._children_match(a, b):
-                    for pair in _flip_pairs(central):
-                        if len(pair) == 2:
-                            self.uf.union(*pair)
-                    self._exchange_children(a, b)
-        finally:
-            sys.setrecursionlimit(limit)
+        ensure_recursion_limit(4 * len(tree.order) + 1000)
+        for node in tree.order:
+            for members in self._classes_of_children(node).values():
+                if len(members) > 1:
+                    for a, b in self._compatible_pairs(members):
+                        self._exchange(a, b)
+        if tree.flippable and tree.central_chain is not None:
+            central = tree.chains[tree.central_chain].segments
+            a, b = tree.roots
+            if self._segments_agree(central, central[::-1]) and self._children_match(a, b):
+                for pair in _flip_pairs(central):
+                    if len(pair) == 2:
+                        self.uf.union(*pair)
+                self._exchange_children(a, b)
         return _sorted_groups([g for g in self.uf.groups() if len(g) > 1])
 
     # -- agreement of features ------------------------------------------------ #

@@ -1,7 +1,8 @@
 """The ``loom`` command line.
 
 ``loom serve`` runs the service; ``loom topology show|uniqueness|convert``
-reads a design (our JSON, KBL, VEC or trackDLO, detected by content).
+reads a design (our JSON, KBL, VEC or trackDLO, detected by content);
+``loom match`` says which observed segment is which design segment.
 """
 
 from __future__ import annotations
@@ -28,6 +29,16 @@ def _tolerance(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
     return value
 
 
@@ -58,6 +69,31 @@ def _parser() -> argparse.ArgumentParser:
     uniq.add_argument("--json", action="store_true", help="print JSON")
     uniq.add_argument("--xsd-dir", type=Path, help=xsd_help)
 
+    match = commands.add_parser("match", help="which observed segment is which design segment")
+    match.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
+    match.add_argument("--graph", type=Path, required=True, help="observed graph JSON")
+    match.add_argument("--k", type=_count, default=3, help="alternatives to rank (default 3)")
+    match.add_argument(
+        "--enumerate", action="store_true", help="also list every solution (Algorithms 1-2)"
+    )
+    match.add_argument(
+        "--limit", type=_count, default=100_000, help="most solutions --enumerate lists"
+    )
+    match.add_argument(
+        "--view",
+        choices=("auto", "full", "partial"),
+        default="auto",
+        help="auto: full view if the graph is the design as seen, else partial",
+    )
+    match.add_argument(
+        "--max-hidden",
+        type=_count,
+        default=2,
+        help="partial views: unseen-branch nodes one observed chain may pass (default 2)",
+    )
+    match.add_argument("--json", action="store_true", help="print JSON")
+    match.add_argument("--xsd-dir", type=Path, help=xsd_help)
+
     convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
     convert.add_argument("file", type=Path)
     convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
@@ -81,7 +117,7 @@ def _settings(args: argparse.Namespace) -> Settings:
 
 
 def _read(args: argparse.Namespace, settings: Settings) -> Any:
-    from service.topology_files import read_topology_file
+    from service.files import read_topology_file
 
     return read_topology_file(args.file, settings=settings)
 
@@ -139,6 +175,52 @@ def _convert(args: argparse.Namespace, settings: Settings) -> None:
     print(f"wrote {args.output} ({len(imported.topology.segments)} segments)")
 
 
+def _match(args: argparse.Namespace, settings: Settings) -> None:
+    from graphs.cost import CostWeights
+    from graphs.enumerate import iter_solutions
+    from graphs.optimal import match
+    from graphs.topology import build_topology
+    from service.files import read_graph_file, read_topology_file
+    from service.reports import match_report, solution_cost
+
+    imported = read_topology_file(args.topology, settings=settings, field="topology")
+    topology = build_topology(imported.topology)
+    graph = read_graph_file(args.graph, settings=settings)
+    view = {"auto": None, "full": False, "partial": True}[args.view]
+    weights = CostWeights()
+    result = match(
+        topology, graph, k=args.k, partial=view, max_hidden=args.max_hidden, weights=weights
+    )
+    solutions = None
+    if args.enumerate:
+        scale = result.scale or 1.0
+        solutions = [
+            (s.pairs, solution_cost(topology, graph, s.pairs, scale=scale, weights=weights))
+            for s in iter_solutions(topology, graph, limit=args.limit)
+        ]
+    report = match_report(result, solutions=solutions)
+    if args.json:
+        _print_json(report.model_dump())
+        return
+    view_text = "partial view" if report.partial else "full view"
+    print(
+        f"cost {report.cost:.4f}  ({view_text}; {report.solution_count} solutions; "
+        f"margin {'none' if report.margin is None else f'{report.margin:.4f}'})"
+    )
+    if report.scale is not None:
+        print(f"scale {report.scale:.2f} px/m")
+    for item in report.assignment:
+        observed = item.observed if isinstance(item.observed, str) else " + ".join(item.observed)
+        print(f"  {item.segment:>12} -> {observed}{' (reversed)' if item.reversed else ''}")
+    if report.unmatched_segments:
+        print(f"  not seen: {', '.join(report.unmatched_segments)}")
+    for i, alt in enumerate(report.alternatives, 1):
+        print(f"alternative {i}: cost {alt.cost:.4f}")
+    for i, sol in enumerate(report.solutions or [], 1):
+        pairs = ", ".join(f"{a.segment}->{a.observed}" for a in sol.assignment)
+        print(f"solution {i}: cost {sol.cost:.4f}: {pairs}")
+
+
 def _serve(args: argparse.Namespace, settings: Settings) -> None:
     import uvicorn
 
@@ -155,6 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "serve":
             _serve(args, settings)
+        elif args.command == "match":
+            _match(args, settings)
         else:
             handlers[args.action](args, settings)
     except LoomError as exc:

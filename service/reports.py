@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from graphs.cost import CostWeights, block_cost
 from graphs.formats import ImportResult
-from graphs.topology import build_topology, summarize
+from graphs.observed import ObservedGraph
+from graphs.optimal import MatchResult, SegmentMatch
+from graphs.topology import Topology, build_topology, summarize
 from graphs.uniqueness import Tolerances, format_count, uniqueness
+from schemas.match import AlternativeReport, AssignmentItem, MatchReport, SolutionReport
 from schemas.uniqueness import TopologySummaryReport, UniquenessReport
 
-__all__ = ["summary_report", "uniqueness_report"]
+__all__ = ["match_report", "solution_cost", "summary_report", "uniqueness_report"]
 
 
 def summary_report(imported: ImportResult) -> TopologySummaryReport:
@@ -37,4 +43,70 @@ def uniqueness_report(
         orbits=[list(o) for o in u.orbits],
         zeta_feature=u.zeta_feature,
         ambiguous=None if u.ambiguous is None else [list(g) for g in u.ambiguous],
+    )
+
+
+def _assignment(items: Sequence[SegmentMatch]) -> list[AssignmentItem]:
+    return [
+        AssignmentItem(
+            segment=a.segment,
+            observed=a.observed[0] if len(a.observed) == 1 else list(a.observed),
+            reversed=a.reversed,
+        )
+        for a in items
+    ]
+
+
+def solution_cost(
+    topology: Topology,
+    graph: ObservedGraph,
+    pairs: Sequence[tuple[str, str, bool]],
+    *,
+    scale: float,
+    weights: CostWeights,
+) -> float:
+    """Feature cost of a one-to-one correspondence of Algorithms 1–2."""
+    return sum(
+        sum(
+            block_cost(
+                [topology.segment(d)],
+                [graph.edge(o)],
+                truncated=False,
+                scale=scale,
+                weights=weights,
+            )
+        )
+        for d, o, _ in pairs
+    )
+
+
+def match_report(
+    result: MatchResult,
+    *,
+    solutions: Sequence[tuple[Sequence[tuple[str, str, bool]], float]] | None = None,
+) -> MatchReport:
+    """The wire form of a match; ``solutions`` (pairs, cost) when enumerated."""
+    return MatchReport(
+        assignment=_assignment(result.best.assignment),
+        cost=result.best.cost,
+        residuals=dict(result.best.residuals),
+        alternatives=[
+            AlternativeReport(assignment=_assignment(m.assignment), cost=m.cost)
+            for m in result.alternatives
+        ],
+        solution_count=format_count(result.solution_count),
+        margin=result.margin,
+        partial=result.partial,
+        unmatched_segments=list(result.unmatched_segments),
+        scale=result.scale,
+        timings_ms=dict(result.timings_ms),
+        solutions=None
+        if solutions is None
+        else [
+            SolutionReport(
+                assignment=[AssignmentItem(segment=d, observed=o, reversed=r) for d, o, r in pairs],
+                cost=cost,
+            )
+            for pairs, cost in solutions
+        ],
     )

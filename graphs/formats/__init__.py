@@ -31,7 +31,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -42,6 +41,7 @@ from graphs.formats.kbl import kbl_version, read_kbl
 from graphs.formats.trackdlo import is_trackdlo, read_trackdlo
 from graphs.formats.vec import read_vec, vec_version
 from graphs.formats.xml_safety import DEFAULT_MAX_BYTES, check_size, parse_xml, wide_encoding
+from graphs.json_input import decode_json
 from graphs.topology import check_topology
 from schemas.errors import InvalidTopology, UnsupportedFormat
 from schemas.topology import HarnessTopology
@@ -197,20 +197,7 @@ def _head_text(content: bytes) -> str:
 
 
 def _decode_json(content: bytes) -> Any:
-    try:
-        text = content.decode(json.detect_encoding(content))
-    except UnicodeDecodeError as exc:
-        raise InvalidTopology(
-            f"JSON is not valid UTF-8/16/32: {exc.reason} at byte {exc.start}", field="$"
-        ) from None
-    try:
-        return json.loads(text.lstrip("\ufeff"))
-    except json.JSONDecodeError as exc:
-        raise InvalidTopology(
-            f"invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}", field="$"
-        ) from None
-    except RecursionError:
-        raise InvalidTopology("JSON is nested too deeply", field="$") from None
+    return decode_json(content, error=InvalidTopology)
 
 
 def _read_loom_json(data: Any, *, name: str | None) -> HarnessTopology:

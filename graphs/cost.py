@@ -1,0 +1,273 @@
+"""Feature cost of a correspondence, f(X) = ||A − X·Â||_Q (Eqs. 1 and 4 of [Topo23]_).
+
+The cost is a weighted L1 norm over features, summed over matched *blocks*: a
+block pairs one design segment with one or more consecutive observed segments
+(a clip or a kink broke the skeleton), or several consecutive design segments
+with one observed segment (a design inliner the camera cannot see). With the
+default weights and lengths only, and one-to-one blocks, it is Eq. 4 exactly:
+Σ |l_j − l̂_j| in metres, no normalisation.
+
+Weights Q (``CostWeights``):
+
+- ``length`` 1 per metre of length difference;
+- ``diameter`` 1 per metre of (length-weighted mean) diameter difference, where
+  both sides know it;
+- ``color`` 0.1 per design segment whose colour differs from its observed
+  partner's, where both sides name one (case-insensitive).
+
+A *truncated* observed segment (it leaves the field of view, so its length is a
+lower bound) costs only when it is longer than its design partner.
+
+Pixel graphs: lengths are divided by a scale (px per metre) fitted by
+:func:`fit_scale`, so every cost is in metres.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from graphs.observed import ObservedEdge
+from graphs.topology import Segment
+
+__all__ = [
+    "Block",
+    "CostWeights",
+    "align_chain",
+    "block_cost",
+    "fit_scale",
+    "weighted_median",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class CostWeights:
+    """The weights Q of f(X) = ||A − X·Â||_Q (see the module docstring)."""
+
+    length: float = 1.0
+    diameter: float = 1.0
+    color: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("length", "diameter", "color"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"weight {name} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class Block:
+    """Consecutive design segments matched to consecutive observed segments.
+
+    One side has exactly one element. ``design_forward`` / ``observed_forward``
+    say, per element, whether it is written (``from`` → ``to``) in the
+    direction the chain is walked.
+    """
+
+    design: tuple[Segment, ...]
+    observed: tuple[ObservedEdge, ...]
+    design_forward: tuple[bool, ...]
+    observed_forward: tuple[bool, ...]
+    truncated: bool
+    length: float
+    diameter: float
+    color: float
+
+    @property
+    def cost(self) -> float:
+        return self.length + self.diameter + self.color
+
+
+def _sum_lengths(segments: Sequence[Segment]) -> float | None:
+    total = 0.0
+    for s in segments:
+        if s.length is None:
+            return None
+        total += s.length
+    return total
+
+
+def _mean_diameter(pairs: Sequence[tuple[float | None, float]]) -> float | None:
+    known = [(d, w) for d, w in pairs if d is not None]
+    if not known:
+        return None
+    weight = sum(w for _, w in known)
+    if weight <= 0:
+        return sum(d for d, _ in known) / len(known)
+    return sum(d * w for d, w in known) / weight
+
+
+def block_cost(
+    design: Sequence[Segment],
+    observed: Sequence[ObservedEdge],
+    *,
+    truncated: bool,
+    scale: float,
+    weights: CostWeights,
+) -> tuple[float, float, float]:
+    """Length, diameter and colour cost of one block (metres; ``scale`` px per metre)."""
+    observed_length = sum(o.length for o in observed) / scale
+    design_length = _sum_lengths(design)
+    if design_length is None:
+        length = 0.0
+    elif truncated:
+        length = max(0.0, observed_length - design_length)
+    else:
+        length = abs(observed_length - design_length)
+
+    diameter = 0.0
+    if weights.diameter:
+        d_design = _mean_diameter([(s.diameter, s.length or 1.0) for s in design])
+        d_observed = _mean_diameter(
+            [(None if o.diameter is None else o.diameter / scale, o.length) for o in observed]
+        )
+        if d_design is not None and d_observed is not None:
+            diameter = weights.diameter * abs(d_design - d_observed)
+
+    color = 0.0
+    if weights.color:
+        seen = {o.color.strip().lower() for o in observed if o.color}
+        for s in design:
+            if s.color and seen and s.color.strip().lower() not in seen:
+                color += weights.color
+    return weights.length * length, diameter, color
+
+
+def align_chain(
+    design: Sequence[tuple[Segment, bool]],
+    observed: Sequence[tuple[ObservedEdge, bool]],
+    *,
+    truncated_end: bool,
+    scale: float,
+    weights: CostWeights,
+) -> tuple[float, tuple[Block, ...]]:
+    """Best monotone split of a design path and an observed chain into blocks.
+
+    Both sequences are walked in the same direction; each element comes with
+    whether it is written forward along that walk. A block is one design
+    segment with k ≥ 1 observed segments, or m ≥ 1 design segments with one
+    observed segment. ``truncated_end``: the last observed segment leaves the
+    view, so the last block costs only when the observation is longer.
+
+    Returns the minimum total cost and its blocks. O(m·n·(m + n)).
+    """
+    m, n = len(design), len(observed)
+    if m == 0 or n == 0:
+        return math.inf, ()
+    if m == 1 and n == 1:
+        block = _make_block(design, observed, truncated_end, scale, weights)
+        return block.cost, (block,)
+    # best[i][j]: cost of aligning design[:i] with observed[:j]; back[i][j]: (pi, pj).
+    inf = math.inf
+    best = [[inf] * (n + 1) for _ in range(m + 1)]
+    back: list[list[tuple[int, int] | None]] = [[None] * (n + 1) for _ in range(m + 1)]
+    best[0][0] = 0.0
+    for i in range(m + 1):
+        for j in range(n + 1):
+            here = best[i][j]
+            if here == inf or (i == m and j == n):
+                continue
+            if i < m:  # one design segment with k observed segments
+                for k in range(1, n - j + 1):
+                    trunc = truncated_end and j + k == n
+                    c = _cost(design[i : i + 1], observed[j : j + k], trunc, scale, weights)
+                    if here + c < best[i + 1][j + k]:
+                        best[i + 1][j + k] = here + c
+                        back[i + 1][j + k] = (i, j)
+            if j < n:  # several design segments with one observed segment
+                for k in range(2, m - i + 1):
+                    trunc = truncated_end and j + 1 == n
+                    c = _cost(design[i : i + k], observed[j : j + 1], trunc, scale, weights)
+                    if here + c < best[i + k][j + 1]:
+                        best[i + k][j + 1] = here + c
+                        back[i + k][j + 1] = (i, j)
+    if best[m][n] == inf:
+        return inf, ()
+    blocks = []
+    i, j = m, n
+    while (i, j) != (0, 0):
+        prev = back[i][j]
+        assert prev is not None
+        pi, pj = prev
+        blocks.append(
+            _make_block(design[pi:i], observed[pj:j], truncated_end and j == n, scale, weights)
+        )
+        i, j = pi, pj
+    blocks.reverse()
+    return best[m][n], tuple(blocks)
+
+
+def _cost(
+    design: Sequence[tuple[Segment, bool]],
+    observed: Sequence[tuple[ObservedEdge, bool]],
+    truncated: bool,
+    scale: float,
+    weights: CostWeights,
+) -> float:
+    return sum(
+        block_cost(
+            [d for d, _ in design],
+            [o for o, _ in observed],
+            truncated=truncated,
+            scale=scale,
+            weights=weights,
+        )
+    )
+
+
+def _make_block(
+    design: Sequence[tuple[Segment, bool]],
+    observed: Sequence[tuple[ObservedEdge, bool]],
+    truncated: bool,
+    scale: float,
+    weights: CostWeights,
+) -> Block:
+    length, diameter, color = block_cost(
+        [d for d, _ in design],
+        [o for o, _ in observed],
+        truncated=truncated,
+        scale=scale,
+        weights=weights,
+    )
+    return Block(
+        design=tuple(d for d, _ in design),
+        observed=tuple(o for o, _ in observed),
+        design_forward=tuple(f for _, f in design),
+        observed_forward=tuple(f for _, f in observed),
+        truncated=truncated,
+        length=length,
+        diameter=diameter,
+        color=color,
+    )
+
+
+def weighted_median(values: Sequence[float], weights: Sequence[float]) -> float:
+    """The value at which the cumulative weight first reaches half the total."""
+    order = np.argsort(values)
+    v = np.asarray(values, dtype=float)[order]
+    w = np.asarray(weights, dtype=float)[order]
+    cumulative = np.cumsum(w)
+    return float(v[np.searchsorted(cumulative, 0.5 * cumulative[-1])])
+
+
+def fit_scale(blocks: Sequence[Block], *, scale: float) -> float:
+    """Refit px per metre from matched blocks: weighted median of ratios.
+
+    Each block with a known design length and an untruncated observation gives
+    the ratio observed px / design m, weighted by the design length (long
+    segments are measured more reliably). ``scale`` is returned unchanged when
+    no block qualifies. The lengths in ``blocks`` are in pixels (scale 1 costs).
+    """
+    ratios, weights = [], []
+    for b in blocks:
+        design_length = _sum_lengths(b.design)
+        if b.truncated or not design_length:
+            continue
+        ratios.append(sum(o.length for o in b.observed) / design_length)
+        weights.append(design_length)
+    if not ratios:
+        return scale
+    return weighted_median(ratios, weights)

@@ -1,0 +1,28 @@
+"""Decode uploaded JSON bytes with errors that say where the syntax broke."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from schemas.errors import LoomError
+
+__all__ = ["decode_json"]
+
+
+def decode_json(content: bytes, *, error: type[LoomError]) -> Any:
+    """``json.loads`` for UTF-8/16/32 bytes (BOM allowed), raising ``error`` at ``$``."""
+    try:
+        text = content.decode(json.detect_encoding(content))
+    except UnicodeDecodeError as exc:
+        raise error(
+            f"JSON is not valid UTF-8/16/32: {exc.reason} at byte {exc.start}", field="$"
+        ) from None
+    try:
+        return json.loads(text.lstrip("\ufeff"))
+    except json.JSONDecodeError as exc:
+        raise error(
+            f"invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}", field="$"
+        ) from None
+    except RecursionError:
+        raise error("JSON is nested too deeply", field="$") from None

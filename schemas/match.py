@@ -1,0 +1,54 @@
+"""The result of matching an observed graph against a design (``MatchReport``)."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, Field
+
+__all__ = ["AlternativeReport", "AssignmentItem", "MatchReport", "SolutionReport"]
+
+
+class AssignmentItem(BaseModel):
+    """Which observed segment(s) one design segment is."""
+
+    segment: str = Field(description="Design segment id")
+    observed: str | list[str] = Field(
+        description="Observed segment id; a list (ordered from the design segment's `from` end) "
+        "only where several observed segments make up this design segment"
+    )
+    reversed: bool = Field(
+        description="The design segment's `from` maps to the observed segment's `to`"
+    )
+
+
+class AlternativeReport(BaseModel):
+    """A ranked alternative correspondence."""
+
+    assignment: list[AssignmentItem]
+    cost: float
+
+
+class SolutionReport(BaseModel):
+    """One full correspondence of the paper's enumeration (Algorithms 1–2)."""
+
+    assignment: list[AssignmentItem]
+    cost: float
+
+
+class MatchReport(BaseModel):
+    """The best correspondence, its alternatives and the size of the solution space."""
+
+    assignment: list[AssignmentItem]
+    cost: float = Field(description="Feature cost f(X); metres for m/mm graphs")
+    residuals: dict[str, float] = Field(description="Cost per feature: length, diameter, color")
+    alternatives: list[AlternativeReport] = Field(description="Up to k, best excluded, by cost")
+    solution_count: str = Field(
+        description="Full correspondences (or embeddings for a partial view), decimal string"
+    )
+    margin: float | None = Field(description="Second-best cost minus best; null if none")
+    partial: bool
+    unmatched_segments: list[str] = Field(description="Design segments not seen")
+    scale: float | None = Field(description="Fitted px per metre for px graphs, else null")
+    timings_ms: dict[str, float]
+    solutions: list[SolutionReport] | None = Field(
+        default=None, description="Every solution of Algorithms 1-2, with --enumerate"
+    )
