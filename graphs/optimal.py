@@ -156,7 +156,7 @@ def match(
     scale = problem.initial_scale() if is_px else 1.0
 
     ensure_recursion_limit(20 * (len(topology.segments) + len(graph.segments)) + 1000)
-    best = problem.solve(scale=scale, constraints=_Constraints())
+    best = problem.solve(scale=scale)
     if best is None:
         raise Unmatchable(
             "no correspondence embeds the observed graph in the design "
@@ -297,24 +297,8 @@ class _ObservedView:
 # The dynamic programme
 
 
-@dataclass(slots=True)
-class _Constraints:
-    """Lawler–Murty partition: pairs forced and pairs forbidden."""
-
-    forced: dict[str, str] = field(default_factory=dict)  # observed node → design node
-    forbidden: set[tuple[str, str]] = field(default_factory=set)
-
-    def allows(self, g: str, t: str, forced_targets: Mapping[str, str]) -> bool:
-        if (g, t) in self.forbidden:
-            return False
-        f = self.forced.get(g)
-        if f is not None and f != t:
-            return False
-        owner = forced_targets.get(t)
-        return owner is None or owner == g
-
-    def child(self, forced: Mapping[str, str], forbid: tuple[str, str]) -> _Constraints:
-        return _Constraints(dict(forced), {*self.forbidden, forbid})
+_Key = tuple[str, str, str | None]  # (observed node, design node, arriving design segment)
+_Entry = tuple[float, tuple["_ChildChoice", ...]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -323,19 +307,33 @@ class _ChildChoice:
     far: str  # observed node
     target: str  # design node
     via: Segment  # last design segment of the path
+    branch: str  # first design segment of the path: the branch taken at the parent
     blocks: tuple[Block, ...]
 
 
 @dataclass(frozen=True, slots=True)
 class _Solution:
+    """A correspondence as the state of every visible observed node."""
+
     cost: float
-    root: tuple[str, str]
-    node_map: tuple[tuple[str, str], ...]  # BFS order from the observed root
-    blocks: tuple[Block, ...]
+    states: Mapping[str, _Key]  # observed node -> its key
+    choices: Mapping[str, tuple[_ChildChoice, ...]]  # observed node -> its children's choices
+
+    @property
+    def node_map(self) -> tuple[tuple[str, str], ...]:
+        return tuple((g, key[1]) for g, key in self.states.items())
+
+    @property
+    def blocks(self) -> tuple[Block, ...]:
+        return tuple(b for cs in self.choices.values() for c in cs for b in c.blocks)
 
 
 class _Problem:
-    """One matching problem: graphs, view, weights; solved under constraints."""
+    """One matching problem: the two graphs, the view and the weights.
+
+    ``entry`` is the dynamic programme, memoised per scale; ``partitions``
+    produces the Lawler–Murty children of a solution from that memo.
+    """
 
     def __init__(
         self,
@@ -355,8 +353,8 @@ class _Problem:
         self.parent: dict[str, str | None] = self._observed_parents()
         if full:
             self.classes = _JointClasses(design, observed, self.root)
-        self._base: dict[tuple[str, str, str | None], tuple[float, tuple]] | None = None
-        self._base_scale: float | None = None
+        self._memo: dict[_Key, _Entry] = {}
+        self._memo_scale: float | None = None
 
     # -- set-up -------------------------------------------------------------- #
     def _observed_root(self) -> str:
@@ -419,94 +417,70 @@ class _Problem:
         return float(np.median(observed) / np.median(design))
 
     # -- solving ------------------------------------------------------------- #
-    def solve(self, *, scale: float, constraints: _Constraints) -> _Solution | None:
-        """The best solution under ``constraints`` (memo reused where unaffected)."""
-        if self._base_scale != scale:
-            self._base, self._base_scale = None, scale
-        unconstrained = not constraints.forced and not constraints.forbidden
-        memo: dict[tuple[str, str, str | None], tuple[float, tuple]] = {}
-        forced_targets = {t: g for g, t in constraints.forced.items()}
-        affected_obs = self._affected(constraints)
-        # Only a forced target changes entries of other observed sub-trees
-        # (nobody else may use it); a forbidden pair only affects its own.
-        design_marks = set(forced_targets)
-        reuse = None if unconstrained else self._base
+    def entry(self, g: str, t: str, via: Segment | None, scale: float) -> _Entry:
+        """Min cost of g's observed sub-tree with g ↦ t, arriving at t through ``via``."""
+        if self._memo_scale != scale:
+            self._memo, self._memo_scale = {}, scale
+        key = (g, t, None if via is None else via.id)
+        hit = self._memo.get(key)
+        if hit is None:
+            hit = self._embed(g, t, via, scale)
+            self._memo[key] = hit
+        return hit
 
-        def cached(g: str, t: str, via: Segment | None) -> tuple[float, tuple]:
-            key = (g, t, None if via is None else via.id)
-            hit = memo.get(key)
-            if hit is not None:
-                return hit
-            if (
-                reuse is not None
-                and g not in affected_obs
-                and not any(self.design.beyond(t, via, m) for m in design_marks)
-            ):
-                hit = reuse.get(key)
-                if hit is not None:
-                    memo[key] = hit
-                    return hit
-            hit = self._embed(g, t, via, scale, constraints, forced_targets, cached)
-            memo[key] = hit
-            return hit
+    def solve(self, *, scale: float) -> _Solution | None:
+        """The best correspondence at this scale."""
+        return self._best_root(scale, exclude=frozenset())
 
-        best: tuple[float, str, tuple] | None = None
+    def _best_root(self, scale: float, *, exclude: frozenset[str]) -> _Solution | None:
+        best: tuple[float, str] | None = None
         for t in self.root_candidates():
-            if not constraints.allows(self.root, t, forced_targets):
+            if t in exclude:
                 continue
-            cost, choice = cached(self.root, t, None)
+            cost, _ = self.entry(self.root, t, None, scale)
             if cost < _BIG and (best is None or cost < best[0]):
-                best = (cost, t, choice)
-        if unconstrained:
-            self._base = memo
+                best = (cost, t)
         if best is None:
             return None
-        cost, t, choice = best
-        node_map, blocks = self._unfold(self.root, t, choice, memo)
-        return _Solution(cost, (self.root, t), node_map, blocks)
+        states: dict[str, _Key] = {}
+        choices: dict[str, tuple[_ChildChoice, ...]] = {}
+        self._unfold((self.root, best[1], None), scale, states, choices)
+        return _Solution(best[0], self._ordered(states), choices)
 
-    def _affected(self, constraints: _Constraints) -> set[str]:
-        """Observed nodes whose sub-tree holds a constrained node (and those nodes)."""
-        marks = set(constraints.forced) | {g for g, _ in constraints.forbidden}
-        out: set[str] = set()
-        for g in marks:
-            node: str | None = g
-            while node is not None and node not in out:
-                out.add(node)
-                node = self.parent[node]
-        return out
+    def _ordered(self, states: Mapping[str, _Key]) -> dict[str, _Key]:
+        return {g: states[g] for g in self.order if g in states}
 
-    def _embed(
+    def _unfold(
         self,
-        g: str,
-        t: str,
-        via: Segment | None,
+        key: _Key,
         scale: float,
-        constraints: _Constraints,
-        forced_targets: Mapping[str, str],
-        cached: Callable[[str, str, Segment | None], tuple[float, tuple]],
-    ) -> tuple[float, tuple]:
-        """Min cost of g's observed sub-tree with g ↦ t, arriving at t through ``via``."""
+        states: dict[str, _Key],
+        choices: dict[str, tuple[_ChildChoice, ...]],
+    ) -> None:
+        """Write the optimal states below ``key`` (from the memo) into the dicts."""
+        stack = [key]
+        while stack:
+            g, t, via_id = stack.pop()
+            states[g] = (g, t, via_id)
+            via = None if via_id is None else self.design.topology.segment(via_id)
+            _, picked = self.entry(g, t, via, scale)
+            choices[g] = picked
+            stack.extend((c.far, c.target, c.via.id) for c in picked)
+
+    def _embed(self, g: str, t: str, via: Segment | None, scale: float) -> _Entry:
         kids = self.children(g)
-        branches = [s for s, _ in self.design.adjacency[t] if via is None or s.id != via.id]
         if not kids:
             return 0.0, ()
+        branches = self._branches(t, via)
         if len(kids) > len(branches) or (self.full and len(kids) != len(branches)):
             return _BIG, ()
-        options: list[list[tuple[float, _ChildChoice | None]]] = []
-        for chain, far in kids:
-            row = []
-            for b in branches:
-                row.append(
-                    self._best_path(chain, far, t, b, scale, constraints, forced_targets, cached)
-                )
-            options.append(row)
-        cost_matrix = np.array([[c for c, _ in row] for row in options])
-        rows, cols = linear_sum_assignment(cost_matrix)
-        total = float(cost_matrix[rows, cols].sum())
-        if total >= _BIG:
-            return _BIG, ()
-        return total, tuple(options[r][c][1] for r, c in zip(rows, cols, strict=True))
+        options = [
+            [self._best_path(chain, far, t, b, scale) for b in branches] for chain, far in kids
+        ]
+        return _assign(options)
+
+    def _branches(self, t: str, via: Segment | None) -> list[Segment]:
+        return [s for s, _ in self.design.adjacency[t] if via is None or s.id != via.id]
 
     def _best_path(
         self,
@@ -515,15 +489,16 @@ class _Problem:
         t: str,
         first: Segment,
         scale: float,
-        constraints: _Constraints,
-        forced_targets: Mapping[str, str],
-        cached: Callable[[str, str, Segment | None], tuple[float, tuple]],
+        exclude: frozenset[str] = frozenset(),
     ) -> tuple[float, _ChildChoice | None]:
+        """Cheapest image of one observed chain entering design branch ``first`` at t."""
         obs = self.observed
         truncated = obs.truncated_leaf(far, chain)
         far_degree = obs.graph.degree(far)
         best: tuple[float, _ChildChoice | None] = (_BIG, None)
         for path, y, _ in self.design.paths(t, first, 0 if self.full else self.max_hidden):
+            if y in exclude:
+                continue
             y_degree = self.design.degree(y)
             if self.full:
                 if y_degree == 2 or not self.classes.same(far, y, path[-1][0]):
@@ -535,9 +510,7 @@ class _Problem:
                     continue
             elif y_degree < far_degree:
                 continue
-            if not constraints.allows(far, y, forced_targets):
-                continue
-            sub, _ = cached(far, y, path[-1][0])
+            sub, _ = self.entry(far, y, path[-1][0], scale)
             if sub >= best[0]:
                 continue
             cost, blocks = align_chain(
@@ -545,30 +518,94 @@ class _Problem:
             )
             total = cost + sub
             if total < best[0]:
-                best = (total, _ChildChoice(chain, far, y, path[-1][0], blocks))
+                best = (total, _ChildChoice(chain, far, y, path[-1][0], first.id, blocks))
         return best
 
-    def _unfold(
+    # -- k best ------------------------------------------------------------- #
+    def partitions(
+        self, solution: _Solution, start: int, inherited: frozenset[str], scale: float
+    ) -> Iterator[tuple[float, Callable[[], _Solution], int, frozenset[str]]]:
+        """Lawler–Murty children of ``solution``: the best of each part, exactly.
+
+        ``solution`` is the best correspondence with the observed nodes before
+        position ``start`` (in BFS order) forced to their images and the node at
+        ``start`` kept off ``inherited``. Part m forces positions < m as in
+        ``solution`` and keeps node m off its image there. With every ancestor of
+        node m forced, only its parent's assignment of children changes: earlier
+        siblings keep their images, node m and later siblings are re-assigned,
+        and everything after m in BFS order is free, hence optimal.
+
+        Yields ``(cost, build, m, banned)``; ``build()`` makes the solution, so
+        only the parts that are popped from the queue are ever materialised.
+        """
+        position = {g: i for i, g in enumerate(self.order)}
+        for m in range(start, len(self.order)):
+            g = self.order[m]
+            if g not in solution.states:
+                continue
+            banned = frozenset({solution.states[g][1]}) | (inherited if m == start else frozenset())
+            if m == 0:
+                found = self._best_root(scale, exclude=banned)
+                if found is not None:
+                    yield found.cost, _constant(found), 0, banned
+                continue
+            parent = self.parent[g]
+            assert parent is not None
+            part = self._reassign(solution, parent, g, banned, position, scale)
+            if part is not None:
+                yield part[0], part[1], m, banned
+
+    def _choice_cost(self, choice: _ChildChoice, scale: float) -> float:
+        below, _ = self.entry(choice.far, choice.target, choice.via, scale)
+        return sum(b.cost for b in choice.blocks) + below
+
+    def _reassign(
         self,
+        solution: _Solution,
+        parent: str,
         g: str,
-        t: str,
-        choice: tuple,
-        memo: Mapping[tuple[str, str, str | None], tuple[float, tuple]],
-    ) -> tuple[tuple[tuple[str, str], ...], tuple[Block, ...]]:
-        node_map = [(g, t)]
-        blocks: list[Block] = []
-        queue = [choice]
-        while queue:
-            for c in queue.pop(0):
-                node_map.append((c.far, c.target))
-                blocks.extend(c.blocks)
-                key = (c.far, c.target, c.via.id)
-                entry = memo.get(key)
-                if entry is None:
-                    assert self._base is not None
-                    entry = self._base[key]
-                queue.append(entry[1])
-        return tuple(node_map), tuple(blocks)
+        banned: frozenset[str],
+        position: Mapping[str, int],
+        scale: float,
+    ) -> tuple[float, Callable[[], _Solution]] | None:
+        _, t, via_id = solution.states[parent]
+        via = None if via_id is None else self.design.topology.segment(via_id)
+        kids = self.children(parent)
+        old = solution.choices[parent]
+        by_far = {c.far: c for c in old}
+        forced = {i for i, (_, far) in enumerate(kids) if position[far] < position[g]}
+        taken = {by_far[kids[i][1]].branch for i in forced}
+        free_rows = [i for i in range(len(kids)) if i not in forced]
+        free_cols = [b for b in self._branches(t, via) if b.id not in taken]
+        if self.full and len(free_rows) != len(free_cols):
+            return None
+        options = [
+            [
+                self._best_path(
+                    kids[i][0], kids[i][1], t, b, scale, banned if kids[i][1] == g else frozenset()
+                )
+                for b in free_cols
+            ]
+            for i in free_rows
+        ]
+        value, picked = _assign(options)
+        if value >= _BIG:
+            return None
+        # What the re-assigned rows cost in ``solution``: their chains plus their
+        # sub-trees, which are free (hence optimal) there.
+        before = sum(self._choice_cost(by_far[kids[i][1]], scale) for i in free_rows)
+
+        def build() -> _Solution:
+            states = dict(solution.states)
+            choices = dict(solution.choices)
+            new = {c.far: c for c in old}
+            for choice in picked:
+                new[choice.far] = choice
+                self._unfold((choice.far, choice.target, choice.via.id), scale, states, choices)
+            choices[parent] = tuple(new[far] for _, far in kids)
+            return _Solution(solution.cost - before + value, self._ordered(states), choices)
+
+        return solution.cost - before + value, build
 
     # -- counting ------------------------------------------------------------- #
     def count(self) -> int:
@@ -632,6 +669,21 @@ class _Problem:
         )
 
 
+def _assign(options: Sequence[Sequence[tuple[float, _ChildChoice | None]]]) -> _Entry:
+    """Rectangular min-cost assignment of rows (children) to columns (branches)."""
+    if not options:
+        return 0.0, ()
+    cost_matrix = np.array([[c for c, _ in row] for row in options])
+    if cost_matrix.shape[1] < cost_matrix.shape[0]:
+        return _BIG, ()
+    rows, cols = linear_sum_assignment(cost_matrix)
+    total = float(cost_matrix[rows, cols].sum())
+    if total >= _BIG:
+        return _BIG, ()
+    picked = [options[r][c][1] for r, c in zip(rows, cols, strict=True)]
+    return total, tuple(c for c in picked if c is not None)
+
+
 def _injective_assignments(counts: Sequence[Sequence[int]], n_cols: int) -> int:
     """Σ over injective maps rows → columns of Π counts[r][map(r)] (a permanent)."""
     n_rows = len(counts)
@@ -652,6 +704,10 @@ def _injective_assignments(counts: Sequence[Sequence[int]], n_cols: int) -> int:
     return dp.get((1 << n_rows) - 1, 0)
 
 
+def _constant(solution: _Solution) -> Callable[[], _Solution]:
+    return lambda: solution
+
+
 def _fit_scale(problem: _Problem, best: _Solution, scale: float) -> tuple[_Solution, float]:
     """Alternate assignment and a weighted-median scale until the assignment is stable."""
     seen = {best.node_map}
@@ -660,14 +716,11 @@ def _fit_scale(problem: _Problem, best: _Solution, scale: float) -> tuple[_Solut
         if math.isclose(new_scale, scale, rel_tol=1e-12):
             break
         scale = new_scale
-        again = problem.solve(scale=scale, constraints=_Constraints())
+        again = problem.solve(scale=scale)
         if again is None:
             break
         best = again
         if again.node_map in seen:
-            # The assignment repeats: one more refit for this assignment, then stop.
-            scale = fit_scale(best.blocks, scale=scale)
-            best = problem.solve(scale=scale, constraints=_Constraints()) or best
             break
         seen.add(again.node_map)
     return best, scale
@@ -676,30 +729,25 @@ def _fit_scale(problem: _Problem, best: _Solution, scale: float) -> tuple[_Solut
 def _k_best(problem: _Problem, best: _Solution, scale: float, k: int) -> Iterator[_Solution]:
     """Lawler–Murty partitioning over the node map, in order of cost.
 
-    Partition the solutions other than S = [(g1, t1), …, (gn, tn)] into: g1 ↦ t1
-    forbidden; g1 ↦ t1 forced and g2 ↦ t2 forbidden; … Each part's best is
-    found by the dynamic programme under those constraints.
+    The solutions other than S = [(g1, t1), …, (gn, tn)] (observed BFS order)
+    fall into parts: g1 ↦ t1 forbidden; g1 ↦ t1 forced and g2 ↦ t2 forbidden; …
+    The best of each part is found exactly by :meth:`_Problem.partitions`.
     """
     counter = 0
-    heap: list[tuple[float, int, _Solution, _Constraints]] = [
-        (best.cost, counter, best, _Constraints())
+    heap: list[tuple[float, int, Callable[[], _Solution], int, frozenset[str]]] = [
+        (best.cost, counter, _constant(best), 0, frozenset())
     ]
     yielded = 0
     while heap and yielded < k:
-        _, _, solution, constraints = heapq.heappop(heap)
+        _, _, build, start, inherited = heapq.heappop(heap)
+        solution = build()
         yield solution
         yielded += 1
         if yielded == k:
             return
-        forced = dict(constraints.forced)
-        for g, t in solution.node_map:
-            if g not in constraints.forced:
-                child = constraints.child(forced, (g, t))
-                found = problem.solve(scale=scale, constraints=child)
-                if found is not None:
-                    counter += 1
-                    heapq.heappush(heap, (found.cost, counter, found, child))
-            forced[g] = t
+        for cost, child, m, banned in problem.partitions(solution, start, inherited, scale):
+            counter += 1
+            heapq.heappush(heap, (cost, counter, child, m, banned))
 
 
 # --------------------------------------------------------------------------- #

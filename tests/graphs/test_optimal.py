@@ -247,7 +247,8 @@ def test_k_best_equals_enumeration(n: int, seed: int) -> None:
 # Partial views against an independent brute force over node maps.
 
 
-def _brute_partial(topo: Topology, graph: ObservedGraph, max_hidden: int) -> float:
+def _brute_partial(topo: Topology, graph: ObservedGraph, max_hidden: int) -> list[float]:
+    """Sorted costs of every embedding (a node map of the visible observed nodes)."""
     t = _edges_graph((s.parent, s.child) for s in topo.segments)
     seg_of = {frozenset((s.parent, s.child)): s for s in topo.segments}
     visible = [v for v in graph.nodes if graph.degree(v) != 2]
@@ -267,7 +268,7 @@ def _brute_partial(topo: Topology, graph: ObservedGraph, max_hidden: int) -> flo
                 a, b = graph.incident[node]
                 e = graph.edge(b if a == e.id else a)
             chains.append((u, node, chain))
-    best = float("inf")
+    costs = []
     for image in itertools.permutations(list(t.nodes), len(visible)):
         phi = dict(zip(visible, image, strict=True))
         if any(t.degree(phi[v]) == 2 for v in visible):
@@ -295,8 +296,8 @@ def _brute_partial(topo: Topology, graph: ObservedGraph, max_hidden: int) -> flo
             )
             total += cost
         if ok:
-            best = min(best, total)
-    return best
+            costs.append(total)
+    return sorted(costs)
 
 
 @settings(max_examples=150, deadline=None)
@@ -316,5 +317,7 @@ def test_partial_optimum_equals_brute_force(n: int, seed: int) -> None:
         keep.add(rng.choice(frontier).id)
     obs = observe(topo, rng=rng, noise=0.15, keep=keep)
     expected = _brute_partial(topo, obs.graph, max_hidden=2)
-    result = match(topo, obs.graph, k=0, partial=True, max_hidden=2)
-    assert result.best.cost == pytest.approx(expected, abs=1e-9)
+    result = match(topo, obs.graph, k=3, partial=True, max_hidden=2)
+    ours = [result.best.cost] + [a.cost for a in result.alternatives]
+    assert ours == pytest.approx(expected[:4], abs=1e-9)
+    assert result.solution_count == len(expected)
