@@ -15,7 +15,7 @@ from typing import Any
 
 from graphs.json_input import decode_json
 from graphs.structure import Edge, check_structure, count_cycles
-from schemas.errors import InvalidGraph
+from schemas.errors import InvalidGraph, MalformedGraph
 from schemas.graph import GRAPH_UNITS, ObservedGraphSpec
 from schemas.validation import validate_as
 
@@ -116,5 +116,5 @@ def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
 
 def parse_observed(content: bytes) -> ObservedGraph:
     """Read an observed graph from uploaded JSON bytes (see :mod:`schemas.graph`)."""
-    spec = validate_as(ObservedGraphSpec, decode_json(content, error=InvalidGraph), InvalidGraph)
+    spec = validate_as(ObservedGraphSpec, decode_json(content, error=MalformedGraph), InvalidGraph)
     return build_observed(spec)

@@ -10,12 +10,18 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 __all__ = [
+    "Conflict",
     "InvalidGraph",
     "InvalidTopology",
     "LoomError",
+    "MalformedGraph",
+    "MalformedTopology",
     "NotATree",
+    "NotFound",
     "SolutionSpaceTooLarge",
+    "TooLarge",
     "Unmatchable",
+    "UnsafeDocument",
     "UnsupportedFormat",
 ]
 
@@ -34,10 +40,13 @@ class LoomError(Exception):
         *,
         field: str | None = None,
         problems: Sequence[tuple[str | None, str]] | None = None,
+        location: str = "body",
     ) -> None:
         super().__init__(message)
         self.message = message
         self.field = field
+        #: Where ``field`` is: ``body`` (a path into the document), ``query``, ``path``, ``form``.
+        self.location = location
         #: Every ``(field, message)`` found, the first one being ``field``.
         self.problems = list(problems) if problems else [(field, message)]
 
@@ -84,3 +93,45 @@ class SolutionSpaceTooLarge(LoomError):
 
     status = 422
     title = "Solution space too large to enumerate"
+
+
+class MalformedTopology(InvalidTopology):
+    """A design document whose syntax is broken (JSON or XML): a malformed request."""
+
+    status = 400
+    title = "Malformed design document"
+
+
+class MalformedGraph(InvalidGraph):
+    """An observed-graph document whose JSON syntax is broken."""
+
+    status = 400
+    title = "Malformed observed graph"
+
+
+class UnsafeDocument(UnsupportedFormat):
+    """XML refused as unsafe (DOCTYPE/ENTITY declarations: entity-expansion bombs)."""
+
+    status = 422
+    title = "Unsafe XML refused"
+
+
+class TooLarge(UnsupportedFormat):
+    """Input above the configured size limit."""
+
+    status = 413
+    title = "Input too large"
+
+
+class NotFound(LoomError):
+    """No such design, version, job or result (for this caller)."""
+
+    status = 404
+    title = "Not found"
+
+
+class Conflict(LoomError):
+    """The request conflicts with what is stored (e.g. deleting a design in use)."""
+
+    status = 409
+    title = "Conflict"

@@ -22,7 +22,7 @@ __all__ = ["GRAPH_UNITS", "ObservedGraphSpec", "ObservedNode", "ObservedSegment"
 #: Units of an observed graph; ``px`` means the matcher fits one scale (px per metre).
 GRAPH_UNITS: dict[str, float | None] = {"m": 1.0, "mm": 1e-3, "px": None}
 
-_STRICT = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+_STRICT = ConfigDict(extra="forbid", populate_by_name=True, frozen=True, strict=True)
 
 Point = list[float]
 

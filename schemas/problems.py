@@ -8,9 +8,12 @@ __all__ = ["FieldProblem", "ProblemDetail"]
 
 
 class FieldProblem(BaseModel):
-    """One thing wrong with the input, located by field."""
+    """One thing wrong with the input, located by a JSON pointer or a parameter name."""
 
-    field: str | None = Field(description="JSON-path-like location, e.g. segments[2].length")
+    pointer: str | None = Field(
+        description="JSON pointer into the body (e.g. /segments/2/length), or the name of a "
+        "query, path or form parameter"
+    )
     message: str
 
 
@@ -24,5 +27,7 @@ class ProblemDetail(BaseModel):
     status: int
     detail: str | None = None
     instance: str | None = None
-    field: str | None = Field(default=None, description="The first offending field, if any")
+    field: str | None = Field(
+        default=None, description="The first offending field (segments[2].length), if any"
+    )
     errors: list[FieldProblem] = Field(default_factory=list)

@@ -23,7 +23,7 @@ __all__ = ["LENGTH_UNITS", "HarnessTopology", "TopologyNode", "TopologySegment"]
 #: Length units a design may be written in, and their size in metres.
 LENGTH_UNITS: dict[str, float] = {"m": 1.0, "mm": 1e-3}
 
-_STRICT = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
+_STRICT = ConfigDict(extra="forbid", populate_by_name=True, frozen=True, strict=True)
 
 
 class TopologyNode(BaseModel):

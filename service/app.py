@@ -1,10 +1,24 @@
-"""The FastAPI application: routers, problem+json errors, OpenAPI at ``/docs``."""
+"""The FastAPI application: routers under ``/v1``, problem+json errors, OpenAPI at ``/docs``.
+
+On start it migrates the database and starts the job workers; on stop it
+stops them. ``create_app(settings)`` builds one app per settings (tests make
+their own).
+"""
 
 from __future__ import annotations
 
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
 from fastapi import FastAPI
 
-from service.api import health
+from schemas.topology import HarnessTopology
+from service import migrate
+from service.api import health, jobs, matches, results, topologies
+from service.db import Job, TopologyVersion, make_engine, make_sessionmaker
+from service.jobs import WorkerPool
+from service.limits import BodyLimit
 from service.problems import install_problem_handlers
 from service.settings import Settings, get_settings
 from service.version import VERSION
@@ -15,12 +29,44 @@ __all__ = ["create_app"]
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the app for ``settings`` (default: from the environment)."""
     settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        url = settings.resolved_database_url()
+        if url.startswith("sqlite"):
+            settings.data_dir.mkdir(parents=True, exist_ok=True)
+        engine = make_engine(url)
+        migrate.upgrade(engine)
+        sessions = make_sessionmaker(engine)
+
+        def documents(job: Job) -> dict[str, Any]:
+            with sessions() as session:
+                row = session.get(TopologyVersion, (job.topology_id, job.topology_version))
+                assert row is not None
+                HarnessTopology.model_validate(row.document)
+                return row.document
+
+        pool = WorkerPool(
+            sessions, workers=settings.workers, lease_s=settings.job_lease_s, documents=documents
+        )
+        app.state.engine, app.state.sessions, app.state.pool = engine, sessions, pool
+        pool.start()
+        try:
+            yield
+        finally:
+            pool.stop()
+            engine.dispose()
+
     app = FastAPI(
         title="Loom",
         version=VERSION,
         summary="What a camera sees of a wire harness: designs, uniqueness and matching.",
+        lifespan=lifespan,
     )
     app.state.settings = settings
     install_problem_handlers(app)
     app.include_router(health.router)
+    for router in (topologies.router, matches.router, jobs.router, results.router):
+        app.include_router(router, prefix="/v1")
+    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes)
     return app

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import logging
+import re
+
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -11,14 +14,34 @@ from schemas.errors import LoomError
 from schemas.problems import FieldProblem, ProblemDetail
 from schemas.validation import format_location
 
-__all__ = ["PROBLEM_JSON", "install_problem_handlers", "problem_response"]
+__all__ = ["PROBLEM_JSON", "install_problem_handlers", "problem_response", "to_pointer"]
 
 PROBLEM_JSON = "application/problem+json"
+log = logging.getLogger("loom.errors")
+_PART = re.compile(r"\[(\d+)\]|\.?([^.\[\]]+)")
 
 
-def problem_response(problem: ProblemDetail) -> JSONResponse:
+def to_pointer(field: str | None, location: str = "body") -> str | None:
+    """``segments[2].length`` → ``/segments/2/length`` (RFC 6901); ``$`` → the root ``""``.
+
+    Fields outside the body (query, path, form parameters) keep their name.
+    """
+    if field is None:
+        return None
+    if location != "body":
+        return field
+    if field == "$":
+        return ""
+    parts = [m.group(1) or m.group(2) for m in _PART.finditer(field)]
+    return "".join("/" + p.replace("~", "~0").replace("/", "~1") for p in parts)
+
+
+def problem_response(problem: ProblemDetail, headers: dict[str, str] | None = None) -> JSONResponse:
     return JSONResponse(
-        problem.model_dump(exclude_none=True), status_code=problem.status, media_type=PROBLEM_JSON
+        problem.model_dump(exclude_none=True),
+        status_code=problem.status,
+        media_type=PROBLEM_JSON,
+        headers=headers,
     )
 
 
@@ -31,25 +54,33 @@ def _loom_error(request: Request, exc: Exception) -> JSONResponse:
             detail=str(exc),
             instance=request.url.path,
             field=exc.field,
-            errors=[FieldProblem(field=f, message=m) for f, m in exc.problems],
+            errors=[
+                FieldProblem(pointer=to_pointer(f, exc.location), message=m)
+                for f, m in exc.problems
+            ],
         )
     )
 
 
 def _validation_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
-    errors = [
-        FieldProblem(field=format_location(tuple(e["loc"])), message=str(e["msg"]))
-        for e in exc.errors()
-    ]
-    first = errors[0] if errors else FieldProblem(field=None, message="invalid request")
+    errors = []
+    for e in exc.errors():
+        loc = tuple(e["loc"])
+        where, rest = (
+            (loc[0], loc[1:]) if loc and loc[0] in ("body", "query", "path") else ("", loc)
+        )
+        field = format_location(rest) if rest else None
+        pointer = to_pointer(field or "$") if where == "body" else field
+        errors.append(FieldProblem(pointer=pointer, message=str(e["msg"])))
+    first = errors[0] if errors else FieldProblem(pointer=None, message="invalid request")
     return problem_response(
         ProblemDetail(
             title="Invalid request",
             status=422,
-            detail=f"{first.field}: {first.message}" if first.field else first.message,
+            detail=f"{first.pointer}: {first.message}" if first.pointer else first.message,
             instance=request.url.path,
-            field=first.field,
+            field=first.pointer,
             errors=errors,
         )
     )
@@ -62,12 +93,26 @@ def _http_error(request: Request, exc: Exception) -> JSONResponse:
             title=str(exc.detail) if exc.detail else "HTTP error",
             status=exc.status_code,
             instance=request.url.path,
+        ),
+        headers=dict(exc.headers) if exc.headers else None,
+    )
+
+
+def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unexpected error on %s", request.url.path)
+    return problem_response(
+        ProblemDetail(
+            title="Internal error",
+            status=500,
+            detail="an unexpected error occurred; it has been logged",
+            instance=request.url.path,
         )
     )
 
 
 def install_problem_handlers(app: FastAPI) -> None:
-    """Register the handlers: Loom errors, request validation, plain HTTP errors."""
+    """Register the handlers: Loom errors, request validation, HTTP errors, the rest."""
     app.add_exception_handler(LoomError, _loom_error)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(Exception, _unexpected)

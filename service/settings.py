@@ -16,12 +16,28 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="LOOM_", extra="ignore")
 
-    database_url: str = Field(
-        default="sqlite:///./loom.db",
-        description="SQLAlchemy URL; the embedded default is a SQLite file",
+    database_url: str | None = Field(
+        default=None,
+        description="SQLAlchemy URL; default: the SQLite file loom.db in LOOM_DATA_DIR",
+    )
+    data_dir: Path = Field(
+        default=Path("./loom-data"), description="Where the embedded SQLite database lives"
     )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65535)
+    workers: int = Field(default=2, ge=1, le=64, description="Job worker threads per process")
+    max_upload_mb: float = Field(default=64, gt=0, description="Largest request body, MiB")
+    request_timeout_s: float = Field(
+        default=30, gt=0, description="Longest a synchronous request may wait for its work"
+    )
+    async_threshold: int = Field(
+        default=5000,
+        ge=0,
+        description="Segments (design + observed) above which a match runs as a job (202)",
+    )
+    job_lease_s: float = Field(
+        default=30, gt=0, description="A worker's claim on a job; renewed while it runs"
+    )
     data: Path = Field(
         default=Path("../shared/data"), description="Public data sets (tests, benchmarks)"
     )
@@ -29,16 +45,26 @@ class Settings(BaseSettings):
         default=None,
         description="Folder of KBL/VEC XSDs to validate against; default LOOM_DATA/harness/xsd",
     )
-    max_upload_bytes: int = Field(default=64 * 1024 * 1024, ge=1024)
 
     @field_validator("database_url")
     @classmethod
-    def _normalise_database_url(cls, value: str) -> str:
-        if value.startswith("postgres://"):
-            return "postgresql+psycopg://" + value.removeprefix("postgres://")
-        if value.startswith("postgresql://"):
-            return "postgresql+psycopg://" + value.removeprefix("postgresql://")
+    def _normalise_database_url(cls, value: str | None) -> str | None:
+        if value is None:
+            return None
+        for prefix in ("postgres://", "postgresql://"):
+            if value.startswith(prefix):
+                return "postgresql+psycopg://" + value.removeprefix(prefix)
         return value
+
+    @property
+    def max_upload_bytes(self) -> int:
+        return int(self.max_upload_mb * 1024 * 1024)
+
+    def resolved_database_url(self) -> str:
+        """The URL to connect to (the embedded SQLite file unless one is set)."""
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir / 'loom.db').resolve()}"
 
     def resolved_xsd_dir(self) -> Path | None:
         """The XSD folder to use, or ``None`` where none is available."""

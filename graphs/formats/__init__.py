@@ -43,7 +43,7 @@ from graphs.formats.vec import read_vec, vec_version
 from graphs.formats.xml_safety import DEFAULT_MAX_BYTES, check_size, parse_xml, wide_encoding
 from graphs.json_input import decode_json
 from graphs.topology import check_topology
-from schemas.errors import InvalidTopology, UnsupportedFormat
+from schemas.errors import InvalidTopology, MalformedTopology, UnsupportedFormat
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 
@@ -197,7 +197,7 @@ def _head_text(content: bytes) -> str:
 
 
 def _decode_json(content: bytes) -> Any:
-    return decode_json(content, error=InvalidTopology)
+    return decode_json(content, error=MalformedTopology)
 
 
 def _read_loom_json(data: Any, *, name: str | None) -> HarnessTopology:

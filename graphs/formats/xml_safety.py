@@ -22,7 +22,7 @@ import re
 
 from lxml import etree
 
-from schemas.errors import InvalidTopology, UnsupportedFormat
+from schemas.errors import MalformedTopology, TooLarge, UnsafeDocument, UnsupportedFormat
 
 __all__ = ["DEFAULT_MAX_BYTES", "check_size", "parse_xml", "refuse_declarations", "safe_parser"]
 
@@ -77,7 +77,7 @@ def check_size(content: bytes, *, max_bytes: int) -> None:
         If the input is larger than the limit.
     """
     if len(content) > max_bytes:
-        raise UnsupportedFormat(
+        raise TooLarge(
             f"input is {len(content):,} bytes, above the limit of {max_bytes:,} bytes",
             field="$",
         )
@@ -113,7 +113,7 @@ def refuse_declarations(content: bytes) -> None:
         text_match = _DECLARATION_TEXT.search(text)
         found = None if text_match is None else text_match.group(1).upper()
     if found is not None:
-        raise UnsupportedFormat(
+        raise UnsafeDocument(
             f"XML with a {found} declaration is refused: KBL and VEC never need one, and "
             "entity declarations are how entity-expansion and external-entity attacks work",
             field="$",
@@ -165,7 +165,7 @@ def parse_xml(content: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> etree._E
     except etree.XMLSyntaxError as exc:
         line, column = exc.position if exc.position else (exc.lineno, 0)
         message = _POSITION_SUFFIX.sub("", exc.msg or str(exc)).strip()
-        raise InvalidTopology(
+        raise MalformedTopology(
             f"malformed XML at line {line}, column {column}: {message}",
             field="$",
         ) from None

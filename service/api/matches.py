@@ -1,0 +1,153 @@
+"""Match requests: which observed segment is which design segment (sync or as a job)."""
+
+from __future__ import annotations
+
+import uuid
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+
+from graphs.json_input import decode_json
+from graphs.observed import build_observed
+from graphs.topology import build_topology
+from schemas.errors import InvalidGraph, LoomError, MalformedGraph
+from schemas.graph import ObservedGraphSpec
+from schemas.service import STATE_CODES, JobState, ResultPublic
+from schemas.topology import HarnessTopology
+from schemas.validation import validate_as
+from service import storage
+from service.api.common import ERRORS, read_body, result_public
+from service.db import utcnow
+from service.deps import PoolDep, SessionDep, SettingsDep, TenantDep
+from service.jobs import problem_of
+from service.work import match_size, run_match
+
+__all__ = ["router"]
+
+router = APIRouter(tags=["matches"], responses=ERRORS)
+
+
+class JobAccepted(BaseModel):
+    """202: the job is committed; poll ``Location`` (``/v1/jobs/{job_id}``)."""
+
+    job_id: str
+    state: JobState
+    state_code: int
+    location: str
+
+
+_GRAPH_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {"schema": ObservedGraphSpec.model_json_schema(by_alias=True)}
+        },
+    }
+}
+
+
+def _wants_async(prefer: str | None) -> bool:
+    return prefer is not None and any(
+        p.strip().lower() == "respond-async" for p in prefer.split(",")
+    )
+
+
+@router.post(
+    "/topologies/{topology_id}/matches",
+    response_model=ResultPublic,
+    summary="Match an observed graph against a design (200, or 202 with a job)",
+    responses={202: {"model": JobAccepted, "description": "Accepted as a job"}},
+    openapi_extra=_GRAPH_BODY,
+)
+async def create_match(
+    topology_id: str,
+    request: Request,
+    response: Response,
+    session: SessionDep,
+    settings: SettingsDep,
+    pool: PoolDep,
+    tenant: TenantDep,
+    part_id: Annotated[str | None, Query(max_length=200)] = None,
+    measurement_id: Annotated[str | None, Query(max_length=200)] = None,
+    k: Annotated[int, Query(ge=0, le=50, description="alternatives to rank")] = 3,
+    view: Literal["auto", "full", "partial"] = "auto",
+    max_hidden: Annotated[int, Query(ge=0, le=10)] = 2,
+    version: Annotated[int | None, Query(ge=1)] = None,
+    prefer: Annotated[str | None, Header()] = None,
+) -> Any:
+    body = await read_body(request, accepted=("application/json",))
+
+    def work() -> tuple[int, Any]:
+        data = decode_json(body, error=MalformedGraph)
+        spec = validate_as(ObservedGraphSpec, data, InvalidGraph)
+        build_observed(spec)  # structural errors now, not in a job
+        _, row = storage.get_version(
+            session=session, tenant=tenant, topology_id=topology_id, version=version
+        )
+        build_topology(HarnessTopology.model_validate(row.document))  # a cycle: 422 now
+        job_request = {
+            "graph": spec.model_dump(by_alias=True, exclude_none=True),
+            "k": k,
+            "view": view,
+            "max_hidden": max_hidden,
+        }
+        common = {
+            "session": session,
+            "tenant": tenant,
+            "kind": "match",
+            "request": job_request,
+            "topology_id": topology_id,
+            "topology_version": row.version,
+            "part_id": part_id,
+            "measurement_id": measurement_id,
+        }
+        size = match_size(row.document, job_request["graph"])
+        if _wants_async(prefer) or size > settings.async_threshold:
+            job = storage.create_job(**common)
+            pool.notify()
+            return 202, job
+        return 200, _run_now(common, row.document, settings.request_timeout_s)
+
+    status, outcome = await run_in_threadpool(work)
+    if status == 202:
+        location = f"/v1/jobs/{outcome.id}"
+        accepted = JobAccepted(
+            job_id=outcome.id,
+            state=JobState.PROCESSING,
+            state_code=STATE_CODES["processing"],
+            location=location,
+        )
+        return JSONResponse(
+            accepted.model_dump(mode="json"), status_code=202, headers={"Location": location}
+        )
+    response.headers["Location"] = f"/v1/results/{outcome.id}"
+    return result_public(outcome)
+
+
+def _run_now(common: dict[str, Any], document: dict[str, Any], timeout_s: float) -> Any:
+    """Run a small match in the request, as a job this request holds the lease of."""
+    session = common["session"]
+    owner = f"request:{uuid.uuid4().hex}"
+    job = storage.create_job(**common, owner=owner, lease_s=timeout_s)
+    started = utcnow()
+    try:
+        content = run_match(document, job.request)
+    except LoomError as exc:
+        storage.finish_job(
+            session=session, job_id=job.id, owner=owner, state="failed", error=problem_of(exc)
+        )
+        raise
+    result = storage.store_completed(
+        session=session,
+        job=job,
+        owner=owner,
+        content=content,
+        started_at=started,
+        finished_at=utcnow(),
+    )
+    if result is None:  # a worker took it over after the lease ran out: it will answer
+        raise LoomError("the request took longer than its lease; see the job", field="id")
+    return result

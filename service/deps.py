@@ -1,0 +1,38 @@
+"""Dependencies of the route functions, as ``Annotated`` aliases."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, Request
+from sqlalchemy.orm import Session
+
+from service.jobs import WorkerPool
+from service.settings import Settings
+
+__all__ = ["PoolDep", "SessionDep", "SettingsDep", "TenantDep"]
+
+
+def _settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def _session(request: Request) -> Iterator[Session]:
+    with request.app.state.sessions() as session:
+        yield session
+
+
+def _pool(request: Request) -> WorkerPool:
+    return request.app.state.pool
+
+
+def _tenant(request: Request) -> str:
+    """The caller's tenant (one tenant until API keys are configured)."""
+    return "default"
+
+
+SettingsDep = Annotated[Settings, Depends(_settings)]
+SessionDep = Annotated[Session, Depends(_session)]
+PoolDep = Annotated[WorkerPool, Depends(_pool)]
+TenantDep = Annotated[str, Depends(_tenant)]

@@ -1,0 +1,369 @@
+"""Store and fetch designs, jobs and results. Every function takes its session.
+
+Nothing acknowledged is lost: each function that changes state commits before
+it returns, and callers answer the client only after that.
+"""
+
+from __future__ import annotations
+
+import uuid
+from datetime import datetime, timedelta
+from typing import Any
+
+from sqlalchemy import func, or_, select, update
+from sqlalchemy.orm import Session
+
+from schemas.errors import Conflict, NotFound
+from service.db import Job, Result, Topology, TopologyVersion, utcnow
+
+__all__ = [
+    "claim_job",
+    "create_job",
+    "create_topology",
+    "delete_topology",
+    "finish_job",
+    "get_job",
+    "get_result",
+    "get_topology",
+    "get_version",
+    "list_results",
+    "list_topologies",
+    "new_id",
+    "new_version",
+    "renew_lease",
+    "store_completed",
+]
+
+
+def new_id() -> str:
+    return str(uuid.uuid4())
+
+
+# --------------------------------------------------------------------------- #
+# Designs
+
+
+def create_topology(
+    *,
+    session: Session,
+    tenant: str,
+    name: str,
+    document: dict[str, Any],
+    source_format: str,
+    warnings: list[str],
+    summary: dict[str, Any],
+) -> TopologyVersion:
+    topology = Topology(id=new_id(), tenant=tenant, name=name, latest_version=1)
+    version = TopologyVersion(
+        topology_id=topology.id,
+        version=1,
+        document=document,
+        source_format=source_format,
+        warnings=warnings,
+        summary=summary,
+    )
+    session.add(topology)
+    session.flush()
+    session.add(version)
+    session.commit()
+    return version
+
+
+def get_topology(*, session: Session, tenant: str, topology_id: str) -> Topology:
+    topology = session.get(Topology, topology_id)
+    if topology is None or topology.tenant != tenant or topology.deleted_at is not None:
+        raise NotFound(f"no design {topology_id!r}", field="id", location="path")
+    return topology
+
+
+def get_version(
+    *, session: Session, tenant: str, topology_id: str, version: int | None = None
+) -> tuple[Topology, TopologyVersion]:
+    topology = get_topology(session=session, tenant=tenant, topology_id=topology_id)
+    number = topology.latest_version if version is None else version
+    row = session.get(TopologyVersion, (topology_id, number))
+    if row is None:
+        raise NotFound(
+            f"design {topology_id!r} has no version {number} (latest: {topology.latest_version})",
+            field="version",
+            location="query",
+        )
+    return topology, row
+
+
+def new_version(
+    *,
+    session: Session,
+    tenant: str,
+    topology_id: str,
+    name: str,
+    document: dict[str, Any],
+    source_format: str,
+    warnings: list[str],
+    summary: dict[str, Any],
+) -> TopologyVersion:
+    """Add an immutable version (row-locked on PostgreSQL so versions never collide)."""
+    topology = session.execute(
+        select(Topology).where(Topology.id == topology_id).with_for_update()
+    ).scalar_one_or_none()
+    if topology is None or topology.tenant != tenant or topology.deleted_at is not None:
+        raise NotFound(f"no design {topology_id!r}", field="id", location="path")
+    topology.latest_version += 1
+    topology.name = name
+    row = TopologyVersion(
+        topology_id=topology_id,
+        version=topology.latest_version,
+        document=document,
+        source_format=source_format,
+        warnings=warnings,
+        summary=summary,
+    )
+    session.add(row)
+    session.commit()
+    return row
+
+
+def list_topologies(
+    *, session: Session, tenant: str, limit: int, offset: int
+) -> tuple[int, list[tuple[Topology, TopologyVersion]]]:
+    visible = (Topology.tenant == tenant) & Topology.deleted_at.is_(None)
+    count = session.scalar(select(func.count()).select_from(Topology).where(visible)) or 0
+    rows = session.execute(
+        select(Topology, TopologyVersion)
+        .join(
+            TopologyVersion,
+            (TopologyVersion.topology_id == Topology.id)
+            & (TopologyVersion.version == Topology.latest_version),
+        )
+        .where(visible)
+        .order_by(Topology.created_at, Topology.id)
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    return count, [(t, v) for t, v in rows]
+
+
+def delete_topology(*, session: Session, tenant: str, topology_id: str, force: bool) -> None:
+    """Delete a design; one that results refer to is only hidden, and only with ``force``."""
+    topology = get_topology(session=session, tenant=tenant, topology_id=topology_id)
+    used = session.scalar(
+        select(func.count()).select_from(Result).where(Result.topology_id == topology_id)
+    ) or session.scalar(
+        select(func.count())
+        .select_from(Job)
+        .where(Job.topology_id == topology_id, Job.state == "processing")
+    )
+    if used and not force:
+        raise Conflict(
+            f"design {topology_id!r} is used by {used} result(s) or running job(s); "
+            "delete with force=true to hide it (it is kept for those results)",
+            field="id",
+            location="path",
+        )
+    if used:
+        topology.deleted_at = utcnow()
+    else:
+        session.query(TopologyVersion).filter(TopologyVersion.topology_id == topology_id).delete()
+        session.delete(topology)
+    session.commit()
+
+
+# --------------------------------------------------------------------------- #
+# Jobs and results
+
+
+def create_job(
+    *,
+    session: Session,
+    tenant: str,
+    kind: str,
+    request: dict[str, Any],
+    topology_id: str | None,
+    topology_version: int | None,
+    part_id: str | None,
+    measurement_id: str | None,
+    owner: str | None = None,
+    lease_s: float = 0.0,
+) -> Job:
+    """Commit a new job; with ``owner`` it is created already claimed (a synchronous
+    request runs it itself, and a worker takes over only if that lease runs out)."""
+    now = utcnow()
+    job = Job(
+        id=new_id(),
+        tenant=tenant,
+        kind=kind,
+        state="processing",
+        request=request,
+        topology_id=topology_id,
+        topology_version=topology_version,
+        part_id=part_id,
+        measurement_id=measurement_id,
+        attempts=0 if owner is None else 1,
+        lease_owner=owner,
+        lease_expires_at=None if owner is None else now + timedelta(seconds=lease_s),
+        started_at=None if owner is None else now,
+        created_at=now,
+    )
+    session.add(job)
+    session.commit()
+    return job
+
+
+def get_job(*, session: Session, tenant: str, job_id: str) -> Job:
+    job = session.get(Job, job_id)
+    if job is None or job.tenant != tenant:
+        raise NotFound(f"no job {job_id!r}", field="id", location="path")
+    return job
+
+
+def claim_job(*, session: Session, owner: str, lease_s: float, max_attempts: int = 2) -> Job | None:
+    """Claim the oldest waiting job (or one whose lease expired) for ``owner``.
+
+    PostgreSQL: ``FOR UPDATE SKIP LOCKED``, so concurrent workers of several
+    replicas never claim the same job. A job already claimed ``max_attempts``
+    times (its workers died) is marked ``aborted`` with the reason instead.
+    """
+    now = utcnow()
+    while True:
+        job = session.execute(
+            select(Job)
+            .where(
+                Job.state == "processing",
+                or_(Job.lease_expires_at.is_(None), Job.lease_expires_at < now),
+            )
+            .order_by(Job.created_at, Job.id)
+            .limit(1)
+            .with_for_update(skip_locked=True)
+        ).scalar_one_or_none()
+        if job is None:
+            session.rollback()
+            return None
+        if job.attempts >= max_attempts:
+            job.state = "aborted"
+            job.finished_at = now
+            job.lease_owner = None
+            job.error = {
+                "type": "about:blank",
+                "title": "Job aborted",
+                "status": 500,
+                "detail": f"the worker running this job stopped {job.attempts} times "
+                "(its lease expired); it was re-run once and is not tried again",
+            }
+            session.commit()
+            continue
+        job.attempts += 1
+        job.lease_owner = owner
+        job.lease_expires_at = now + timedelta(seconds=lease_s)
+        job.started_at = job.started_at or now
+        session.commit()
+        return job
+
+
+def renew_lease(*, session: Session, job_id: str, owner: str, lease_s: float) -> bool:
+    """Extend ``owner``'s lease; false if the job is no longer theirs."""
+    done = session.execute(
+        update(Job)
+        .where(Job.id == job_id, Job.lease_owner == owner, Job.state == "processing")
+        .values(lease_expires_at=utcnow() + timedelta(seconds=lease_s))
+    )
+    session.commit()
+    return bool(done.rowcount)
+
+
+def store_completed(
+    *,
+    session: Session,
+    job: Job,
+    owner: str | None,
+    content: dict[str, Any],
+    started_at: datetime,
+    finished_at: datetime,
+    overlay_png: bytes | None = None,
+) -> Result | None:
+    """Store the result and complete the job, atomically, if ``owner`` still holds it.
+
+    ``owner`` None: a synchronous request that created the job itself.
+    Returns None when the lease was lost (another worker took the job over).
+    """
+    result = Result(
+        id=new_id(),
+        tenant=job.tenant,
+        job_id=job.id,
+        kind=job.kind,
+        state="completed",
+        topology_id=job.topology_id,
+        topology_version=job.topology_version,
+        part_id=job.part_id,
+        measurement_id=job.measurement_id,
+        content=content,
+        overlay_png=overlay_png,
+        started_at=started_at,
+        finished_at=finished_at,
+    )
+    condition = [Job.id == job.id, Job.state == "processing"]
+    if owner is not None:
+        condition.append(Job.lease_owner == owner)
+    done = session.execute(
+        update(Job)
+        .where(*condition)
+        .values(
+            state="completed",
+            result_id=result.id,
+            finished_at=finished_at,
+            lease_owner=None,
+            lease_expires_at=None,
+        )
+    )
+    if not done.rowcount:
+        session.rollback()
+        return None
+    session.add(result)
+    session.commit()
+    return result
+
+
+def finish_job(
+    *, session: Session, job_id: str, owner: str | None, state: str, error: dict[str, Any]
+) -> None:
+    """Mark a job failed (or aborted) with a problem body, if ``owner`` still holds it."""
+    condition = [Job.id == job_id, Job.state == "processing"]
+    if owner is not None:
+        condition.append(Job.lease_owner == owner)
+    session.execute(
+        update(Job)
+        .where(*condition)
+        .values(state=state, error=error, finished_at=utcnow(), lease_owner=None)
+    )
+    session.commit()
+
+
+def get_result(*, session: Session, tenant: str, result_id: str) -> Result:
+    result = session.get(Result, result_id)
+    if result is None or result.tenant != tenant:
+        raise NotFound(f"no result {result_id!r}", field="id", location="path")
+    return result
+
+
+def list_results(
+    *,
+    session: Session,
+    tenant: str,
+    part_id: str | None,
+    topology_id: str | None,
+    limit: int,
+    offset: int,
+) -> tuple[int, list[Result]]:
+    conditions = [Result.tenant == tenant]
+    if part_id is not None:
+        conditions.append(Result.part_id == part_id)
+    if topology_id is not None:
+        conditions.append(Result.topology_id == topology_id)
+    count = session.scalar(select(func.count()).select_from(Result).where(*conditions)) or 0
+    rows = session.scalars(
+        select(Result)
+        .where(*conditions)
+        .order_by(Result.created_at, Result.id)
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    return count, list(rows)
