@@ -51,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--host", help="interface to bind (LOOM_HOST, default 127.0.0.1)")
     serve.add_argument("--port", type=int, help="port (LOOM_PORT, default 8000)")
     serve.add_argument("--database-url", help="SQLAlchemy URL (LOOM_DATABASE_URL)")
+    serve.add_argument("--data-dir", type=Path, help="embedded database folder (LOOM_DATA_DIR)")
 
     topology = commands.add_parser("topology", help="read and score harness designs")
     sub = topology.add_subparsers(dest="action", required=True)
@@ -109,11 +110,12 @@ def _settings(args: argparse.Namespace) -> Settings:
             ("host", getattr(args, "host", None)),
             ("port", getattr(args, "port", None)),
             ("database_url", getattr(args, "database_url", None)),
+            ("data_dir", getattr(args, "data_dir", None)),
             ("xsd_dir", getattr(args, "xsd_dir", None)),
         )
         if value is not None
     }
-    return settings.model_copy(update=updates) if updates else settings
+    return Settings.model_validate({**settings.model_dump(), **updates}) if updates else settings
 
 
 def _read(args: argparse.Namespace, settings: Settings) -> Any:
@@ -226,7 +228,12 @@ def _serve(args: argparse.Namespace, settings: Settings) -> None:
 
     from service.app import create_app
 
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port)
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        timeout_graceful_shutdown=int(settings.request_timeout_s),
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -236,7 +236,7 @@ def claim_job(*, session: Session, owner: str, lease_s: float, max_attempts: int
             .with_for_update(skip_locked=True)
         ).scalar_one_or_none()
         if job is None:
-            session.rollback()
+            session.commit()  # ends the transaction without expiring loaded objects
             return None
         if job.attempts >= max_attempts:
             job.state = "aborted"

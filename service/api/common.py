@@ -11,7 +11,17 @@ from schemas.problems import ProblemDetail
 from schemas.service import STATE_CODES, JobPublic, ResultPublic
 from service.db import Job, Result
 
-__all__ = ["ERRORS", "UnsupportedMediaType", "job_public", "read_body", "result_public"]
+__all__ = [
+    "ERRORS",
+    "MAX_INT",
+    "UnsupportedMediaType",
+    "job_public",
+    "read_body",
+    "result_public",
+]
+
+#: Largest integer a query parameter may carry (a 32-bit signed column on every backend).
+MAX_INT = 2**31 - 1
 
 
 def _problem(description: str) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from schemas.service import STATE_CODES, JobState, ResultPublic
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service import storage
-from service.api.common import ERRORS, read_body, result_public
+from service.api.common import ERRORS, MAX_INT, read_body, result_public
 from service.db import utcnow
 from service.deps import PoolDep, SessionDep, SettingsDep, TenantDep
 from service.jobs import problem_of
@@ -75,7 +75,7 @@ async def create_match(
     k: Annotated[int, Query(ge=0, le=50, description="alternatives to rank")] = 3,
     view: Literal["auto", "full", "partial"] = "auto",
     max_hidden: Annotated[int, Query(ge=0, le=10)] = 2,
-    version: Annotated[int | None, Query(ge=1)] = None,
+    version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
     prefer: Annotated[str | None, Header()] = None,
 ) -> Any:
     body = await read_body(request, accepted=("application/json",))

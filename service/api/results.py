@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, Response
 from schemas.errors import NotFound
 from schemas.service import ResultPublic, ResultsPublic
 from service import storage
-from service.api.common import ERRORS, result_public
+from service.api.common import ERRORS, MAX_INT, result_public
 from service.deps import SessionDep, TenantDep
 
 __all__ = ["router"]
@@ -24,7 +24,7 @@ def list_results(
     part_id: Annotated[str | None, Query(max_length=200)] = None,
     topology_id: Annotated[str | None, Query(max_length=36)] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_INT)] = 0,
 ) -> ResultsPublic:
     count, rows = storage.list_results(
         session=session,

@@ -17,7 +17,7 @@ from schemas.service import TopologiesPublic, TopologyCreated, TopologyListItem,
 from schemas.topology import HarnessTopology
 from schemas.uniqueness import TopologySummaryReport, UniquenessReport
 from service import storage
-from service.api.common import ERRORS, UnsupportedMediaType
+from service.api.common import ERRORS, MAX_INT, UnsupportedMediaType
 from service.db import TopologyVersion
 from service.deps import SessionDep, SettingsDep, TenantDep
 from service.reports import uniqueness_report
@@ -128,7 +128,7 @@ def list_topologies(
     session: SessionDep,
     tenant: TenantDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_INT)] = 0,
 ) -> TopologiesPublic:
     count, rows = storage.list_topologies(
         session=session, tenant=tenant, limit=limit, offset=offset
@@ -155,7 +155,7 @@ def get_topology(
     topology_id: str,
     session: SessionDep,
     tenant: TenantDep,
-    version: Annotated[int | None, Query(ge=1)] = None,
+    version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
 ) -> TopologyPublic:
     topology, row = storage.get_version(
         session=session, tenant=tenant, topology_id=topology_id, version=version
@@ -232,7 +232,7 @@ def get_uniqueness(
     length_tol: Annotated[float | None, Query(ge=0, description="metres")] = None,
     length_rel_tol: Annotated[float | None, Query(ge=0, description="fraction")] = None,
     diameter_tol: Annotated[float | None, Query(ge=0, description="metres")] = None,
-    version: Annotated[int | None, Query(ge=1)] = None,
+    version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
 ) -> UniquenessReport:
     _, row = storage.get_version(
         session=session, tenant=tenant, topology_id=topology_id, version=version

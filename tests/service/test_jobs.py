@@ -1,0 +1,112 @@
+"""Job claiming under leases, on SQLite and PostgreSQL: once, re-run once, then aborted."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+
+import pytest
+
+from service import storage
+from service.db import make_engine, make_sessionmaker
+from service.migrate import upgrade
+
+
+@pytest.fixture()
+def sessions(database_url: str):
+    engine = make_engine(database_url)
+    upgrade(engine)
+    try:
+        yield make_sessionmaker(engine)
+    finally:
+        engine.dispose()
+
+
+def new_job(sessions) -> str:
+    with sessions() as s:
+        return storage.create_job(
+            session=s,
+            tenant="default",
+            kind="match",
+            request={},
+            topology_id=None,
+            topology_version=None,
+            part_id=None,
+            measurement_id=None,
+        ).id
+
+
+def test_expired_lease_is_rerun_once_then_aborted(sessions) -> None:
+    job_id = new_job(sessions)
+    with sessions() as s:
+        first = storage.claim_job(session=s, owner="a", lease_s=0.2)
+        assert first is not None and first.id == job_id and first.attempts == 1
+        assert storage.claim_job(session=s, owner="b", lease_s=0.2) is None  # still leased
+    time.sleep(0.3)
+    with sessions() as s:
+        second = storage.claim_job(session=s, owner="b", lease_s=0.2)
+        assert second is not None and second.attempts == 2
+        # The first worker comes back too late: its result is refused.
+        assert (
+            storage.store_completed(
+                session=s,
+                job=first,
+                owner="a",
+                content={},
+                started_at=first.started_at,
+                finished_at=first.started_at,
+            )
+            is None
+        )
+    time.sleep(0.3)
+    with sessions() as s:
+        assert storage.claim_job(session=s, owner="c", lease_s=0.2) is None
+        job = storage.get_job(session=s, tenant="default", job_id=job_id)
+        assert job.state == "aborted" and "re-run once" in job.error["detail"]
+
+
+def test_a_renewed_lease_keeps_the_job(sessions) -> None:
+    new_job(sessions)
+    with sessions() as s:
+        job = storage.claim_job(session=s, owner="a", lease_s=0.3)
+    for _ in range(3):
+        time.sleep(0.15)
+        with sessions() as s:
+            assert storage.renew_lease(session=s, job_id=job.id, owner="a", lease_s=0.3)
+    with sessions() as s:
+        assert storage.claim_job(session=s, owner="b", lease_s=0.3) is None
+        done = storage.store_completed(
+            session=s,
+            job=job,
+            owner="a",
+            content={"ok": True},
+            started_at=job.started_at,
+            finished_at=job.started_at,
+        )
+        assert done is not None
+        assert storage.get_job(session=s, tenant="default", job_id=job.id).state == "completed"
+
+
+def test_concurrent_workers_claim_each_job_once(sessions, database_url: str) -> None:
+    if database_url.startswith("sqlite"):
+        pytest.skip("SQLite is the embedded single-process store; claiming races need PostgreSQL")
+    ids = {new_job(sessions) for _ in range(40)}
+    claimed: Counter[str] = Counter()
+    lock = threading.Lock()
+
+    def worker(name: str) -> None:
+        while True:
+            with sessions() as s:
+                job = storage.claim_job(session=s, owner=name, lease_s=60)
+            if job is None:
+                return
+            with lock:
+                claimed[job.id] += 1
+
+    threads = [threading.Thread(target=worker, args=(f"w{i}",)) for i in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert set(claimed) == ids and set(claimed.values()) == {1}
