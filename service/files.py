@@ -25,7 +25,7 @@ def _read_bounded(path: Path, *, settings: Settings, field: str) -> bytes:
     if size > settings.max_upload_bytes:
         raise FileProblem(
             f"{path} is {size} bytes; the limit is {settings.max_upload_bytes} bytes "
-            "(LOOM_MAX_UPLOAD_BYTES)",
+            "(LOOM_MAX_UPLOAD_MB)",
             field=field,
         )
     return path.read_bytes()

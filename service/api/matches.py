@@ -109,7 +109,7 @@ async def create_match(
             job = storage.create_job(**common)
             pool.notify()
             return 202, job
-        return 200, _run_now(common, row.document, settings.request_timeout_s)
+        return _run_now(common, row.document, settings.request_timeout_s)
 
     status, outcome = await run_in_threadpool(work)
     if status == 202:
@@ -127,8 +127,12 @@ async def create_match(
     return result_public(outcome)
 
 
-def _run_now(common: dict[str, Any], document: dict[str, Any], timeout_s: float) -> Any:
-    """Run a small match in the request, as a job this request holds the lease of."""
+def _run_now(common: dict[str, Any], document: dict[str, Any], timeout_s: float) -> tuple[int, Any]:
+    """Run a small match in the request, as a job whose lease this request holds.
+
+    The lease lasts ``LOOM_REQUEST_TIMEOUT_S``: should the work outlast it (or this
+    process die), a worker takes the job over, and the caller gets 202 and the job.
+    """
     session = common["session"]
     owner = f"request:{uuid.uuid4().hex}"
     job = storage.create_job(**common, owner=owner, lease_s=timeout_s)
@@ -148,6 +152,6 @@ def _run_now(common: dict[str, Any], document: dict[str, Any], timeout_s: float)
         started_at=started,
         finished_at=utcnow(),
     )
-    if result is None:  # a worker took it over after the lease ran out: it will answer
-        raise LoomError("the request took longer than its lease; see the job", field="id")
-    return result
+    if result is None:  # the lease ran out and a worker has the job now
+        return 202, job
+    return 200, result
