@@ -12,15 +12,19 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import FastAPI
+from sqlalchemy import func, select
 
 from schemas.topology import HarnessTopology
 from service import migrate
 from service.api import health, jobs, matches, results, topologies
+from service.api import metrics as metrics_api
 from service.db import Job, TopologyVersion, make_engine, make_sessionmaker
 from service.jobs import WorkerPool
 from service.limits import BodyLimit
+from service.observability import Metrics, Observability, configure_logging
 from service.problems import install_problem_handlers
 from service.settings import Settings, get_settings
+from service.tenants import ApiKeys, KeyRing, parse_api_keys
 from service.version import VERSION
 
 __all__ = ["create_app"]
@@ -47,7 +51,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 return row.document
 
         pool = WorkerPool(
-            sessions, workers=settings.workers, lease_s=settings.job_lease_s, documents=documents
+            sessions,
+            workers=settings.workers,
+            lease_s=settings.job_lease_s,
+            documents=documents,
+            observe=lambda kind, seconds: app.state.metrics.match_seconds.observe(seconds),
         )
         app.state.engine, app.state.sessions, app.state.pool = engine, sessions, pool
         pool.start()
@@ -66,7 +74,33 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     install_problem_handlers(app)
     app.include_router(health.router)
+    app.include_router(metrics_api.router)
     for router in (topologies.router, matches.router, jobs.router, results.router):
         app.include_router(router, prefix="/v1")
+    ring = KeyRing(parse_api_keys(settings.api_keys))
+    app.state.metrics = metrics = Metrics(
+        job_states=lambda: _job_states(app), queue=lambda: _queue_length(app)
+    )
+    app.add_middleware(ApiKeys, ring=ring)
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(Observability, metrics=metrics)
+    configure_logging(settings.log_level)
     return app
+
+
+def _job_states(app: FastAPI) -> dict[str, int]:
+    with app.state.sessions() as session:
+        rows = session.execute(select(Job.state, func.count()).group_by(Job.state)).all()
+    return {state: count for state, count in rows}
+
+
+def _queue_length(app: FastAPI) -> int:
+    with app.state.sessions() as session:
+        return (
+            session.scalar(
+                select(func.count())
+                .select_from(Job)
+                .where(Job.state == "processing", Job.lease_owner.is_(None))
+            )
+            or 0
+        )

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 
 from service.jobs import WorkerPool
 from service.settings import Settings
+from service.tenants import DEFAULT_TENANT
 
 __all__ = ["PoolDep", "SessionDep", "SettingsDep", "TenantDep"]
 
@@ -28,8 +29,8 @@ def _pool(request: Request) -> WorkerPool:
 
 
 def _tenant(request: Request) -> str:
-    """The caller's tenant (one tenant until API keys are configured)."""
-    return "default"
+    """The caller's tenant, set by :class:`service.tenants.ApiKeys` (``default`` without keys)."""
+    return getattr(request.state, "tenant", DEFAULT_TENANT)
 
 
 SettingsDep = Annotated[Settings, Depends(_settings)]

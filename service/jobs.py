@@ -13,6 +13,7 @@ import logging
 import os
 import socket
 import threading
+import time
 import uuid
 from collections.abc import Callable
 from typing import Any
@@ -63,11 +64,13 @@ class WorkerPool:
         lease_s: float,
         documents: Callable[[Job], dict[str, Any]],
         poll_s: float = 0.5,
+        observe: Callable[[str, float], None] | None = None,
     ) -> None:
         self.sessions = sessions
         self.lease_s = lease_s
         self.documents = documents
         self.poll_s = poll_s
+        self.observe = observe
         self.owner_prefix = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -114,7 +117,10 @@ class WorkerPool:
         renewer.start()
         try:
             started = utcnow()
+            clock = time.perf_counter()
             content = WORKS[job.kind](self.documents(job), job.request)
+            if self.observe is not None:
+                self.observe(job.kind, time.perf_counter() - clock)
             with self.sessions() as session:
                 storage.store_completed(
                     session=session,

@@ -38,6 +38,12 @@ class Settings(BaseSettings):
     job_lease_s: float = Field(
         default=30, gt=0, description="A worker's claim on a job; renewed while it runs"
     )
+    api_keys: str | None = Field(
+        default=None,
+        description="tenant:key,tenant:key or @/path/to/file; unset: no keys, one tenant",
+        repr=False,
+    )
+    log_level: str = Field(default="INFO", description="Level of Loom's JSON logs")
     data: Path = Field(
         default=Path("../shared/data"), description="Public data sets (tests, benchmarks)"
     )

@@ -79,6 +79,7 @@ async def create_match(
     prefer: Annotated[str | None, Header()] = None,
 ) -> Any:
     body = await read_body(request, accepted=("application/json",))
+    metrics = request.app.state.metrics
 
     def work() -> tuple[int, Any]:
         data = decode_json(body, error=MalformedGraph)
@@ -109,7 +110,7 @@ async def create_match(
             job = storage.create_job(**common)
             pool.notify()
             return 202, job
-        return _run_now(common, row.document, settings.request_timeout_s)
+        return _run_now(common, row.document, settings.request_timeout_s, metrics)
 
     status, outcome = await run_in_threadpool(work)
     if status == 202:
@@ -127,7 +128,9 @@ async def create_match(
     return result_public(outcome)
 
 
-def _run_now(common: dict[str, Any], document: dict[str, Any], timeout_s: float) -> tuple[int, Any]:
+def _run_now(
+    common: dict[str, Any], document: dict[str, Any], timeout_s: float, metrics: Any
+) -> tuple[int, Any]:
     """Run a small match in the request, as a job whose lease this request holds.
 
     The lease lasts ``LOOM_REQUEST_TIMEOUT_S``: should the work outlast it (or this
@@ -138,7 +141,8 @@ def _run_now(common: dict[str, Any], document: dict[str, Any], timeout_s: float)
     job = storage.create_job(**common, owner=owner, lease_s=timeout_s)
     started = utcnow()
     try:
-        content = run_match(document, job.request)
+        with metrics.match_seconds.time():
+            content = run_match(document, job.request)
     except LoomError as exc:
         storage.finish_job(
             session=session, job_id=job.id, owner=owner, state="failed", error=problem_of(exc)
