@@ -99,6 +99,8 @@ class ResultPublic(BaseModel):
     topology_version: int | None
     part_id: str | None
     measurement_id: str | None
+    station_id: str | None = None
+    station_version: int | None = None
     started_at: datetime
     finished_at: datetime
     processing_ms: float

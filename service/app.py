@@ -16,7 +16,7 @@ from sqlalchemy import func, select
 
 from schemas.topology import HarnessTopology
 from service import migrate
-from service.api import health, jobs, matches, results, topologies
+from service.api import health, jobs, matches, results, stations, topologies
 from service.api import metrics as metrics_api
 from service.db import Job, TopologyVersion, make_engine, make_sessionmaker
 from service.jobs import WorkerPool
@@ -75,7 +75,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_problem_handlers(app)
     app.include_router(health.router)
     app.include_router(metrics_api.router)
-    for router in (topologies.router, matches.router, jobs.router, results.router):
+    for router in (
+        topologies.router,
+        matches.router,
+        stations.router,
+        jobs.router,
+        results.router,
+    ):
         app.include_router(router, prefix="/v1")
     ring = KeyRing(parse_api_keys(settings.api_keys))
     app.state.metrics = metrics = Metrics(

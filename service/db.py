@@ -30,6 +30,8 @@ __all__ = [
     "Base",
     "Job",
     "Result",
+    "Station",
+    "StationVersion",
     "Topology",
     "TopologyVersion",
     "make_engine",
@@ -92,6 +94,34 @@ class TopologyVersion(Base):
     __table_args__ = (ForeignKeyConstraint(["topology_id"], ["topologies.id"]),)
 
 
+class Station(Base):
+    """A fixed camera station; its calibration and background live in versions."""
+
+    __tablename__ = "stations"
+
+    id: Mapped[str] = mapped_column(String(36), primary_key=True)
+    tenant: Mapped[str] = mapped_column(String(100), default="default", index=True)
+    name: Mapped[str] = mapped_column(String(500))
+    latest_version: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    deleted_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+
+
+class StationVersion(Base):
+    """One immutable version of a station."""
+
+    __tablename__ = "station_versions"
+
+    station_id: Mapped[str] = mapped_column(String(36), primary_key=True)
+    version: Mapped[int] = mapped_column(Integer, primary_key=True)
+    calibration: Mapped[dict[str, Any]] = mapped_column(JSON)
+    mask_source: Mapped[str] = mapped_column(String(20))
+    background_png: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    __table_args__ = (ForeignKeyConstraint(["station_id"], ["stations.id"]),)
+
+
 class Job(Base):
     """A unit of requested work; claimed by one worker at a time under a lease."""
 
@@ -105,6 +135,8 @@ class Job(Base):
     topology_version: Mapped[int | None] = mapped_column(Integer, nullable=True)
     part_id: Mapped[str | None] = mapped_column(String(200), nullable=True)
     measurement_id: Mapped[str | None] = mapped_column(String(200), nullable=True)
+    station_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
+    station_version: Mapped[int | None] = mapped_column(Integer, nullable=True)
     request: Mapped[dict[str, Any]] = mapped_column(JSON)
     result_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
     error: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
@@ -132,6 +164,8 @@ class Result(Base):
     topology_version: Mapped[int | None] = mapped_column(Integer, nullable=True)
     part_id: Mapped[str | None] = mapped_column(String(200), nullable=True, index=True)
     measurement_id: Mapped[str | None] = mapped_column(String(200), nullable=True)
+    station_id: Mapped[str | None] = mapped_column(String(36), nullable=True)
+    station_version: Mapped[int | None] = mapped_column(Integer, nullable=True)
     content: Mapped[dict[str, Any]] = mapped_column(JSON)
     overlay_png: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
     started_at: Mapped[datetime] = mapped_column(UTCDateTime())

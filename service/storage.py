@@ -14,21 +14,26 @@ from sqlalchemy import func, or_, select, update
 from sqlalchemy.orm import Session
 
 from schemas.errors import Conflict, NotFound
-from service.db import Job, Result, Topology, TopologyVersion, utcnow
+from service.db import Job, Result, Station, StationVersion, Topology, TopologyVersion, utcnow
 
 __all__ = [
     "claim_job",
     "create_job",
+    "create_station",
     "create_topology",
+    "delete_station",
     "delete_topology",
     "finish_job",
     "get_job",
     "get_result",
+    "get_station_version",
     "get_topology",
     "get_version",
     "list_results",
+    "list_stations",
     "list_topologies",
     "new_id",
+    "new_station_version",
     "new_version",
     "renew_lease",
     "store_completed",
@@ -69,11 +74,23 @@ def create_topology(
     return version
 
 
+def _visible(
+    session: Session, model: type[Any], tenant: str, key: str, what: str, *, lock: bool = False
+) -> Any:
+    """A tenant's live (not deleted) row, or 404 — never 403, so ids leak nothing."""
+    if lock:
+        row = session.execute(
+            select(model).where(model.id == key).with_for_update()
+        ).scalar_one_or_none()
+    else:
+        row = session.get(model, key)
+    if row is None or row.tenant != tenant or row.deleted_at is not None:
+        raise NotFound(f"no {what} {key!r}", field="id", location="path")
+    return row
+
+
 def get_topology(*, session: Session, tenant: str, topology_id: str) -> Topology:
-    topology = session.get(Topology, topology_id)
-    if topology is None or topology.tenant != tenant or topology.deleted_at is not None:
-        raise NotFound(f"no design {topology_id!r}", field="id", location="path")
-    return topology
+    return _visible(session, Topology, tenant, topology_id, "design")
 
 
 def get_version(
@@ -103,11 +120,7 @@ def new_version(
     summary: dict[str, Any],
 ) -> TopologyVersion:
     """Add an immutable version (row-locked on PostgreSQL so versions never collide)."""
-    topology = session.execute(
-        select(Topology).where(Topology.id == topology_id).with_for_update()
-    ).scalar_one_or_none()
-    if topology is None or topology.tenant != tenant or topology.deleted_at is not None:
-        raise NotFound(f"no design {topology_id!r}", field="id", location="path")
+    topology = _visible(session, Topology, tenant, topology_id, "design", lock=True)
     topology.latest_version += 1
     topology.name = name
     row = TopologyVersion(
@@ -184,6 +197,8 @@ def create_job(
     measurement_id: str | None,
     owner: str | None = None,
     lease_s: float = 0.0,
+    station_id: str | None = None,
+    station_version: int | None = None,
 ) -> Job:
     """Commit a new job; with ``owner`` it is created already claimed (a synchronous
     request runs it itself, and a worker takes over only if that lease runs out)."""
@@ -198,6 +213,8 @@ def create_job(
         topology_version=topology_version,
         part_id=part_id,
         measurement_id=measurement_id,
+        station_id=station_id,
+        station_version=station_version,
         attempts=0 if owner is None else 1,
         lease_owner=owner,
         lease_expires_at=None if owner is None else now + timedelta(seconds=lease_s),
@@ -295,6 +312,8 @@ def store_completed(
         topology_version=job.topology_version,
         part_id=job.part_id,
         measurement_id=job.measurement_id,
+        station_id=job.station_id,
+        station_version=job.station_version,
         content=content,
         overlay_png=overlay_png,
         started_at=started_at,
@@ -367,3 +386,112 @@ def list_results(
         .offset(offset)
     ).all()
     return count, list(rows)
+
+
+# --------------------------------------------------------------------------- #
+# Stations
+
+
+def create_station(
+    *,
+    session: Session,
+    tenant: str,
+    name: str,
+    calibration: dict[str, Any],
+    mask_source: str,
+    background_png: bytes | None,
+) -> tuple[Station, StationVersion]:
+    station = Station(id=new_id(), tenant=tenant, name=name, latest_version=1)
+    version = StationVersion(
+        station_id=station.id,
+        version=1,
+        calibration=calibration,
+        mask_source=mask_source,
+        background_png=background_png,
+    )
+    session.add(station)
+    session.flush()
+    session.add(version)
+    session.commit()
+    return station, version
+
+
+def get_station_version(
+    *, session: Session, tenant: str, station_id: str, version: int | None = None
+) -> tuple[Station, StationVersion]:
+    station = _visible(session, Station, tenant, station_id, "station")
+    number = station.latest_version if version is None else version
+    row = session.get(StationVersion, (station_id, number))
+    if row is None:
+        raise NotFound(
+            f"station {station_id!r} has no version {number} (latest: {station.latest_version})",
+            field="version",
+            location="query",
+        )
+    return station, row
+
+
+def new_station_version(
+    *,
+    session: Session,
+    tenant: str,
+    station_id: str,
+    name: str,
+    calibration: dict[str, Any],
+    mask_source: str,
+    background_png: bytes | None,
+) -> tuple[Station, StationVersion]:
+    station = _visible(session, Station, tenant, station_id, "station", lock=True)
+    station.latest_version += 1
+    station.name = name
+    row = StationVersion(
+        station_id=station_id,
+        version=station.latest_version,
+        calibration=calibration,
+        mask_source=mask_source,
+        background_png=background_png,
+    )
+    session.add(row)
+    session.commit()
+    return station, row
+
+
+def list_stations(
+    *, session: Session, tenant: str, limit: int, offset: int
+) -> tuple[int, list[tuple[Station, StationVersion]]]:
+    visible = (Station.tenant == tenant) & Station.deleted_at.is_(None)
+    count = session.scalar(select(func.count()).select_from(Station).where(visible)) or 0
+    rows = session.execute(
+        select(Station, StationVersion)
+        .join(
+            StationVersion,
+            (StationVersion.station_id == Station.id)
+            & (StationVersion.version == Station.latest_version),
+        )
+        .where(visible)
+        .order_by(Station.created_at, Station.id)
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    return count, [(st, v) for st, v in rows]
+
+
+def delete_station(*, session: Session, tenant: str, station_id: str, force: bool) -> None:
+    """Delete a station; one that results refer to is only hidden, and only with ``force``."""
+    station = _visible(session, Station, tenant, station_id, "station")
+    used = session.scalar(
+        select(func.count()).select_from(Result).where(Result.station_id == station_id)
+    )
+    if used and not force:
+        raise Conflict(
+            f"station {station_id!r} is used by {used} result(s); delete with force=true "
+            "to hide it (it is kept for those results)",
+            field="id",
+            location="path",
+        )
+    if used:
+        station.deleted_at = utcnow()
+    else:
+        session.query(StationVersion).filter(StationVersion.station_id == station_id).delete()
+        session.delete(station)
+    session.commit()

@@ -93,6 +93,8 @@ def result_public(result: Result) -> ResultPublic:
         topology_version=result.topology_version,
         part_id=result.part_id,
         measurement_id=result.measurement_id,
+        station_id=result.station_id,
+        station_version=result.station_version,
         started_at=result.started_at,
         finished_at=result.finished_at,
         processing_ms=(result.finished_at - result.started_at).total_seconds() * 1e3,

@@ -76,6 +76,9 @@ async def create_match(
     view: Literal["auto", "full", "partial"] = "auto",
     max_hidden: Annotated[int, Query(ge=0, le=10)] = 2,
     version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
+    station_id: Annotated[
+        str | None, Query(max_length=36, description="the camera station (recorded)")
+    ] = None,
     prefer: Annotated[str | None, Header()] = None,
 ) -> Any:
     body = await read_body(request, accepted=("application/json",))
@@ -89,6 +92,12 @@ async def create_match(
             session=session, tenant=tenant, topology_id=topology_id, version=version
         )
         build_topology(HarnessTopology.model_validate(row.document))  # a cycle: 422 now
+        station_version = None
+        if station_id is not None:
+            _, station_row = storage.get_station_version(
+                session=session, tenant=tenant, station_id=station_id
+            )
+            station_version = station_row.version
         job_request = {
             "graph": spec.model_dump(by_alias=True, exclude_none=True),
             "k": k,
@@ -104,6 +113,8 @@ async def create_match(
             "topology_version": row.version,
             "part_id": part_id,
             "measurement_id": measurement_id,
+            "station_id": station_id,
+            "station_version": station_version,
         }
         size = match_size(row.document, job_request["graph"])
         if _wants_async(prefer) or size > settings.async_threshold:
