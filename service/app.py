@@ -7,6 +7,7 @@ their own).
 
 from __future__ import annotations
 
+import gc
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -19,6 +20,7 @@ from service import migrate
 from service.api import health, jobs, matches, results, stations, topologies
 from service.api import metrics as metrics_api
 from service.db import Job, TopologyVersion, make_engine, make_sessionmaker
+from service.design_cache import VersionCache
 from service.jobs import WorkerPool
 from service.limits import BodyLimit
 from service.observability import Metrics, Observability, configure_logging
@@ -59,6 +61,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         app.state.engine, app.state.sessions, app.state.pool = engine, sessions, pool
         pool.start()
+        # Everything loaded so far lives as long as the process: keep it out of the
+        # cyclic collector, whose full passes over it would pause every request.
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:
@@ -72,6 +78,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.settings = settings
+    app.state.cache = VersionCache()
     install_problem_handlers(app)
     app.include_router(health.router)
     app.include_router(metrics_api.router)

@@ -233,6 +233,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> None:
         host=settings.host,
         port=settings.port,
         timeout_graceful_shutdown=int(settings.request_timeout_s),
+        access_log=False,  # Loom writes its own JSON access log, with request ids
     )
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -19,7 +19,9 @@ def _settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def _session(request: Request) -> Iterator[Session]:
+async def _session(request: Request) -> AsyncIterator[Session]:
+    """A session per request. Made on the event loop (no I/O until first use), so a
+    request does not pay two thread hops for it; endpoints use it from one thread."""
     with request.app.state.sessions() as session:
         yield session
 

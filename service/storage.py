@@ -96,12 +96,22 @@ def get_topology(*, session: Session, tenant: str, topology_id: str) -> Topology
 def get_version(
     *, session: Session, tenant: str, topology_id: str, version: int | None = None
 ) -> tuple[Topology, TopologyVersion]:
-    topology = get_topology(session=session, tenant=tenant, topology_id=topology_id)
-    number = topology.latest_version if version is None else version
-    row = session.get(TopologyVersion, (topology_id, number))
+    """A version (the latest by default) of a design the tenant may see; one query."""
+    number = Topology.latest_version if version is None else version
+    found = session.execute(
+        select(Topology, TopologyVersion)
+        .outerjoin(
+            TopologyVersion,
+            (TopologyVersion.topology_id == Topology.id) & (TopologyVersion.version == number),
+        )
+        .where(Topology.id == topology_id)
+    ).first()
+    if found is None or found[0].tenant != tenant or found[0].deleted_at is not None:
+        raise NotFound(f"no design {topology_id!r}", field="id", location="path")
+    topology, row = found
     if row is None:
         raise NotFound(
-            f"design {topology_id!r} has no version {number} (latest: {topology.latest_version})",
+            f"design {topology_id!r} has no version {version} (latest: {topology.latest_version})",
             field="version",
             location="query",
         )

@@ -225,8 +225,9 @@ def _tolerance(value: float | None, name: str) -> float | None:
     response_model_exclude_none=True,
     summary="ζ, automorphisms and orbits; with a tolerance, zeta_feature and ambiguous",
 )
-def get_uniqueness(
+async def get_uniqueness(
     topology_id: str,
+    request: Request,
     session: SessionDep,
     tenant: TenantDep,
     length_tol: Annotated[float | None, Query(ge=0, description="metres")] = None,
@@ -234,6 +235,8 @@ def get_uniqueness(
     diameter_tol: Annotated[float | None, Query(ge=0, description="metres")] = None,
     version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
 ) -> UniquenessReport:
+    # One indexed lookup, run on the loop: cheaper than a thread hop. The work of a
+    # cache miss (parsing, computing) goes to a worker thread.
     _, row = storage.get_version(
         session=session, tenant=tenant, topology_id=topology_id, version=version
     )
@@ -242,7 +245,19 @@ def get_uniqueness(
         length_rel=_tolerance(length_rel_tol, "length_rel_tol"),
         diameter=_tolerance(diameter_tol, "diameter_tol"),
     )
-    spec = HarnessTopology.model_validate(row.document)
-    build_topology(spec)  # a cycle is refused here, naming the design
-    imported = ImportResult(spec, tuple(row.warnings), row.source_format, None)
-    return uniqueness_report(imported, tolerances=tolerances)
+
+    def compute() -> UniquenessReport:
+        spec = HarnessTopology.model_validate(row.document)
+        build_topology(spec)  # a cycle is refused here, naming the design
+        imported = ImportResult(spec, tuple(row.warnings), row.source_format, None)
+        return uniqueness_report(imported, tolerances=tolerances)
+
+    key = ("uniqueness", row.topology_id, row.version, tolerances)
+    cache = request.app.state.cache
+    hit = cache.peek(key)
+    if hit is None:
+        row.document  # noqa: B018 -- load the deferred document now, on this connection
+    session.close()  # never hold a pooled connection across an await
+    if hit is not None:
+        return hit
+    return await run_in_threadpool(cache.get, key, compute)
