@@ -21,15 +21,13 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.timing import median_ms  # noqa: E402
 from graphs.enumerate import count_solutions, iter_solutions  # noqa: E402
 from graphs.examples import observe, paper_harness, random_tree_edges  # noqa: E402
 from graphs.formats import read_topology  # noqa: E402
@@ -39,15 +37,6 @@ from schemas.topology import HarnessTopology  # noqa: E402
 
 NOISE = (0.0, 0.05, 0.10, 0.20)
 ENUMERATION_LIMIT = 100_000
-
-
-def _median_ms(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
 
 
 def _random(n: int, rng: random.Random) -> Topology:
@@ -95,11 +84,11 @@ def _row(label: str, topo: Topology, trials: int, rng: random.Random) -> str:
     if n > 200:
         trials = max(3, trials // (10 if n <= 1_000 else 25))
     graph = observe(topo, rng=rng, noise=0.05).graph
-    best_ms = _median_ms(lambda: match(topo, graph, k=0), repeat)
-    k3_ms = _median_ms(lambda: match(topo, graph, k=3), repeat)
+    best_ms = median_ms(lambda: match(topo, graph, k=0), repeat)
+    k3_ms = median_ms(lambda: match(topo, graph, k=3), repeat)
     count = count_solutions(topo, graph)
     if count <= ENUMERATION_LIMIT:
-        enum = f"{_median_ms(lambda: sum(1 for _ in iter_solutions(topo, graph)), 1):9.1f}"
+        enum = f"{median_ms(lambda: sum(1 for _ in iter_solutions(topo, graph)), 1):9.1f}"
     else:
         enum = f"{'> limit':>9}"
     shown = str(count) if count < 10**9 else f"1e{len(str(count)) - 1}"

@@ -12,15 +12,13 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.timing import median_ms  # noqa: E402
 from graphs.examples import paper_harness, random_tree_edges  # noqa: E402
 from graphs.formats import read_topology  # noqa: E402
 from graphs.topology import build_topology  # noqa: E402
@@ -28,15 +26,6 @@ from graphs.uniqueness import Tolerances, format_count, uniqueness  # noqa: E402
 from schemas.topology import HarnessTopology  # noqa: E402
 
 TOL = Tolerances(length_abs=0.01)
-
-
-def _median_ms(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
 
 
 def _random_design(edges: list[tuple[str, str]], lengths: list[float]) -> HarnessTopology:
@@ -82,10 +71,10 @@ def main() -> None:
     print("-" * len(header))
     for label, spec, anchor in _cases(data):
         repeat = max(1, args.repeat if len(spec.segments) <= 10_000 else args.repeat // 2)
-        build_ms = _median_ms(lambda spec=spec: build_topology(spec), repeat)
+        build_ms = median_ms(lambda spec=spec: build_topology(spec), repeat)
         topo = build_topology(spec)
-        zeta_ms = _median_ms(lambda topo=topo: uniqueness(topo), repeat)
-        feat_ms = _median_ms(lambda topo=topo: uniqueness(topo, tolerances=TOL), repeat)
+        zeta_ms = median_ms(lambda topo=topo: uniqueness(topo), repeat)
+        feat_ms = median_ms(lambda topo=topo: uniqueness(topo, tolerances=TOL), repeat)
         u = uniqueness(topo, tolerances=TOL)
         print(
             f"{label:<48} {len(spec.segments):>7} {build_ms:>9.2f} {zeta_ms:>9.2f} "

@@ -48,6 +48,7 @@ from scipy.optimize import linear_sum_assignment
 from graphs.cost import Block, CostWeights, align_chain, fit_scale
 from graphs.observed import ObservedEdge, ObservedGraph
 from graphs.recursion import ensure_recursion_limit
+from graphs.structure import tree_centre
 from graphs.topology import Segment, Topology
 from graphs.uniqueness import count_automorphisms
 from schemas.errors import Unmatchable
@@ -755,20 +756,8 @@ def _k_best(problem: _Problem, best: _Solution, scale: float, k: int) -> Iterato
 
 
 def _centre_of(obs: _ObservedView) -> list[str]:
-    """Centre node(s) of the collapsed observed tree, by peeling leaves."""
-    degree = {n: len(obs.chains[n]) for n in obs.visible}
-    remaining = len(degree)
-    layer = sorted(n for n, d in degree.items() if d <= 1)
-    while remaining > 2:
-        remaining -= len(layer)
-        nxt = []
-        for leaf in layer:
-            for _, far in obs.chains[leaf]:
-                degree[far] -= 1
-                if degree[far] == 1:
-                    nxt.append(far)
-        layer = sorted(nxt)
-    return layer
+    """Centre node(s) of the collapsed observed tree."""
+    return tree_centre({n: [far for _, far in obs.chains[n]] for n in obs.visible})
 
 
 class _JointClasses:
@@ -783,7 +772,7 @@ class _JointClasses:
         self.intern: dict[tuple[int, ...], int] = {}
         self.observed = self._classes(root, lambda n: [far for _, far in observed.chains[n]])
         design_chains = _design_chains(design)
-        centres = _centre_of_adjacency({n: [f for _, f in design_chains[n]] for n in design_chains})
+        centres = tree_centre({n: [f for _, f in design_chains[n]] for n in design_chains})
         observed_centres = _centre_of(observed)
         self.design_roots = centres if len(centres) == len(observed_centres) else []
         self.design: dict[str, dict[str, int]] = {
@@ -838,19 +827,3 @@ def _design_chains(design: _DesignView) -> dict[str, list[tuple[list[Segment], s
             chains.append(([s for s, _ in path[0]], path[1]))
         out[start] = chains
     return out
-
-
-def _centre_of_adjacency(adjacency: Mapping[str, list[str]]) -> list[str]:
-    degree = {n: len(a) for n, a in adjacency.items()}
-    remaining = len(degree)
-    layer = sorted(n for n, d in degree.items() if d <= 1)
-    while remaining > 2:
-        remaining -= len(layer)
-        nxt = []
-        for leaf in layer:
-            for far in adjacency[leaf]:
-                degree[far] -= 1
-                if degree[far] == 1:
-                    nxt.append(far)
-        layer = sorted(nxt)
-    return layer

@@ -8,11 +8,18 @@ Each failure names the offending element, as ``segments[3].to``.
 from __future__ import annotations
 
 from collections import Counter, defaultdict, deque
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 from schemas.errors import LoomError
 
-__all__ = ["Edge", "check_structure", "count_cycles", "degrees", "raise_problems"]
+__all__ = [
+    "Edge",
+    "check_structure",
+    "count_cycles",
+    "degrees",
+    "raise_problems",
+    "tree_centre",
+]
 
 #: ``(segment id, from node, to node)``
 Edge = tuple[str, str, str]
@@ -124,3 +131,25 @@ def check_structure(
             ],
             error,
         )
+
+
+def tree_centre(neighbours: Mapping[str, Iterable[str]]) -> list[str]:
+    """The one or two centre nodes of a tree, by peeling leaves layer by layer.
+
+    ``neighbours`` maps every node to its neighbours; ties are broken by sorting,
+    so the result does not depend on the order of the input.
+    """
+    adjacency = {n: list(a) for n, a in neighbours.items()}
+    degree = {n: len(a) for n, a in adjacency.items()}
+    remaining = len(degree)
+    layer = sorted(n for n, d in degree.items() if d <= 1)
+    while remaining > 2:
+        remaining -= len(layer)
+        nxt = []
+        for leaf in layer:
+            for other in adjacency[leaf]:
+                degree[other] -= 1
+                if degree[other] == 1:
+                    nxt.append(other)
+        layer = sorted(nxt)
+    return layer

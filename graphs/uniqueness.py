@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from decimal import Decimal
 
 from graphs.recursion import ensure_recursion_limit
+from graphs.structure import tree_centre
 from graphs.topology import Segment, Topology
 
 __all__ = [
@@ -235,7 +236,7 @@ class _CollapsedTree:
             u, v = chain.ends
             adjacency[u].append((i, v))
             adjacency[v].append((i, u))
-        centre = _centre(adjacency)
+        centre = tree_centre({n: [o for _, o in a] for n, a in adjacency.items()})
         central_chain = None
         if len(centre) == 2:
             a, b = centre
@@ -343,23 +344,6 @@ def _collapse(topology: Topology) -> list[_Chain]:
                 seg = b if a is seg else a
             chains.append(_Chain(segments, (start, node)))
     return chains
-
-
-def _centre(adjacency: dict[str, list[tuple[int, str]]]) -> list[str]:
-    """The one or two centre nodes, by peeling leaves layer by layer."""
-    degree = {n: len(a) for n, a in adjacency.items()}
-    remaining = len(degree)
-    layer = sorted(n for n, d in degree.items() if d <= 1)
-    while remaining > 2:
-        remaining -= len(layer)
-        nxt = []
-        for leaf in layer:
-            for _, other in adjacency[leaf]:
-                degree[other] -= 1
-                if degree[other] == 1:
-                    nxt.append(other)
-        layer = sorted(nxt)
-    return layer
 
 
 def _positionwise(chains: list[list[Segment]]) -> list[list[str]]:

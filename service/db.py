@@ -194,7 +194,9 @@ def make_engine(url: str) -> Engine:
             cursor.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=20, max_overflow=20)
+    # No pre-ping: it would double the round trips of every request; a dropped
+    # connection fails one request, and the pool then replaces it.
+    return create_engine(url, pool_size=20, max_overflow=20, pool_recycle=1800)
 
 
 def make_sessionmaker(engine: Engine) -> sessionmaker:

@@ -36,6 +36,7 @@ __all__ = [
     "new_station_version",
     "new_version",
     "renew_lease",
+    "resolve_version",
     "store_completed",
 ]
 
@@ -116,6 +117,36 @@ def get_version(
             location="query",
         )
     return topology, row
+
+
+def resolve_version(
+    *, session: Session, tenant: str, topology_id: str, version: int | None = None
+) -> int:
+    """Which version a request means, checking the tenant may see it: one light query.
+
+    For hot paths that cache per (id, version) and need the row only on a miss.
+    """
+    number = Topology.latest_version if version is None else version
+    found = session.execute(
+        select(
+            Topology.tenant, Topology.deleted_at, Topology.latest_version, TopologyVersion.version
+        )
+        .select_from(Topology)
+        .outerjoin(
+            TopologyVersion,
+            (TopologyVersion.topology_id == Topology.id) & (TopologyVersion.version == number),
+        )
+        .where(Topology.id == topology_id)
+    ).first()
+    if found is None or found.tenant != tenant or found.deleted_at is not None:
+        raise NotFound(f"no design {topology_id!r}", field="id", location="path")
+    if found.version is None:
+        raise NotFound(
+            f"design {topology_id!r} has no version {version} (latest: {found.latest_version})",
+            field="version",
+            location="query",
+        )
+    return int(found.version)
 
 
 def new_version(

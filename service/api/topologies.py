@@ -223,6 +223,8 @@ def _tolerance(value: float | None, name: str) -> float | None:
     "/{topology_id}/uniqueness",
     response_model=UniquenessReport,
     response_model_exclude_none=True,
+    response_class=Response,
+    responses={200: {"content": {"application/json": {}}, "model": UniquenessReport}},
     summary="ζ, automorphisms and orbits; with a tolerance, zeta_feature and ambiguous",
 )
 async def get_uniqueness(
@@ -234,30 +236,34 @@ async def get_uniqueness(
     length_rel_tol: Annotated[float | None, Query(ge=0, description="fraction")] = None,
     diameter_tol: Annotated[float | None, Query(ge=0, description="metres")] = None,
     version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
-) -> UniquenessReport:
-    # One indexed lookup, run on the loop: cheaper than a thread hop. The work of a
-    # cache miss (parsing, computing) goes to a worker thread.
-    _, row = storage.get_version(
+) -> Response:
+    # One light indexed lookup, run on the loop: cheaper than a thread hop. The
+    # report of an immutable version is cached as its JSON; the work of a miss
+    # (reading the document, parsing, computing) goes to a worker thread.
+    number = storage.resolve_version(
         session=session, tenant=tenant, topology_id=topology_id, version=version
     )
+    session.close()  # never hold a pooled connection across an await
     tolerances = Tolerances(
         length_abs=_tolerance(length_tol, "length_tol"),
         length_rel=_tolerance(length_rel_tol, "length_rel_tol"),
         diameter=_tolerance(diameter_tol, "diameter_tol"),
     )
-
-    def compute() -> UniquenessReport:
-        spec = HarnessTopology.model_validate(row.document)
-        build_topology(spec)  # a cycle is refused here, naming the design
-        imported = ImportResult(spec, tuple(row.warnings), row.source_format, None)
-        return uniqueness_report(imported, tolerances=tolerances)
-
-    key = ("uniqueness", row.topology_id, row.version, tolerances)
+    key = ("uniqueness", topology_id, number, tolerances)
     cache = request.app.state.cache
-    hit = cache.peek(key)
-    if hit is None:
-        row.document  # noqa: B018 -- load the deferred document now, on this connection
-    session.close()  # never hold a pooled connection across an await
-    if hit is not None:
-        return hit
-    return await run_in_threadpool(cache.get, key, compute)
+    body = cache.peek(key)
+    if body is None:
+
+        def compute() -> bytes:
+            with request.app.state.sessions() as fresh:
+                _, row = storage.get_version(
+                    session=fresh, tenant=tenant, topology_id=topology_id, version=number
+                )
+                spec = HarnessTopology.model_validate(row.document)
+                build_topology(spec)  # a cycle is refused here, naming the design
+                imported = ImportResult(spec, tuple(row.warnings), row.source_format, None)
+            report = uniqueness_report(imported, tolerances=tolerances)
+            return report.model_dump_json(exclude_none=True).encode()
+
+        body = await run_in_threadpool(cache.get, key, compute)
+    return Response(body, media_type="application/json")

@@ -7,63 +7,16 @@ is run again, once, to completion; the design and the result are there.
 
 from __future__ import annotations
 
-import json
 import os
 import random
 import signal
-import socket
-import subprocess
-import sys
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 from graphs.examples import observe, random_tree_edges
 from graphs.topology import build_topology
 from tests.factories import design
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _call(base: str, method: str, path: str, body: dict | None = None, headers=None):
-    data = None if body is None else json.dumps(body).encode()
-    request = urllib.request.Request(
-        base + path,
-        data=data,
-        method=method,
-        headers={"content-type": "application/json", **(headers or {})},
-    )
-    try:
-        with urllib.request.urlopen(request, timeout=60) as response:
-            return response.status, json.loads(response.read() or b"null")
-    except urllib.error.HTTPError as err:
-        return err.code, json.loads(err.read() or b"null")
-
-
-def _serve(env: dict[str, str], port: int, log: Path) -> subprocess.Popen:
-    process = subprocess.Popen(
-        [sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
-        env=env,
-        stdout=log.open("ab"),
-        stderr=subprocess.STDOUT,
-    )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if _call(f"http://127.0.0.1:{port}", "GET", "/readyz")[0] == 200:
-                return process
-        except OSError:
-            pass
-        if process.poll() is not None:
-            raise AssertionError(f"server exited: {log.read_text()[-2000:]}")
-        time.sleep(0.1)
-    process.kill()
-    raise AssertionError("server did not become ready")
+from tests.service.live import call, free_port, serve
 
 
 def _slow_match() -> tuple[dict, dict]:
@@ -88,16 +41,16 @@ def test_sigkill_mid_job_loses_nothing(database_url: str, tmp_path: Path) -> Non
         "LOOM_JOB_LEASE_S": "1.5",
         "LOOM_MAX_UPLOAD_MB": "64",
     }
-    port = _port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
     log = tmp_path / "server.log"
     document, graph = _slow_match()
-    server = _serve(env, port, log)
+    server = serve(env, port, log)
     try:
-        status, created = _call(base, "POST", "/v1/topologies", document)
+        status, created = call(base, "POST", "/v1/topologies", document)
         assert status == 201, created
         tid = created["id"]
-        status, accepted = _call(
+        status, accepted = call(
             base,
             "POST",
             f"/v1/topologies/{tid}/matches?k=30&part_id=crash",
@@ -107,30 +60,30 @@ def test_sigkill_mid_job_loses_nothing(database_url: str, tmp_path: Path) -> Non
         assert status == 202, accepted
         job_id = accepted["job_id"]
         deadline = time.monotonic() + 30
-        while _call(base, "GET", f"/v1/jobs/{job_id}")[1]["started_at"] is None:
+        while call(base, "GET", f"/v1/jobs/{job_id}")[1]["started_at"] is None:
             assert time.monotonic() < deadline, "the job never started"
             time.sleep(0.02)
         time.sleep(0.3)
-        assert _call(base, "GET", f"/v1/jobs/{job_id}")[1]["state"] == "processing"
+        assert call(base, "GET", f"/v1/jobs/{job_id}")[1]["state"] == "processing"
     finally:
         server.send_signal(signal.SIGKILL)
         server.wait(30)
 
-    server = _serve(env, port, log)
+    server = serve(env, port, log)
     try:
         deadline = time.monotonic() + 120
         while True:
-            job = _call(base, "GET", f"/v1/jobs/{job_id}")[1]
+            job = call(base, "GET", f"/v1/jobs/{job_id}")[1]
             if job["state"] != "processing":
                 break
             assert time.monotonic() < deadline, "the job was not run again"
             time.sleep(0.2)
         assert job["state"] == "completed", job
         assert job["attempts"] == 2
-        status, result = _call(base, "GET", f"/v1/results/{job['result_id']}")
+        status, result = call(base, "GET", f"/v1/results/{job['result_id']}")
         assert status == 200 and result["part_id"] == "crash"
         assert len(result["content"]["alternatives"]) == 30
-        assert _call(base, "GET", f"/v1/topologies/{tid}")[0] == 200
+        assert call(base, "GET", f"/v1/topologies/{tid}")[0] == 200
     finally:
         server.send_signal(signal.SIGTERM)
         server.wait(30)

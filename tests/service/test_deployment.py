@@ -6,13 +6,9 @@ replica test runs two real ``loom serve`` processes against one PostgreSQL.
 
 from __future__ import annotations
 
-import json
 import os
 import random
-import subprocess
-import sys
 import time
-import urllib.error
 import urllib.request
 from pathlib import Path
 
@@ -21,6 +17,7 @@ import yaml
 
 from graphs.examples import observe, paper_harness
 from graphs.topology import build_topology
+from tests.service.live import call, free_port, serve
 
 DOCKER = Path(__file__).resolve().parents[2] / "docker"
 
@@ -50,67 +47,22 @@ def test_dockerfile_is_slim_non_root_with_libusb_and_health_check() -> None:
     assert "HEALTHCHECK" in text and "/healthz" in text
 
 
-def _call(base: str, method: str, path: str, body: dict | None = None, headers=None):
-    data = None if body is None else json.dumps(body).encode()
-    request = urllib.request.Request(
-        base + path,
-        data=data,
-        method=method,
-        headers={"content-type": "application/json", **(headers or {})},
-    )
-    try:
-        with urllib.request.urlopen(request, timeout=60) as response:
-            return response.status, json.loads(response.read() or b"null")
-    except urllib.error.HTTPError as err:
-        return err.code, json.loads(err.read() or b"null")
-
-
-def _port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_ready(base: str, process: subprocess.Popen, log: Path) -> None:
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if _call(base, "GET", "/readyz")[0] == 200:
-                return
-        except OSError:
-            pass
-        if process.poll() is not None:
-            raise AssertionError(log.read_text()[-2000:])
-        time.sleep(0.1)
-    raise AssertionError("replica did not become ready")
-
-
 def test_two_replicas_run_each_job_exactly_once(database_url: str, tmp_path: Path) -> None:
     if not database_url.startswith("postgresql"):
         pytest.skip("replicas share a PostgreSQL database; SQLite is the single-process store")
     bases, processes = [], []
     for i in range(2):
-        port = _port()
+        port = free_port()
         env = {
             **os.environ,
             "LOOM_DATABASE_URL": database_url,
             "LOOM_WORKERS": "3",
             "LOOM_DATA_DIR": str(tmp_path / f"r{i}"),
         }
-        log = tmp_path / f"replica{i}.log"
-        process = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
-            env=env,
-            stdout=log.open("wb"),
-            stderr=subprocess.STDOUT,
-        )
-        processes.append(process)
+        processes.append(serve(env, port, tmp_path / f"replica{i}.log"))
         bases.append(f"http://127.0.0.1:{port}")
-        _wait_ready(bases[-1], process, log)
     try:
-        status, created = _call(bases[0], "POST", "/v1/topologies", paper_harness().to_json_dict())
+        status, created = call(bases[0], "POST", "/v1/topologies", paper_harness().to_json_dict())
         assert status == 201
         tid = created["id"]
         g = observe(build_topology(paper_harness()), rng=random.Random(4), noise=0.05).graph
@@ -122,7 +74,7 @@ def test_two_replicas_run_each_job_exactly_once(database_url: str, tmp_path: Pat
         }
         jobs = []
         for i in range(60):  # a burst, split across both replicas
-            status, accepted = _call(
+            status, accepted = call(
                 bases[i % 2],
                 "POST",
                 f"/v1/topologies/{tid}/matches?part_id=burst&k=1",
@@ -135,13 +87,13 @@ def test_two_replicas_run_each_job_exactly_once(database_url: str, tmp_path: Pat
         pending = set(jobs)
         while pending and time.monotonic() < deadline:
             for job_id in list(pending):
-                job = _call(bases[0], "GET", f"/v1/jobs/{job_id}")[1]
+                job = call(bases[0], "GET", f"/v1/jobs/{job_id}")[1]
                 if job["state"] != "processing":
                     assert job["state"] == "completed" and job["attempts"] == 1, job
                     pending.discard(job_id)
             time.sleep(0.1)
         assert not pending, f"{len(pending)} jobs never finished"
-        status, results = _call(bases[1], "GET", "/v1/results?part_id=burst&limit=500")
+        status, results = call(bases[1], "GET", "/v1/results?part_id=burst&limit=500")
         assert results["count"] == len(jobs)  # one result per job: none lost, none doubled
         assert sorted(r["job_id"] for r in results["items"]) == sorted(jobs)
         metrics = [urllib.request.urlopen(b + "/metrics").read().decode() for b in bases]
