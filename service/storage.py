@@ -177,24 +177,64 @@ def new_version(
     return row
 
 
-def list_topologies(
-    *, session: Session, tenant: str, limit: int, offset: int
-) -> tuple[int, list[tuple[Topology, TopologyVersion]]]:
-    visible = (Topology.tenant == tenant) & Topology.deleted_at.is_(None)
-    count = session.scalar(select(func.count()).select_from(Topology).where(visible)) or 0
+def _list_latest(
+    session: Session,
+    head: type[Any],
+    version: type[Any],
+    key: Any,
+    *,
+    tenant: str,
+    limit: int,
+    offset: int,
+) -> tuple[int, list[tuple[Any, Any]]]:
+    """A page of a tenant's live versioned objects with their latest versions."""
+    visible = (head.tenant == tenant) & head.deleted_at.is_(None)
+    count = session.scalar(select(func.count()).select_from(head).where(visible)) or 0
     rows = session.execute(
-        select(Topology, TopologyVersion)
-        .join(
-            TopologyVersion,
-            (TopologyVersion.topology_id == Topology.id)
-            & (TopologyVersion.version == Topology.latest_version),
-        )
+        select(head, version)
+        .join(version, (key == head.id) & (version.version == head.latest_version))
         .where(visible)
-        .order_by(Topology.created_at, Topology.id)
+        .order_by(head.created_at, head.id)
         .limit(limit)
         .offset(offset)
     ).all()
-    return count, [(t, v) for t, v in rows]
+    return count, [(h, v) for h, v in rows]
+
+
+def _delete_versioned(
+    session: Session, row: Any, version: type[Any], key: Any, *, used: int
+) -> None:
+    """Delete an object and its versions; one still ``used`` is only hidden, with force."""
+    if used:
+        row.deleted_at = utcnow()
+    else:
+        session.query(version).filter(key == row.id).delete()
+        session.delete(row)
+    session.commit()
+
+
+def _refuse_in_use(used: int, force: bool, what: str, key: str) -> None:
+    if used and not force:
+        raise Conflict(
+            f"{what} {key!r} is used by {used} result(s) or running job(s); delete with "
+            "force=true to hide it (it is kept for those results)",
+            field="id",
+            location="path",
+        )
+
+
+def list_topologies(
+    *, session: Session, tenant: str, limit: int, offset: int
+) -> tuple[int, list[tuple[Topology, TopologyVersion]]]:
+    return _list_latest(
+        session,
+        Topology,
+        TopologyVersion,
+        TopologyVersion.topology_id,
+        tenant=tenant,
+        limit=limit,
+        offset=offset,
+    )
 
 
 def delete_topology(*, session: Session, tenant: str, topology_id: str, force: bool) -> None:
@@ -207,19 +247,10 @@ def delete_topology(*, session: Session, tenant: str, topology_id: str, force: b
         .select_from(Job)
         .where(Job.topology_id == topology_id, Job.state == "processing")
     )
-    if used and not force:
-        raise Conflict(
-            f"design {topology_id!r} is used by {used} result(s) or running job(s); "
-            "delete with force=true to hide it (it is kept for those results)",
-            field="id",
-            location="path",
-        )
-    if used:
-        topology.deleted_at = utcnow()
-    else:
-        session.query(TopologyVersion).filter(TopologyVersion.topology_id == topology_id).delete()
-        session.delete(topology)
-    session.commit()
+    _refuse_in_use(used or 0, force, "design", topology_id)
+    _delete_versioned(
+        session, topology, TopologyVersion, TopologyVersion.topology_id, used=used or 0
+    )
 
 
 # --------------------------------------------------------------------------- #
@@ -500,21 +531,15 @@ def new_station_version(
 def list_stations(
     *, session: Session, tenant: str, limit: int, offset: int
 ) -> tuple[int, list[tuple[Station, StationVersion]]]:
-    visible = (Station.tenant == tenant) & Station.deleted_at.is_(None)
-    count = session.scalar(select(func.count()).select_from(Station).where(visible)) or 0
-    rows = session.execute(
-        select(Station, StationVersion)
-        .join(
-            StationVersion,
-            (StationVersion.station_id == Station.id)
-            & (StationVersion.version == Station.latest_version),
-        )
-        .where(visible)
-        .order_by(Station.created_at, Station.id)
-        .limit(limit)
-        .offset(offset)
-    ).all()
-    return count, [(st, v) for st, v in rows]
+    return _list_latest(
+        session,
+        Station,
+        StationVersion,
+        StationVersion.station_id,
+        tenant=tenant,
+        limit=limit,
+        offset=offset,
+    )
 
 
 def delete_station(*, session: Session, tenant: str, station_id: str, force: bool) -> None:
@@ -522,17 +547,10 @@ def delete_station(*, session: Session, tenant: str, station_id: str, force: boo
     station = _visible(session, Station, tenant, station_id, "station")
     used = session.scalar(
         select(func.count()).select_from(Result).where(Result.station_id == station_id)
+    ) or session.scalar(
+        select(func.count())
+        .select_from(Job)
+        .where(Job.station_id == station_id, Job.state == "processing")
     )
-    if used and not force:
-        raise Conflict(
-            f"station {station_id!r} is used by {used} result(s); delete with force=true "
-            "to hide it (it is kept for those results)",
-            field="id",
-            location="path",
-        )
-    if used:
-        station.deleted_at = utcnow()
-    else:
-        session.query(StationVersion).filter(StationVersion.station_id == station_id).delete()
-        session.delete(station)
-    session.commit()
+    _refuse_in_use(used or 0, force, "station", station_id)
+    _delete_versioned(session, station, StationVersion, StationVersion.station_id, used=used or 0)

@@ -8,9 +8,12 @@ readers therefore match on *local* names only, so either spelling reads.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 from lxml import etree
+
+from graphs.formats._units import area_to_diameter
+from schemas.errors import InvalidTopology
 
 __all__ = [
     "child",
@@ -98,3 +101,41 @@ def some_ids(ids: Iterable[str], *, limit: int = 5) -> str:
     items = list(ids)
     shown = ", ".join(repr(x) for x in items[:limit])
     return shown + (f" and {len(items) - limit} more" if len(items) > limit else "")
+
+
+def required_id(el: etree._Element, *, fmt: str) -> str:
+    """The element's ``id`` attribute; a design element without one is an error."""
+    ident = (el.get("id") or "").strip()
+    if not ident:
+        raise InvalidTopology(f"{fmt} {where(el)} has no id attribute", field=local(el))
+    return ident
+
+
+def end_node(el: etree._Element, tag: str, node_ids: set[str], *, fmt: str, node_kind: str) -> str:
+    """The node a segment's ``tag`` child refers to, checked against ``node_ids``."""
+    ref = text(el, tag)
+    field = f"{local(el)}[{el.get('id')}].{tag}"
+    if ref is None:
+        raise InvalidTopology(f"{fmt} {where(el)} has no {tag}", field=field)
+    if ref not in node_ids:
+        raise InvalidTopology(f"{fmt} {where(el)}: {tag} {ref!r} is not a {node_kind}", field=field)
+    return ref
+
+
+def cross_section_diameter(
+    el: etree._Element,
+    info_tag: str,
+    area_of: Callable[[etree._Element, str], float | None],
+) -> float | None:
+    """Diameter (m) from the first positive cross-section ``Area`` under ``info_tag``.
+
+    ``area_of(area_element, what)`` reads the area in m², resolving its unit.
+    """
+    for info in children(el, info_tag):
+        area_el = child(info, "Area")
+        if area_el is None:
+            continue
+        area = area_of(area_el, f"{where(el)} cross-section Area")
+        if area is not None and area > 0:
+            return area_to_diameter(area)
+    return None

@@ -32,8 +32,19 @@ from typing import Any
 
 from lxml import etree
 
-from graphs.formats._units import Scale, area_to_diameter, named_unit, si_unit
-from graphs.formats._xmltools import child, children, id_index, local, number, some_ids, text
+from graphs.formats._units import Scale, named_unit, si_unit
+from graphs.formats._xmltools import (
+    child,
+    children,
+    cross_section_diameter,
+    end_node,
+    id_index,
+    local,
+    number,
+    required_id,
+    some_ids,
+    text,
+)
 from graphs.formats._xmltools import where as _where
 from schemas.errors import InvalidTopology
 from schemas.topology import HarnessTopology
@@ -209,31 +220,19 @@ def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | N
 
 
 def _diameter(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
-    for info in children(el, "Cross_section_area_information"):
-        area_el = child(info, "Area")
-        if area_el is None:
-            continue
-        area = _value(area_el, units, 2, f"{_where(el)} cross-section Area", warnings)
-        if area is not None and area > 0:
-            return area_to_diameter(area)
-    return None
+    return cross_section_diameter(
+        el,
+        "Cross_section_area_information",
+        lambda area_el, what: _value(area_el, units, 2, what, warnings),
+    )
 
 
 def _required_id(el: etree._Element) -> str:
-    ident = (el.get("id") or "").strip()
-    if not ident:
-        raise InvalidTopology(f"KBL {_where(el)} has no id attribute", field=local(el))
-    return ident
+    return required_id(el, fmt="KBL")
 
 
 def _end_node(el: etree._Element, tag: str, node_ids: set[str]) -> str:
-    ref = text(el, tag)
-    field = f"Segment[{el.get('id')}].{tag}"
-    if ref is None:
-        raise InvalidTopology(f"KBL {_where(el)} has no {tag}", field=field)
-    if ref not in node_ids:
-        raise InvalidTopology(f"KBL {_where(el)}: {tag} {ref!r} is not a Node", field=field)
-    return ref
+    return end_node(el, tag, node_ids, fmt="KBL", node_kind="Node")
 
 
 def _terminal_owners(root: etree._Element) -> dict[str, str]:

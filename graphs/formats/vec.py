@@ -33,13 +33,16 @@ from typing import Any
 
 from lxml import etree
 
-from graphs.formats._units import Scale, area_to_diameter, named_unit, si_unit
+from graphs.formats._units import Scale, named_unit, si_unit
 from graphs.formats._xmltools import (
     child,
     children,
+    cross_section_diameter,
+    end_node,
     id_index,
     local,
     number,
+    required_id,
     some_ids,
     text,
     where,
@@ -224,31 +227,19 @@ def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | N
 
 
 def _diameter(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
-    for info in children(el, "CrossSectionAreaInformation"):
-        area_el = child(info, "Area")
-        if area_el is None:
-            continue
-        area = _value(area_el, units, 2, f"{where(el)} cross-section Area", warnings)
-        if area is not None and area > 0:
-            return area_to_diameter(area)
-    return None
+    return cross_section_diameter(
+        el,
+        "CrossSectionAreaInformation",
+        lambda area_el, what: _value(area_el, units, 2, what, warnings),
+    )
 
 
 def _required_id(el: etree._Element) -> str:
-    ident = (el.get("id") or "").strip()
-    if not ident:
-        raise InvalidTopology(f"VEC {where(el)} has no id attribute", field=local(el))
-    return ident
+    return required_id(el, fmt="VEC")
 
 
 def _end_node(el: etree._Element, tag: str, node_ids: set[str]) -> str:
-    ref = text(el, tag)
-    field = f"TopologySegment[{el.get('id')}].{tag}"
-    if ref is None:
-        raise InvalidTopology(f"VEC {where(el)} has no {tag}", field=field)
-    if ref not in node_ids:
-        raise InvalidTopology(f"VEC {where(el)}: {tag} {ref!r} is not a TopologyNode", field=field)
-    return ref
+    return end_node(el, tag, node_ids, fmt="VEC", node_kind="TopologyNode")
 
 
 def _connectors(root: etree._Element, index: dict[str, etree._Element]) -> dict[str, list[str]]:
