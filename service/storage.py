@@ -213,6 +213,15 @@ def _delete_versioned(
     session.commit()
 
 
+def _uses(session: Session, result_column: Any, job_column: Any, key: str) -> int:
+    """Results that refer to ``key``, plus jobs still running on it."""
+    results = session.scalar(select(func.count()).select_from(Result).where(result_column == key))
+    running = session.scalar(
+        select(func.count()).select_from(Job).where(job_column == key, Job.state == "processing")
+    )
+    return (results or 0) + (running or 0)
+
+
 def _refuse_in_use(used: int, force: bool, what: str, key: str) -> None:
     if used and not force:
         raise Conflict(
@@ -240,17 +249,9 @@ def list_topologies(
 def delete_topology(*, session: Session, tenant: str, topology_id: str, force: bool) -> None:
     """Delete a design; one that results refer to is only hidden, and only with ``force``."""
     topology = get_topology(session=session, tenant=tenant, topology_id=topology_id)
-    used = session.scalar(
-        select(func.count()).select_from(Result).where(Result.topology_id == topology_id)
-    ) or session.scalar(
-        select(func.count())
-        .select_from(Job)
-        .where(Job.topology_id == topology_id, Job.state == "processing")
-    )
-    _refuse_in_use(used or 0, force, "design", topology_id)
-    _delete_versioned(
-        session, topology, TopologyVersion, TopologyVersion.topology_id, used=used or 0
-    )
+    used = _uses(session, Result.topology_id, Job.topology_id, topology_id)
+    _refuse_in_use(used, force, "design", topology_id)
+    _delete_versioned(session, topology, TopologyVersion, TopologyVersion.topology_id, used=used)
 
 
 # --------------------------------------------------------------------------- #
@@ -545,12 +546,6 @@ def list_stations(
 def delete_station(*, session: Session, tenant: str, station_id: str, force: bool) -> None:
     """Delete a station; one that results refer to is only hidden, and only with ``force``."""
     station = _visible(session, Station, tenant, station_id, "station")
-    used = session.scalar(
-        select(func.count()).select_from(Result).where(Result.station_id == station_id)
-    ) or session.scalar(
-        select(func.count())
-        .select_from(Job)
-        .where(Job.station_id == station_id, Job.state == "processing")
-    )
-    _refuse_in_use(used or 0, force, "station", station_id)
-    _delete_versioned(session, station, StationVersion, StationVersion.station_id, used=used or 0)
+    used = _uses(session, Result.station_id, Job.station_id, station_id)
+    _refuse_in_use(used, force, "station", station_id)
+    _delete_versioned(session, station, StationVersion, StationVersion.station_id, used=used)

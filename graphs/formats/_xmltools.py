@@ -12,7 +12,7 @@ from collections.abc import Callable, Iterable, Iterator
 
 from lxml import etree
 
-from graphs.formats._units import area_to_diameter
+from graphs.formats._units import Scale, area_to_diameter
 from schemas.errors import InvalidTopology
 
 __all__ = [
@@ -139,3 +139,31 @@ def cross_section_diameter(
         if area is not None and area > 0:
             return area_to_diameter(area)
     return None
+
+
+class UnitResolver:
+    """Resolve unit IDREFs to scales once per unit (``read`` reads one unit element).
+
+    ``tag``, if given, is the local name a referenced element must have to be a unit.
+    """
+
+    def __init__(
+        self,
+        index: dict[str, etree._Element],
+        read: Callable[[etree._Element], Scale | None],
+        *,
+        tag: str | None = None,
+    ) -> None:
+        self._index = index
+        self._read = read
+        self._tag = tag
+        self._cache: dict[str, Scale | None] = {}
+
+    def __call__(self, ref: str | None) -> Scale | None:
+        if ref is None:
+            return None
+        if ref not in self._cache:
+            el = self._index.get(ref)
+            usable = el is not None and (self._tag is None or local(el) == self._tag)
+            self._cache[ref] = self._read(el) if usable and el is not None else None
+        return self._cache[ref]

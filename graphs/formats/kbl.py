@@ -34,6 +34,7 @@ from lxml import etree
 
 from graphs.formats._units import Scale, named_unit, si_unit
 from graphs.formats._xmltools import (
+    UnitResolver,
     child,
     children,
     cross_section_diameter,
@@ -103,7 +104,7 @@ def read_kbl(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
             "read as KBL 2.x"
         )
     index = id_index(root)
-    units = _Units(index)
+    units = UnitResolver(index, _unit, tag="Unit")
     owners = _terminal_owners(root)
 
     nodes: list[dict[str, Any]] = []
@@ -160,22 +161,6 @@ def read_kbl(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
     return validate_as(HarnessTopology, document, InvalidTopology), warnings
 
 
-class _Units:
-    """Resolve ``Unit_component`` IDREFs to :class:`Scale` once per unit."""
-
-    def __init__(self, index: dict[str, etree._Element]) -> None:
-        self._index = index
-        self._cache: dict[str, Scale | None] = {}
-
-    def __call__(self, ref: str | None) -> Scale | None:
-        if ref is None:
-            return None
-        if ref not in self._cache:
-            el = self._index.get(ref)
-            self._cache[ref] = None if el is None or local(el) != "Unit" else _unit(el)
-        return self._cache[ref]
-
-
 def _unit(el: etree._Element) -> Scale | None:
     dimension = {"square": 2, "cubic": 3}.get((text(el, "Si_dimension") or "").lower(), 1)
     scale = si_unit(text(el, "Si_unit_name"), text(el, "Si_prefix"), dimension)
@@ -183,7 +168,7 @@ def _unit(el: etree._Element) -> Scale | None:
 
 
 def _value(
-    el: etree._Element, units: _Units, dimension: int, what: str, warnings: list[str]
+    el: etree._Element, units: UnitResolver, dimension: int, what: str, warnings: list[str]
 ) -> float | None:
     """A ``Value_component``/``Unit_component`` pair in metres^dimension, or ``None``."""
     raw = text(el, "Value_component")
@@ -205,7 +190,7 @@ def _value(
     return value * scale.factor
 
 
-def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
     for tag in _LENGTH_TAGS:
         length_el = child(el, tag)
         if length_el is None:
@@ -219,7 +204,7 @@ def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | N
     return None
 
 
-def _diameter(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+def _diameter(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
     return cross_section_diameter(
         el,
         "Cross_section_area_information",

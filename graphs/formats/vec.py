@@ -35,6 +35,7 @@ from lxml import etree
 
 from graphs.formats._units import Scale, named_unit, si_unit
 from graphs.formats._xmltools import (
+    UnitResolver,
     child,
     children,
     cross_section_diameter,
@@ -99,7 +100,7 @@ def read_vec(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
     if namespace != VEC_NAMESPACE:
         warnings.append(f"VecContent is in namespace {namespace!r}, not {VEC_NAMESPACE!r}")
     index = id_index(root)
-    units = _Units(index)
+    units = UnitResolver(index, _unit)
     connectors = _connectors(root, index)
 
     specs = [el for el in root.iter() if xsi_type(el) == "TopologySpecification"]
@@ -151,22 +152,6 @@ def read_vec(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
     return validate_as(HarnessTopology, document, InvalidTopology), warnings
 
 
-class _Units:
-    """Resolve ``UnitComponent`` IDREFs to :class:`Scale` once per unit."""
-
-    def __init__(self, index: dict[str, etree._Element]) -> None:
-        self._index = index
-        self._cache: dict[str, Scale | None] = {}
-
-    def __call__(self, ref: str | None) -> Scale | None:
-        if ref is None:
-            return None
-        if ref not in self._cache:
-            el = self._index.get(ref)
-            self._cache[ref] = None if el is None else _unit(el)
-        return self._cache[ref]
-
-
 def _unit(el: etree._Element) -> Scale | None:
     exponent_text = text(el, "Exponent")
     try:
@@ -186,7 +171,7 @@ def _unit(el: etree._Element) -> Scale | None:
 
 
 def _value(
-    el: etree._Element, units: _Units, dimension: int, what: str, warnings: list[str]
+    el: etree._Element, units: UnitResolver, dimension: int, what: str, warnings: list[str]
 ) -> float | None:
     raw = text(el, "ValueComponent")
     value = number(raw)
@@ -206,7 +191,7 @@ def _value(
 _DIMENSION = {1: "length", 2: "area"}
 
 
-def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
     entries = list(children(el, "LengthInformation"))
 
     def rank(info: etree._Element) -> int:
@@ -226,7 +211,7 @@ def _length(el: etree._Element, units: _Units, warnings: list[str]) -> float | N
     return None
 
 
-def _diameter(el: etree._Element, units: _Units, warnings: list[str]) -> float | None:
+def _diameter(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
     return cross_section_diameter(
         el,
         "CrossSectionAreaInformation",
