@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from schemas.errors import InvalidGraph, SolutionSpaceTooLarge
 
@@ -103,7 +103,7 @@ class RouteGraph:
         is on no path, or a closed path is also an open one.
     """
 
-    paths: Mapping[Hashable, tuple[Hashable, Hashable]]
+    paths: Mapping[Any, tuple[Hashable, Hashable]]
     connections: tuple[Connection, ...] = ()
     free_ends: frozenset[Hashable] = field(default_factory=frozenset)
     closed_paths: tuple[Hashable, ...] = ()
@@ -246,11 +246,12 @@ def count_routes(
 
 
 def hsv_cost(a: HSV, b: HSV) -> float:
-    """HSV cost C_H of two colours (Eqs. 2–4 of [CVF-DLO]_), in [0, 1].
+    """HSV cost C_H of two colours (Eqs. 2–4 of [CVF-DLO]_).
 
     Each ``(hue, sat, val)`` (hue in radians, saturation and value in [0, 1])
-    becomes the point ``(val, sat·cos hue, sat·sin hue)`` of the HSV cone; C_H
-    is half their Euclidean distance.
+    becomes the point ``(val, sat·cos hue, sat·sin hue)`` of Eq. 2; C_H is half
+    their Euclidean distance. As printed, Eq. 2 is a cylinder, not the cone of
+    the text, so C_H lies in [0, √5/2]. Shared by the pairing (``perception``).
 
     >>> hsv_cost((0.0, 1.0, 1.0), (math.pi, 1.0, 1.0))
     1.0
@@ -275,8 +276,8 @@ def consistency_cost(c_h_ends: float, c_h_avg: float, *, weight: float = 100.0) 
 def route_consistency(
     route: Route,
     *,
-    end_colours: Mapping[Hashable, HSV],
-    path_colours: Mapping[Hashable, HSV],
+    end_colours: Mapping[Any, HSV],
+    path_colours: Mapping[Any, HSV],
     colour_cost: Callable[[HSV, HSV], float] = hsv_cost,
     weight: float = 100.0,
 ) -> RouteCost:
@@ -332,7 +333,7 @@ def select_routes(
     costs: Sequence[float],
     *,
     rule: Rule = "per_endpoint",
-    lengths: Mapping[Hashable, float] | None = None,
+    lengths: Mapping[Any, float] | None = None,
 ) -> tuple[Route, ...]:
     """Choose the routes of an unbranched image by C_R (Section III-C of [CVF-DLO]_).
 
@@ -552,14 +553,14 @@ def _emit(ix: _Index, seq: list[int], conns: list[int]) -> Iterator[Route]:
     )
 
 
-def _colour(colours: Mapping[Hashable, HSV], key: Hashable, name: str) -> HSV:
+def _colour(colours: Mapping[Any, HSV], key: Hashable, name: str) -> HSV:
     try:
         return colours[key]
     except KeyError:
         raise InvalidGraph(f"{name} has no entry for {key!r}", field=f"{name}[{key!r}]") from None
 
 
-def _length(lengths: Mapping[Hashable, float], key: Hashable) -> float:
+def _length(lengths: Mapping[Any, float], key: Hashable) -> float:
     try:
         return float(lengths[key])
     except KeyError:
