@@ -95,6 +95,15 @@ def _parser() -> argparse.ArgumentParser:
     match.add_argument("--json", action="store_true", help="print JSON")
     match.add_argument("--xsd-dir", type=Path, help=xsd_help)
 
+    evaluate = commands.add_parser("eval", help="evaluate a pipeline on a public data set")
+    eval_sub = evaluate.add_subparsers(dest="action", required=True)
+    inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
+    inst.add_argument("--dataset", required=True, choices=("bwh", "ewd", "sbhc", "labd"))
+    inst.add_argument("--root", required=True, type=Path, help="the data-set folder, e.g. …/BWH")
+    inst.add_argument("--mask", default="gt", choices=("gt", "color", "r101", "r50"))
+    inst.add_argument("--json", action="store_true", help="print JSON")
+    inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
+
     convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
     convert.add_argument("file", type=Path)
     convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
@@ -223,6 +232,35 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
         print(f"solution {i}: cost {sol.cost:.4f}: {pairs}")
 
 
+def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
+    from service.evaluate import evaluate_instances, progress_bar
+    from service.files import FileProblem
+
+    if not args.root.is_dir():
+        raise FileProblem(f"no such folder: {args.root}", field="root")
+    report = evaluate_instances(
+        args.dataset,
+        args.root,
+        mask=args.mask,
+        overlays=args.overlays,
+        progress=progress_bar(sys.stderr),
+    )
+    if args.json:
+        _print_json(report)
+        return
+    print(
+        f"{args.dataset} ({args.mask} mask): {report['images']} images, "
+        f"{report['ms_per_image_median']:.1f} ms per image (median)"
+    )
+    print(f"{'tier':<8} {'images':>6} {'PQ_dlo':>8} {'PQ':>8} {'DICE':>8}")
+    rows = [*report["per_tier"].items(), ("all", report)]
+    for tier, m in rows:
+        print(
+            f"{tier:<8} {m['images']:>6} {100 * m['pq_dlo']:>8.2f} {100 * m['pq']:>8.2f} "
+            f"{100 * m['dice']:>8.2f}"
+        )
+
+
 def _serve(args: argparse.Namespace, settings: Settings) -> None:
     import uvicorn
 
@@ -247,6 +285,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _serve(args, settings)
         elif args.command == "match":
             _match(args, settings)
+        elif args.command == "eval":
+            _eval_instances(args, settings)
         else:
             handlers[args.action](args, settings)
     except LoomError as exc:

@@ -1,0 +1,58 @@
+"""Benchmark: one image → DLO instances on the CVF-DLO data (dev split), beside the anchors.
+
+Run: ``.venv/bin/python bench/instances.py`` (``LOOM_DATA``, default ``../shared/data``).
+
+For each row it runs ``loom eval instances`` (the same function) and prints DICE,
+PQ_dlo (the authors' evaluation), standard PQ and the median milliseconds per
+image (mask in → routes out, after one warm-up), with the paper's Table II
+PQ_dlo and the authors' code measured here (``../shared/docs/ANCHORS.md``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from service.evaluate import evaluate_instances  # noqa: E402
+
+#: (set, folder, mask, paper PQ_dlo, authors' code here: PQ_dlo, PQ, ms)
+ROWS = [
+    ("sbhc", "SBHC", "color", 96.69, (89.62, 94.6, 32.8)),
+    ("sbhc", "SBHC", "gt", None, (83.93, 88.4, 37.7)),
+    ("ewd", "EWD", "gt", 80.45, (79.88, 87.1, 13.1)),
+    ("ewd", "EWD", "r101", 65.31, None),
+    ("bwh", "BWH", "gt", 71.87, (70.20, 76.0, 34.0)),
+    ("bwh", "BWH", "r101", 59.40, None),
+]
+
+
+def main() -> None:
+    data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data")) / "cvf-dlo"
+    header = (
+        f"{'set':<5} {'mask':<6} {'imgs':>4} {'DICE':>6} {'PQ_dlo':>7} {'PQ':>6} {'ms':>6}"
+        f"   {'paper PQ_dlo':>12}   {'authors code here PQ_dlo/PQ/ms':>31}"
+    )
+    print(header)
+    print("-" * len(header))
+    for name, folder, mask, paper, code in ROWS:
+        root = data / folder
+        if not root.is_dir():
+            print(f"{name:<5} {mask:<6} (no data at {root})")
+            continue
+        r = evaluate_instances(name, root, mask=mask)
+        anchor = "—" if paper is None else f"{paper:.2f}"
+        here = "—" if code is None else f"{code[0]:.2f} / {code[1]:.1f} / {code[2]:.1f}"
+        print(
+            f"{name:<5} {mask:<6} {r['images']:>4} {100 * r['dice']:>6.2f} "
+            f"{100 * r['pq_dlo']:>7.2f} {100 * r['pq']:>6.2f} {r['ms_per_image_median']:>6.1f}"
+            f"   {anchor:>12}   {here:>31}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

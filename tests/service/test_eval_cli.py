@@ -1,0 +1,73 @@
+"""``loom eval instances``: keys of the JSON report, on a small copy of the BWH layout."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from service.cli import main
+
+
+def _bwh_copy(root: Path) -> None:
+    """Two images of two crossing cables each, in the BWH layout (imgs, masks, labels)."""
+    for folder in ("imgs", "masks", "masks_r101", "labels"):
+        (root / folder).mkdir(parents=True)
+    for k, (dy, colour) in enumerate([(0, (0, 0, 255)), (20, (0, 255, 0))]):
+        image = np.full((120, 200, 3), 30, np.uint8)
+        a = np.zeros((120, 200), np.uint8)
+        b = np.zeros((120, 200), np.uint8)
+        cv2.line(a, (10, 20 + dy), (190, 100 - dy // 2), 255, 7)
+        cv2.line(b, (10, 100), (190, 20), 255, 7)
+        image[a > 0] = colour
+        image[b > 0] = (255, 0, 0)
+        stem = f"b2_{k}"
+        cv2.imwrite(str(root / "imgs" / f"{stem}.jpg"), image)
+        cv2.imwrite(str(root / "masks" / f"{stem}.png"), np.maximum(a, b))
+        cv2.imwrite(str(root / "masks_r101" / f"{stem}.png"), np.maximum(a, b))
+        for i, route in enumerate((a, b)):
+            label = np.zeros((120, 200, 3), np.uint8)
+            label[route > 0] = (0, 200, 200)
+            cv2.imwrite(str(root / "labels" / f"{stem}_{i}.png"), label)
+
+
+def test_eval_instances_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _bwh_copy(tmp_path / "BWH")
+    overlays = tmp_path / "overlays"
+    argv = [
+        "eval",
+        "instances",
+        "--dataset",
+        "bwh",
+        "--root",
+        str(tmp_path / "BWH"),
+        "--mask",
+        "gt",
+        "--json",
+        "--overlays",
+        str(overlays),
+    ]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("pq_dlo", "pq", "dice", "images", "ms_per_image_median", "per_tier", "per_image"):
+        assert key in out
+    assert out["images"] == 2 and set(out["per_tier"]) == {"b2"}
+    assert all(0.0 <= out[k] <= 1.0 for k in ("pq_dlo", "pq", "dice"))
+    assert {p["name"] for p in out["per_image"]} == {"b2_0", "b2_1"}
+    assert out["pq_dlo"] > 0.5  # two clean crossing cables
+    assert sorted(p.name for p in overlays.iterdir()) == ["b2_0.png", "b2_1.png"]
+
+
+def test_eval_instances_text_and_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _bwh_copy(tmp_path / "BWH")
+    root = str(tmp_path / "BWH")
+    assert main(["eval", "instances", "--dataset", "bwh", "--root", root, "--mask", "r101"]) == 0
+    captured = capsys.readouterr()
+    assert "b2" in captured.out and "PQ_dlo" in captured.out
+    assert main(["eval", "instances", "--dataset", "bwh", "--root", root, "--mask", "r50"]) == 1
+    assert "r50" in capsys.readouterr().err
+    assert main(["eval", "instances", "--dataset", "ewd", "--root", root]) == 1
+    assert main(["eval", "instances", "--dataset", "bwh", "--root", str(tmp_path / "x")]) == 1
