@@ -17,7 +17,7 @@ from sqlalchemy import func, select
 
 from schemas.topology import HarnessTopology
 from service import migrate
-from service.api import health, jobs, matches, results, stations, topologies
+from service.api import health, instances, jobs, matches, results, stations, topologies
 from service.api import metrics as metrics_api
 from service.db import Job, TopologyVersion, make_engine, make_sessionmaker
 from service.design_cache import VersionCache
@@ -46,6 +46,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         sessions = make_sessionmaker(engine)
 
         def documents(job: Job) -> dict[str, Any]:
+            if job.topology_id is None:
+                return {}
             with sessions() as session:
                 row = session.get(TopologyVersion, (job.topology_id, job.topology_version))
                 assert row is not None
@@ -85,6 +87,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (
         topologies.router,
         matches.router,
+        instances.router,
         stations.router,
         jobs.router,
         results.router,

@@ -53,6 +53,13 @@ def problem_of(exc: Exception) -> dict[str, Any]:
     }
 
 
+class _NotRerunnable(LoomError):
+    """A job whose input only its request had."""
+
+    status = 410
+    title = "Job cannot be re-run"
+
+
 class WorkerPool:
     """``n`` worker threads sharing one store; woken on submit, polling otherwise."""
 
@@ -118,7 +125,13 @@ class WorkerPool:
         try:
             started = utcnow()
             clock = time.perf_counter()
-            content = WORKS[job.kind](self.documents(job), job.request)
+            work = WORKS.get(job.kind)
+            if work is None:  # a request's own job (its images were not kept): cannot re-run
+                raise _NotRerunnable(
+                    f"the request that ran this {job.kind} job stopped before it finished, and "
+                    "its input was not kept; send it again"
+                )
+            content = work(self.documents(job), job.request)
             if self.observe is not None:
                 self.observe(job.kind, time.perf_counter() - clock)
             with self.sessions() as session:

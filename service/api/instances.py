@@ -1,0 +1,195 @@
+"""One image (+ mask) → DLO instances (CVF-DLO), kept as a result with a PNG overlay."""
+
+from __future__ import annotations
+
+import uuid
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from starlette.datastructures import UploadFile
+
+from schemas.errors import LoomError
+from schemas.service import ResultPublic
+from service import storage
+from service.api.common import ERRORS, UnsupportedMediaType, result_public
+from service.db import utcnow
+from service.deps import SessionDep, TenantDep
+
+__all__ = ["router"]
+
+router = APIRouter(tags=["instances"], responses=ERRORS)
+
+_FORM = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "properties": {
+                        "image": {"type": "string", "format": "binary"},
+                        "mask": {"type": "string", "format": "binary"},
+                        "mask_source": {"type": "string", "enum": ["given", "color", "background"]},
+                        "background": {"type": "string", "format": "binary"},
+                    },
+                    "required": ["image"],
+                }
+            }
+        },
+    }
+}
+
+
+class MissingInput(LoomError):
+    """A form field the chosen mask source needs is absent."""
+
+    status = 422
+    title = "Missing input"
+
+
+async def _files(request: Request) -> dict[str, Any]:
+    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if media != "multipart/form-data":
+        raise UnsupportedMediaType(
+            f"content type {media or 'none'!r} is not accepted; send multipart/form-data with "
+            "the file 'image' (and 'mask' or 'background')",
+            field="content-type",
+            location="header",
+        )
+    form = await request.form()
+    out: dict[str, Any] = {}
+    for key in ("image", "mask", "background"):
+        value = form.get(key)
+        if isinstance(value, UploadFile):
+            out[key] = await value.read()
+    source = form.get("mask_source")
+    out["mask_source"] = source if isinstance(source, str) else None
+    return out
+
+
+def _segment(files: dict[str, Any], branched: bool) -> tuple[dict[str, Any], bytes]:
+    from perception.images import InvalidImage
+
+    try:
+        return _segment_form(files, branched)
+    except InvalidImage as exc:
+        exc.location = "form"  # the fields named are form fields, not body paths
+        raise
+
+
+def _segment_form(files: dict[str, Any], branched: bool) -> tuple[dict[str, Any], bytes]:
+    import cv2
+
+    from perception.images import read_image
+    from perception.instances import segment_instances
+    from perception.masks import background_mask, color_mask, given_mask
+
+    if "image" not in files:
+        raise MissingInput(
+            "send the photo in the form field 'image'", field="image", location="form"
+        )
+    image = read_image(files["image"], field="image")
+    source = files["mask_source"] or ("given" if "mask" in files else "color")
+    if source == "given":
+        if "mask" not in files:
+            raise MissingInput(
+                "mask_source 'given' needs the form field 'mask'", field="mask", location="form"
+            )
+        mask = given_mask(files["mask"], shape=image.shape[:2], allow_empty=True, field="mask")
+    elif source == "background":
+        if "background" not in files:
+            raise MissingInput(
+                "mask_source 'background' needs the form field 'background'",
+                field="background",
+                location="form",
+            )
+        background = read_image(files["background"], field="background")
+        mask = background_mask(image, background, allow_empty=True)
+    elif source == "color":
+        mask = color_mask(image, allow_empty=True)
+    else:
+        raise MissingInput(f"unknown mask_source {source!r}", field="mask_source", location="form")
+    found = segment_instances(image, mask, branched=branched)
+    content = {
+        "mask_source": source,
+        "reason": found.reason,
+        "routes": [
+            {
+                "pixels": np.asarray(r.pixels).tolist(),
+                "area_px": int(np.count_nonzero(r.mask)),
+                "closed": r.closed,
+                "intersections": list(r.intersections),
+                "cost": r.cost,
+            }
+            for r in found.routes
+        ],
+        "graph": found.graph.model_dump(by_alias=True, exclude_none=True),
+    }
+    overlay = (image * 0.4).astype(np.uint8)
+    rng = np.random.default_rng(0)
+    for r in found.routes:
+        colour = rng.integers(60, 256, size=3)
+        overlay[r.mask] = (0.4 * overlay[r.mask] + 0.6 * colour).astype(np.uint8)
+    ok, png = cv2.imencode(".png", overlay)
+    assert ok
+    return content, png.tobytes()
+
+
+@router.post(
+    "/instances",
+    response_model=ResultPublic,
+    summary="One image (+ mask) → DLO instance routes; the result has an overlay_url",
+    openapi_extra=_FORM,
+)
+async def create_instances(
+    request: Request,
+    response: Response,
+    session: SessionDep,
+    tenant: TenantDep,
+    part_id: Annotated[str | None, Query(max_length=200)] = None,
+    measurement_id: Annotated[str | None, Query(max_length=200)] = None,
+    branched: bool = True,
+) -> Any:
+    files = await _files(request)
+
+    def work() -> Any:
+        owner = f"request:{uuid.uuid4().hex}"
+        job = storage.create_job(
+            session=session,
+            tenant=tenant,
+            kind="instances",
+            request={"branched": branched},
+            topology_id=None,
+            topology_version=None,
+            part_id=part_id,
+            measurement_id=measurement_id,
+            owner=owner,
+            lease_s=3600,
+        )
+        started = utcnow()
+        try:
+            content, overlay = _segment(files, branched)
+        except LoomError as exc:
+            from service.jobs import problem_of
+
+            storage.finish_job(
+                session=session, job_id=job.id, owner=owner, state="failed", error=problem_of(exc)
+            )
+            raise
+        result = storage.store_completed(
+            session=session,
+            job=job,
+            owner=owner,
+            content=content,
+            started_at=started,
+            finished_at=utcnow(),
+            overlay_png=overlay,
+        )
+        assert result is not None
+        return result
+
+    result = await run_in_threadpool(work)
+    response.headers["Location"] = f"/v1/results/{result.id}"
+    return result_public(result)
