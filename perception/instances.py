@@ -64,14 +64,22 @@ from perception.skeleton import PathEnd, Skeleton, skeletonize_mask
 from schemas.errors import SolutionSpaceTooLarge
 from schemas.graph import ObservedGraphSpec, ObservedNode, ObservedSegment
 
-__all__ = ["Instances", "RouteInstance", "segment_instances"]
+__all__ = ["CROSSING_MERGE", "Instances", "RouteInstance", "cable_width", "segment_instances"]
 
 HSV = tuple[float, float, float]
+
+#: Unbranched images: intersections closer than this many cable widths are one crossing.
+#: Thinning turns a shallow crossing into two bifurcations joined by a short path, about
+#: width / tan(angle / 2) apart; with no branch points in such an image, two nearby
+#: intersections can only be one crossing, and pairing its four ends together resolves it
+#: (CVF-DLO's fixed KS = max(W, H) // 200 only joins ones a few pixels apart).
+CROSSING_MERGE: Final[float] = 2.5
 
 #: The options :func:`segment_instances` accepts beyond its named parameters, with defaults.
 OPTIONS: Final[dict[str, Any]] = {
     "clean": True,  # run clean_mask first
-    "merge_dist": None,  # skeletonize_mask
+    "merge_dist": None,  # skeletonize_mask; None: KS, or crossing_merge × width if unbranched
+    "crossing_merge": CROSSING_MERGE,  # unbranched images only (see segment_instances)
     "min_spur_length": 0,  # skeletonize_mask
     "color_samples": None,  # end_features
     "reducer": "median",  # end_features
@@ -143,6 +151,20 @@ class Instances:
     reason: str | None = None
 
 
+def cable_width(mask: NDArray[np.bool_]) -> float:
+    """Typical cable width (px) of a mask: 4 × the mean distance to the background.
+
+    For a band of half-width r the mean distance of its pixels to the edge is r / 2, so
+    this is 2r; it needs no skeleton, and thin specks barely move it.
+    """
+    import cv2
+
+    if not mask.any():
+        return 0.0
+    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
+    return 4.0 * float(distance[mask].mean())
+
+
 def segment_instances(
     image_bgr: NDArray[np.uint8],
     mask: NDArray[np.generic],
@@ -167,6 +189,8 @@ def segment_instances(
     **options
         ``clean`` (bool, default True: :func:`~perception.masks.clean_mask` first),
         ``merge_dist``, ``min_spur_length`` (:func:`~perception.skeleton.skeletonize_mask`),
+        ``crossing_merge`` (unbranched images: intersections closer than this many cable
+        widths are one crossing, default :data:`CROSSING_MERGE`; 0 keeps the paper's KS),
         ``color_samples``, ``reducer`` (:func:`~perception.pairing.end_features`),
         ``leftover`` (:func:`~perception.pairing.pair_ends`; default ``"attach"`` when
         ``branched`` — so a route can go from a bifurcation's trunk into either branch —
@@ -212,9 +236,10 @@ def segment_instances(
             field="mask",
         )
     fg = clean_mask(fg) if opt["clean"] else fg.astype(bool)
-    skeleton = skeletonize_mask(
-        fg, merge_dist=opt["merge_dist"], min_spur_length=int(opt["min_spur_length"])
-    )
+    merge = opt["merge_dist"]
+    if merge is None and not branched and opt["crossing_merge"]:
+        merge = max(1, round(float(opt["crossing_merge"]) * cable_width(fg)))
+    skeleton = skeletonize_mask(fg, merge_dist=merge, min_spur_length=int(opt["min_spur_length"]))
     if not fg.any():
         return Instances((), skeleton, (), _graph(skeleton), "empty mask")
     if not skeleton.paths:

@@ -126,3 +126,24 @@ def test_bwh_images(loom_data: Path) -> None:
         for r in out.routes:
             assert r.mask.any()
             assert not (r.mask & ~gt).any()
+
+
+def test_shallow_crossing_of_unbranched_cables_is_one_crossing() -> None:
+    """Thinning splits a shallow crossing into two bifurcations; unbranched, they are one."""
+    import cv2
+
+    h, w = 200, 400  # a 40° crossing: the two bifurcations lie ~30 px apart
+    first = np.zeros((h, w), np.uint8)
+    second = np.zeros((h, w), np.uint8)
+    cv2.line(first, (10, 30), (390, 170), 255, 11)
+    cv2.line(second, (10, 170), (390, 30), 255, 11)
+    mask = np.maximum(first, second) > 0
+    image = np.zeros((h, w, 3), np.uint8)
+    image[mask] = (40, 160, 220)  # one colour: only geometry can resolve the crossing
+    found = segment_instances(image, mask, branched=False)
+    cables = [first > 0, second > 0]
+    best = [max(_iou(r.mask, c) for r in found.routes) for c in cables]
+    assert min(best) > 0.8, best
+    paper = segment_instances(image, mask, branched=False, crossing_merge=0)
+    assert [i.degree for i in paper.skeleton.intersections] == [3, 3]  # the paper's V turns
+    assert [i.degree for i in found.skeleton.intersections] == [4]
