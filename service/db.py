@@ -65,10 +65,8 @@ class Base(DeclarativeBase):
     pass
 
 
-class Topology(Base):
-    """A design (recipe); its content lives in immutable versions."""
-
-    __tablename__ = "topologies"
+class _VersionedHead:
+    """Columns of an object whose content lives in immutable numbered versions."""
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True)
     tenant: Mapped[str] = mapped_column(String(100), default="default", index=True)
@@ -76,6 +74,12 @@ class Topology(Base):
     latest_version: Mapped[int] = mapped_column(Integer)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     deleted_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+
+
+class Topology(_VersionedHead, Base):
+    """A design (recipe); its content lives in immutable versions."""
+
+    __tablename__ = "topologies"
 
 
 class TopologyVersion(Base):
@@ -95,17 +99,10 @@ class TopologyVersion(Base):
     __table_args__ = (ForeignKeyConstraint(["topology_id"], ["topologies.id"]),)
 
 
-class Station(Base):
+class Station(_VersionedHead, Base):
     """A fixed camera station; its calibration and background live in versions."""
 
     __tablename__ = "stations"
-
-    id: Mapped[str] = mapped_column(String(36), primary_key=True)
-    tenant: Mapped[str] = mapped_column(String(100), default="default", index=True)
-    name: Mapped[str] = mapped_column(String(500))
-    latest_version: Mapped[int] = mapped_column(Integer)
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
-    deleted_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
 
 class StationVersion(Base):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import uuid
 from typing import Annotated, Any
 
 import numpy as np
@@ -12,10 +11,10 @@ from starlette.datastructures import UploadFile
 
 from schemas.errors import LoomError
 from schemas.service import ResultPublic
-from service import storage
 from service.api.common import ERRORS, UnsupportedMediaType, result_public
-from service.db import utcnow
+from service.db import Result
 from service.deps import SessionDep, TenantDep
+from service.inline import run_inline
 
 __all__ = ["router"]
 
@@ -155,41 +154,23 @@ async def create_instances(
     files = await _files(request)
 
     def work() -> Any:
-        owner = f"request:{uuid.uuid4().hex}"
-        job = storage.create_job(
+        return run_inline(
             session=session,
-            tenant=tenant,
-            kind="instances",
-            request={"branched": branched},
-            topology_id=None,
-            topology_version=None,
-            part_id=part_id,
-            measurement_id=measurement_id,
-            owner=owner,
+            job_fields={
+                "tenant": tenant,
+                "kind": "instances",
+                "request": {"branched": branched},
+                "topology_id": None,
+                "topology_version": None,
+                "part_id": part_id,
+                "measurement_id": measurement_id,
+            },
             lease_s=3600,
+            work=lambda job: _segment(files, branched),
         )
-        started = utcnow()
-        try:
-            content, overlay = _segment(files, branched)
-        except LoomError as exc:
-            from service.jobs import problem_of
-
-            storage.finish_job(
-                session=session, job_id=job.id, owner=owner, state="failed", error=problem_of(exc)
-            )
-            raise
-        result = storage.store_completed(
-            session=session,
-            job=job,
-            owner=owner,
-            content=content,
-            started_at=started,
-            finished_at=utcnow(),
-            overlay_png=overlay,
-        )
-        assert result is not None
-        return result
 
     result = await run_in_threadpool(work)
+    if not isinstance(result, Result):  # held for an hour: only if this request stalled
+        raise LoomError(f"the request outlived its lease; see /v1/jobs/{result.id}", field="id")
     response.headers["Location"] = f"/v1/results/{result.id}"
     return result_public(result)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import uuid
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Header, Query, Request, Response
@@ -13,16 +12,16 @@ from pydantic import BaseModel
 from graphs.json_input import decode_json
 from graphs.observed import build_observed
 from graphs.topology import build_topology
-from schemas.errors import InvalidGraph, LoomError, MalformedGraph
+from schemas.errors import InvalidGraph, MalformedGraph
 from schemas.graph import ObservedGraphSpec
 from schemas.service import STATE_CODES, JobState, ResultPublic
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service import storage
 from service.api.common import ERRORS, MAX_INT, read_body, result_public
-from service.db import utcnow
+from service.db import Job, Result
 from service.deps import PoolDep, SessionDep, SettingsDep, TenantDep
-from service.jobs import problem_of
+from service.inline import run_inline
 from service.work import match_size, run_match
 
 __all__ = ["router"]
@@ -142,31 +141,13 @@ async def create_match(
 def _run_now(
     common: dict[str, Any], document: dict[str, Any], timeout_s: float, metrics: Any
 ) -> tuple[int, Any]:
-    """Run a small match in the request, as a job whose lease this request holds.
+    """Run a small match in the request (see :mod:`service.inline`); 202 if it outlived
+    its lease of ``LOOM_REQUEST_TIMEOUT_S`` and a worker has it now."""
 
-    The lease lasts ``LOOM_REQUEST_TIMEOUT_S``: should the work outlast it (or this
-    process die), a worker takes the job over, and the caller gets 202 and the job.
-    """
-    session = common["session"]
-    owner = f"request:{uuid.uuid4().hex}"
-    job = storage.create_job(**common, owner=owner, lease_s=timeout_s)
-    started = utcnow()
-    try:
+    def work(job: Job) -> tuple[dict[str, Any], None]:
         with metrics.match_seconds.time():
-            content = run_match(document, job.request)
-    except LoomError as exc:
-        storage.finish_job(
-            session=session, job_id=job.id, owner=owner, state="failed", error=problem_of(exc)
-        )
-        raise
-    result = storage.store_completed(
-        session=session,
-        job=job,
-        owner=owner,
-        content=content,
-        started_at=started,
-        finished_at=utcnow(),
-    )
-    if result is None:  # the lease ran out and a worker has the job now
-        return 202, job
-    return 200, result
+            return run_match(document, job.request), None
+
+    fields = {k: v for k, v in common.items() if k != "session"}
+    outcome = run_inline(session=common["session"], job_fields=fields, lease_s=timeout_s, work=work)
+    return (200, outcome) if isinstance(outcome, Result) else (202, outcome)
