@@ -167,3 +167,53 @@ class UnitResolver:
             usable = el is not None and (self._tag is None or local(el) == self._tag)
             self._cache[ref] = self._read(el) if usable and el is not None else None
         return self._cache[ref]
+
+
+def measured_value(
+    el: etree._Element,
+    units: UnitResolver,
+    dimension: int,
+    what: str,
+    warnings: list[str],
+    *,
+    value_tag: str,
+    unit_tag: str,
+    square_lengths: bool = False,
+) -> float | None:
+    """A value/unit pair in metres^``dimension``, or ``None`` with a warning.
+
+    ``square_lengths``: an area given in a length unit is read as that unit squared
+    (KBL files do this), with a warning.
+    """
+    raw = text(el, value_tag)
+    value = number(raw)
+    ref = text(el, unit_tag)
+    if value is None:
+        warnings.append(f"{what}: value {raw!r} is not a number; ignored")
+        return None
+    scale = units(ref)
+    if scale is None:
+        warnings.append(f"{what}: unit {ref!r} is not a known length/area unit; ignored")
+        return None
+    if scale.dimension != dimension:
+        if square_lengths and dimension == 2 and scale.dimension == 1:
+            warnings.append(f"{what}: unit {ref!r} is a length, read as its square")
+            return value * scale.factor**2
+        warnings.append(f"{what}: unit {ref!r} has the wrong dimension; ignored")
+        return None
+    return value * scale.factor
+
+
+def first_positive_length(
+    candidates: Iterable[tuple[etree._Element, str]],
+    read: Callable[[etree._Element, str], float | None],
+    warnings: list[str],
+) -> float | None:
+    """The first candidate length element that reads as a positive length (metres)."""
+    for length_el, what in candidates:
+        length = read(length_el, what)
+        if length is not None and length > 0:
+            return length
+        if length is not None:
+            warnings.append(f"{what}: {length!r} m is not positive; ignored")
+    return None

@@ -39,9 +39,10 @@ from graphs.formats._xmltools import (
     children,
     cross_section_diameter,
     end_node,
+    first_positive_length,
     id_index,
     local,
-    number,
+    measured_value,
     required_id,
     some_ids,
     text,
@@ -171,37 +172,27 @@ def _value(
     el: etree._Element, units: UnitResolver, dimension: int, what: str, warnings: list[str]
 ) -> float | None:
     """A ``Value_component``/``Unit_component`` pair in metres^dimension, or ``None``."""
-    raw = text(el, "Value_component")
-    value = number(raw)
-    ref = text(el, "Unit_component")
-    if value is None:
-        warnings.append(f"{what}: value {raw!r} is not a number; ignored")
-        return None
-    scale = units(ref)
-    if scale is None:
-        warnings.append(f"{what}: unit {ref!r} is not a known length/area Unit; ignored")
-        return None
-    if scale.dimension != dimension:
-        if dimension == 2 and scale.dimension == 1:
-            warnings.append(f"{what}: unit {ref!r} is a length, read as its square")
-            return value * scale.factor**2
-        warnings.append(f"{what}: unit {ref!r} has the wrong dimension; ignored")
-        return None
-    return value * scale.factor
+    return measured_value(
+        el,
+        units,
+        dimension,
+        what,
+        warnings,
+        value_tag="Value_component",
+        unit_tag="Unit_component",
+        square_lengths=True,
+    )
 
 
 def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
-    for tag in _LENGTH_TAGS:
-        length_el = child(el, tag)
-        if length_el is None:
-            continue
-        what = f"{_where(el)} {tag}"
-        length = _value(length_el, units, 1, what, warnings)
-        if length is not None and length > 0:
-            return length
-        if length is not None:
-            warnings.append(f"{what}: {length!r} m is not positive; ignored")
-    return None
+    candidates = [
+        (length_el, f"{_where(el)} {tag}")
+        for tag in _LENGTH_TAGS
+        if (length_el := child(el, tag)) is not None
+    ]
+    return first_positive_length(
+        candidates, lambda e, what: _value(e, units, 1, what, warnings), warnings
+    )
 
 
 def _diameter(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:

@@ -40,9 +40,10 @@ from graphs.formats._xmltools import (
     children,
     cross_section_diameter,
     end_node,
+    first_positive_length,
     id_index,
     local,
-    number,
+    measured_value,
     required_id,
     some_ids,
     text,
@@ -173,22 +174,9 @@ def _unit(el: etree._Element) -> Scale | None:
 def _value(
     el: etree._Element, units: UnitResolver, dimension: int, what: str, warnings: list[str]
 ) -> float | None:
-    raw = text(el, "ValueComponent")
-    value = number(raw)
-    ref = text(el, "UnitComponent")
-    if value is None:
-        warnings.append(f"{what}: value {raw!r} is not a number; ignored")
-        return None
-    scale = units(ref)
-    if scale is None or scale.dimension != dimension:
-        warnings.append(
-            f"{what}: unit {ref!r} is not a known {_DIMENSION[dimension]} unit; ignored"
-        )
-        return None
-    return value * scale.factor
-
-
-_DIMENSION = {1: "length", 2: "area"}
+    return measured_value(
+        el, units, dimension, what, warnings, value_tag="ValueComponent", unit_tag="UnitComponent"
+    )
 
 
 def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
@@ -198,17 +186,14 @@ def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> flo
         kind = (text(info, "Classification") or "").lower()
         return _LENGTH_PREFERENCE.index(kind) if kind in _LENGTH_PREFERENCE else 2
 
-    for info in sorted(entries, key=rank):  # stable: file order within a rank
-        length_el = child(info, "Length")
-        if length_el is None:
-            continue
-        what = f"{where(el)} {text(info, 'Classification') or 'unclassified'} length"
-        length = _value(length_el, units, 1, what, warnings)
-        if length is not None and length > 0:
-            return length
-        if length is not None:
-            warnings.append(f"{what}: {length!r} m is not positive; ignored")
-    return None
+    candidates = [
+        (length_el, f"{where(el)} {text(info, 'Classification') or 'unclassified'} length")
+        for info in sorted(entries, key=rank)  # stable: file order within a rank
+        if (length_el := child(info, "Length")) is not None
+    ]
+    return first_positive_length(
+        candidates, lambda e, what: _value(e, units, 1, what, warnings), warnings
+    )
 
 
 def _diameter(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:

@@ -80,6 +80,17 @@ def _import(content: bytes, name: str | None, settings: Any) -> ImportResult:
     )
 
 
+def _version_fields(imported: ImportResult) -> dict[str, Any]:
+    """What a stored version keeps of an import."""
+    return {
+        "name": imported.topology.name,
+        "document": imported.topology.to_json_dict(),
+        "source_format": imported.format,
+        "warnings": list(imported.warnings),
+        "summary": summary_of(imported),
+    }
+
+
 def _created(row: TopologyVersion) -> TopologyCreated:
     return TopologyCreated(
         id=row.topology_id,
@@ -107,16 +118,8 @@ async def create_topology(
     content, stem = await _design_upload(request)
 
     def work() -> TopologyVersion:
-        imported = _import(content, stem, settings)
-        return storage.create_topology(
-            session=session,
-            tenant=tenant,
-            name=imported.topology.name,
-            document=imported.topology.to_json_dict(),
-            source_format=imported.format,
-            warnings=list(imported.warnings),
-            summary=summary_of(imported),
-        )
+        fields = _version_fields(_import(content, stem, settings))
+        return storage.create_topology(session=session, tenant=tenant, **fields)
 
     row = await run_in_threadpool(work)
     response.headers["Location"] = f"/v1/topologies/{row.topology_id}"
@@ -183,16 +186,9 @@ async def put_topology(
 
     def work() -> TopologyVersion:
         storage.get_topology(session=session, tenant=tenant, topology_id=topology_id)
-        imported = _import(content, stem, settings)
+        fields = _version_fields(_import(content, stem, settings))
         return storage.new_version(
-            session=session,
-            tenant=tenant,
-            topology_id=topology_id,
-            name=imported.topology.name,
-            document=imported.topology.to_json_dict(),
-            source_format=imported.format,
-            warnings=list(imported.warnings),
-            summary=summary_of(imported),
+            session=session, tenant=tenant, topology_id=topology_id, **fields
         )
 
     return _created(await run_in_threadpool(work))
