@@ -29,6 +29,7 @@ from sqlalchemy.types import TypeDecorator
 __all__ = [
     "Base",
     "Job",
+    "JobFile",
     "Result",
     "Station",
     "StationVersion",
@@ -146,6 +147,23 @@ class Job(Base):
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
     __table_args__ = (Index("ix_jobs_claim", "state", "lease_expires_at", "created_at"),)
+
+
+class JobFile(Base):
+    """An input file of a queued job (an image, a disparity map, a pose file).
+
+    A worker may run the job in another process, so what the request uploaded is
+    kept beside the job until the job finishes; then it is deleted (the result
+    keeps what the work computed, not the uploads).
+    """
+
+    __tablename__ = "job_files"
+
+    job_id: Mapped[str] = mapped_column(String(36), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), primary_key=True)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+    __table_args__ = (ForeignKeyConstraint(["job_id"], ["jobs.id"], ondelete="CASCADE"),)
 
 
 class Result(Base):

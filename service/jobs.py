@@ -25,12 +25,19 @@ from service import storage
 from service.db import Job, utcnow
 from service.work import run_match
 
-__all__ = ["WORKS", "WorkerPool", "problem_of"]
+__all__ = ["WORKS", "Work", "WorkerPool", "problem_of"]
 
 log = logging.getLogger("loom.jobs")
 
-#: Job kind → the function that does it: (design document, request) → result content.
-WORKS: dict[str, Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]]] = {
+#: What a job kind's work gets and gives: (design document or {}, stored request,
+#: input files by name) → (result content, overlay PNG or None).
+Work = Callable[
+    [dict[str, Any], dict[str, Any], dict[str, bytes]], tuple[dict[str, Any], bytes | None]
+]
+
+#: Job kind → the function that does it. A kind absent here runs only inside its
+#: request (see :mod:`service.inline`); a worker that finds one fails it clearly.
+WORKS: dict[str, Work] = {
     "match": run_match,
 }
 
@@ -131,7 +138,9 @@ class WorkerPool:
                     f"the request that ran this {job.kind} job stopped before it finished, and "
                     "its input was not kept; send it again"
                 )
-            content = work(self.documents(job), job.request)
+            with self.sessions() as session:
+                files = storage.job_files(session=session, job_id=job.id)
+            content, overlay = work(self.documents(job), job.request, files)
             if self.observe is not None:
                 self.observe(job.kind, time.perf_counter() - clock)
             with self.sessions() as session:
@@ -142,6 +151,7 @@ class WorkerPool:
                     content=content,
                     started_at=job.started_at or started,
                     finished_at=utcnow(),
+                    overlay_png=overlay,
                 )
         except Exception as exc:
             if not isinstance(exc, LoomError):

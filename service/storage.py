@@ -10,11 +10,20 @@ import uuid
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import func, or_, select, update
+from sqlalchemy import delete, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from schemas.errors import Conflict, NotFound
-from service.db import Job, Result, Station, StationVersion, Topology, TopologyVersion, utcnow
+from service.db import (
+    Job,
+    JobFile,
+    Result,
+    Station,
+    StationVersion,
+    Topology,
+    TopologyVersion,
+    utcnow,
+)
 
 __all__ = [
     "claim_job",
@@ -29,6 +38,7 @@ __all__ = [
     "get_station_version",
     "get_topology",
     "get_version",
+    "job_files",
     "list_results",
     "list_stations",
     "list_topologies",
@@ -272,9 +282,14 @@ def create_job(
     lease_s: float = 0.0,
     station_id: str | None = None,
     station_version: int | None = None,
+    files: dict[str, bytes] | None = None,
 ) -> Job:
     """Commit a new job; with ``owner`` it is created already claimed (a synchronous
-    request runs it itself, and a worker takes over only if that lease runs out)."""
+    request runs it itself, and a worker takes over only if that lease runs out).
+
+    ``files`` (uploads the work needs) are committed with the job, so no worker can
+    claim a job whose input is not there yet.
+    """
     now = utcnow()
     job = Job(
         id=new_id(),
@@ -295,8 +310,21 @@ def create_job(
         created_at=now,
     )
     session.add(job)
+    session.flush()  # the job row first: its files refer to it
+    for name, data in (files or {}).items():
+        session.add(JobFile(job_id=job.id, name=name, data=data))
     session.commit()
     return job
+
+
+def job_files(*, session: Session, job_id: str) -> dict[str, bytes]:
+    """The input files a job was created with (empty once it has finished)."""
+    rows = session.execute(select(JobFile.name, JobFile.data).where(JobFile.job_id == job_id))
+    return {name: data for name, data in rows}
+
+
+def _drop_files(session: Session, job_id: str) -> None:
+    session.execute(delete(JobFile).where(JobFile.job_id == job_id))
 
 
 def get_job(*, session: Session, tenant: str, job_id: str) -> Job:
@@ -339,6 +367,7 @@ def claim_job(*, session: Session, owner: str, lease_s: float, max_attempts: int
                 "detail": f"the worker running this job stopped {job.attempts} times "
                 "(its lease expired); it was re-run once and is not tried again",
             }
+            _drop_files(session, job.id)
             session.commit()
             continue
         job.attempts += 1
@@ -410,6 +439,7 @@ def store_completed(
         session.rollback()
         return None
     session.add(result)
+    _drop_files(session, job.id)
     session.commit()
     return result
 
@@ -426,6 +456,7 @@ def finish_job(
         .where(*condition)
         .values(state=state, error=error, finished_at=utcnow(), lease_owner=None)
     )
+    _drop_files(session, job_id)
     session.commit()
 
 

@@ -30,7 +30,9 @@ def match_size(document: dict[str, Any], graph: dict[str, Any]) -> int:
     return len(document.get("segments", [])) + len(graph.get("segments", []))
 
 
-def run_match(document: dict[str, Any], request: dict[str, Any]) -> dict[str, Any]:
+def run_match(
+    document: dict[str, Any], request: dict[str, Any], files: dict[str, bytes] | None = None
+) -> tuple[dict[str, Any], bytes | None]:
     """Match the observed graph of ``request`` against a stored design document."""
     spec = validate_as(HarnessTopology, document, InvalidTopology)
     topology = build_topology(spec)
@@ -43,4 +45,4 @@ def run_match(document: dict[str, Any], request: dict[str, Any]) -> dict[str, An
         max_hidden=request.get("max_hidden", 2),
         weights=CostWeights(),
     )
-    return match_report(result).model_dump(exclude={"solutions"})
+    return match_report(result).model_dump(exclude={"solutions"}), None

@@ -146,7 +146,7 @@ def _run_now(
 
     def work(job: Job) -> tuple[dict[str, Any], None]:
         with metrics.match_seconds.time():
-            return run_match(document, job.request), None
+            return run_match(document, job.request)
 
     fields = {k: v for k, v in common.items() if k != "session"}
     outcome = run_inline(session=common["session"], job_fields=fields, lease_s=timeout_s, work=work)

@@ -110,3 +110,51 @@ def test_concurrent_workers_claim_each_job_once(sessions, database_url: str) -> 
     for t in threads:
         t.join()
     assert set(claimed) == ids and set(claimed.values()) == {1}
+
+
+def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
+    sessions, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from service.jobs import WORKS, WorkerPool
+
+    seen: list[dict[str, bytes]] = []
+
+    def echo(document, request, files):
+        seen.append(files)
+        return {"sizes": {k: len(v) for k, v in files.items()}}, b"\x89PNG overlay"
+
+    monkeypatch.setitem(WORKS, "echo", echo)
+    with sessions() as s:
+        job = storage.create_job(
+            session=s,
+            tenant="default",
+            kind="echo",
+            request={},
+            topology_id=None,
+            topology_version=None,
+            part_id=None,
+            measurement_id=None,
+            files={"image": b"\x00" * 1000, "disparity": b"\x01" * 10},
+        )
+        assert storage.job_files(session=s, job_id=job.id)["disparity"] == b"\x01" * 10
+    pool = WorkerPool(sessions, workers=1, lease_s=30, documents=lambda job: {}, poll_s=0.05)
+    pool.start()
+    try:
+        for _ in range(200):
+            with sessions() as s:
+                if (
+                    storage.get_job(session=s, tenant="default", job_id=job.id).state
+                    != "processing"
+                ):
+                    break
+            time.sleep(0.05)
+    finally:
+        pool.stop()
+    assert seen == [{"image": b"\x00" * 1000, "disparity": b"\x01" * 10}]
+    with sessions() as s:
+        done = storage.get_job(session=s, tenant="default", job_id=job.id)
+        assert done.state == "completed"
+        result = storage.get_result(session=s, tenant="default", result_id=done.result_id)
+        assert result.content == {"sizes": {"image": 1000, "disparity": 10}}
+        assert result.overlay_png == b"\x89PNG overlay"
+        assert storage.job_files(session=s, job_id=job.id) == {}
