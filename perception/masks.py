@@ -111,10 +111,19 @@ def clean_mask(
     fg = np.asarray(mask).astype(bool, copy=True)
     if fg.ndim != 2:
         raise ValueError(f"mask must be 2-D, got shape {fg.shape}")
-    if max_hole_area > 0 and fg.any():
-        fg |= _small_components(~fg, max_hole_area, connectivity=4, keep_border=False)
-    if min_area > 0 and fg.any():
-        fg &= ~_small_components(fg, min_area - 1, connectivity=8, keep_border=True)
+    rows = np.flatnonzero(fg.any(axis=1))
+    if rows.size == 0:
+        return fg
+    # Only the foreground's bounding box, with a one-pixel margin, is labelled: the same
+    # result (outside it all is background, one piece with the image border), faster.
+    cols = np.flatnonzero(fg.any(axis=0))
+    r0, r1 = max(rows[0] - 1, 0), min(rows[-1] + 2, fg.shape[0])
+    c0, c1 = max(cols[0] - 1, 0), min(cols[-1] + 2, fg.shape[1])
+    box = fg[r0:r1, c0:c1]
+    if max_hole_area > 0:
+        box |= _small_components(~box, max_hole_area, connectivity=4, keep_border=False)
+    if min_area > 0:
+        box &= ~_small_components(box, min_area - 1, connectivity=8, keep_border=True)
     return fg
 
 
@@ -264,6 +273,7 @@ def background_mask(
     background: NDArray[np.generic],
     *,
     threshold: float = 25.0,
+    low_threshold: float | None = 15.0,
     sigma: float = 1.0,
     open_radius: int = 1,
     close_radius: int = 1,
@@ -315,6 +325,8 @@ def background_mask(
     """
     if threshold <= 0:
         raise ValueError(f"threshold must be > 0, got {threshold!r}")
+    if low_threshold is not None and not 0 < low_threshold <= threshold:
+        raise ValueError(f"low_threshold must be in (0, threshold], got {low_threshold!r}")
     img = as_bgr(image, field=field)
     bg = as_bgr(background, field="background")
     if img.shape != bg.shape:
@@ -323,9 +335,22 @@ def background_mask(
             f"{bg.shape[0]}×{bg.shape[1]}",
             field="background",
         )
-    delta = _lab(img, sigma) - _lab(bg, sigma)
-    changed = np.einsum("ijk,ijk->ij", delta, delta) > threshold * threshold
-    mask = changed.astype(np.uint8)
+    # ΔE² by a lookup of each channel's squared 8-bit difference (L* is 100/255 per unit):
+    # all in OpenCV's 8-bit Lab, no float image but the one sum (8× faster than float Lab)
+    delta = cv2.absdiff(_lab8(img, sigma), _lab8(bg, sigma))
+    squared = cv2.transform(cv2.LUT(delta, _SQUARED_LAB), np.ones((1, 3), np.float32))
+    strong = squared > threshold * threshold
+    if low_threshold is None:
+        mask = strong.astype(np.uint8)
+    else:
+        weak = (squared > low_threshold * low_threshold).astype(np.uint8)
+        _, labels = cv2.connectedComponents(weak, connectivity=8)
+        kept = np.zeros(labels.max() + 1, dtype=bool)
+        kept[labels[strong]] = True
+        kept[0] = False
+        grown = kept[labels].astype(np.uint8)
+        # the weak pixels on the outline are the blur of the cable's edge, not cable
+        mask = cv2.erode(grown, _disc(1)) | strong.astype(np.uint8)
     if open_radius > 0:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disc(open_radius))
     if close_radius > 0:
@@ -541,13 +566,17 @@ def _background_contrast(bgr: NDArray[np.uint8], *, border: float) -> NDArray[np
     return np.abs(bgr.astype(np.int16) - colour).max(axis=2).astype(np.uint8)
 
 
-def _lab(bgr: NDArray[np.uint8], sigma: float) -> NDArray[np.float32]:
-    """CIELAB with L* in [0, 100] and a*, b* centred on 0, after optional smoothing."""
+def _lab8(bgr: NDArray[np.uint8], sigma: float) -> NDArray[np.uint8]:
+    """OpenCV's 8-bit CIELAB (L*·255/100, a* + 128, b* + 128), after optional smoothing."""
     img = cv2.GaussianBlur(bgr, (0, 0), sigma) if sigma > 0 else bgr
-    lab = cv2.cvtColor(img, cv2.COLOR_BGR2LAB).astype(np.float32)
-    lab[..., 0] *= 100.0 / 255.0
-    lab[..., 1:] -= 128.0
-    return lab
+    return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2LAB), dtype=np.uint8)
+
+
+#: Squared CIELAB difference per 8-bit channel difference: (ΔL·100/255)², Δa², Δb².
+_SQUARED = np.arange(256, dtype=np.float32) ** 2
+_SQUARED_LAB = np.stack([_SQUARED * (100.0 / 255.0) ** 2, _SQUARED, _SQUARED], axis=-1).reshape(
+    256, 1, 3
+)
 
 
 def _disc(radius: int) -> NDArray[np.uint8]:

@@ -2,7 +2,9 @@
 
 ``loom serve`` runs the service; ``loom topology show|uniqueness|convert``
 reads a design (our JSON, KBL, VEC or trackDLO, detected by content);
-``loom match`` says which observed segment is which design segment.
+``loom match`` says which observed segment is which design segment (from an observed
+graph, or from a stereo sample); ``loom synth`` makes stereo samples of a design and
+``loom graph`` the observed graph of one; ``loom eval`` measures a pipeline.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas.errors import LoomError
+from service import cli_stereo
 from service.settings import Settings, get_settings
 from service.version import VERSION
 
@@ -72,7 +75,12 @@ def _parser() -> argparse.ArgumentParser:
 
     match = commands.add_parser("match", help="which observed segment is which design segment")
     match.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
-    match.add_argument("--graph", type=Path, required=True, help="observed graph JSON")
+    observed = match.add_mutually_exclusive_group(required=True)
+    observed.add_argument("--graph", type=Path, help="observed graph JSON")
+    observed.add_argument("--sample", type=Path, metavar="DIR", help="a stereo sample folder")
+    match.add_argument(
+        "--overlay", type=Path, metavar="OUT.png", help="with --sample: segments by design segment"
+    )
     match.add_argument("--k", type=_count, default=3, help="alternatives to rank (default 3)")
     match.add_argument(
         "--enumerate", action="store_true", help="also list every solution (Algorithms 1-2)"
@@ -103,6 +111,8 @@ def _parser() -> argparse.ArgumentParser:
     inst.add_argument("--mask", default="gt", choices=("gt", "color", "r101", "r50"))
     inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
+    cli_stereo.add_eval_parser(eval_sub)
+    cli_stereo.add_parsers(commands)
 
     convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
     convert.add_argument("file", type=Path)
@@ -194,6 +204,15 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     from service.files import read_graph_file, read_topology_file
     from service.reports import match_report, solution_cost
 
+    if args.sample is not None:
+        report, extras = cli_stereo.run_match(args, settings)
+        if args.json:
+            _print_json({**report.model_dump(), **extras})
+            return
+        _print_match(report)
+        for warning in extras["perception"]["warnings"]:
+            print(f"  warning: {warning}")
+        return
     imported = read_topology_file(args.topology, settings=settings, field="topology")
     topology = build_topology(imported.topology)
     graph = read_graph_file(args.graph, settings=settings)
@@ -213,6 +232,10 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     if args.json:
         _print_json(report.model_dump())
         return
+    _print_match(report)
+
+
+def _print_match(report: Any) -> None:
     view_text = "partial view" if report.partial else "full view"
     print(
         f"cost {report.cost:.4f}  ({view_text}; {report.solution_count} solutions; "
@@ -285,8 +308,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             _serve(args, settings)
         elif args.command == "match":
             _match(args, settings)
+        elif args.command == "eval" and args.action == "stereo":
+            cli_stereo.run_eval(args, settings)
         elif args.command == "eval":
             _eval_instances(args, settings)
+        elif args.command == "synth":
+            cli_stereo.run_synth(args, settings)
+        elif args.command == "graph":
+            cli_stereo.run_graph(args, settings)
         else:
             handlers[args.action](args, settings)
     except LoomError as exc:

@@ -23,6 +23,7 @@ from sqlalchemy.orm import sessionmaker
 from schemas.errors import LoomError
 from service import storage
 from service.db import Job, utcnow
+from service.sample_work import run_sample_match
 from service.work import run_match
 
 __all__ = ["WORKS", "Work", "WorkerPool", "problem_of"]
@@ -39,6 +40,7 @@ Work = Callable[
 #: request (see :mod:`service.inline`); a worker that finds one fails it clearly.
 WORKS: dict[str, Work] = {
     "match": run_match,
+    "sample_match": run_sample_match,
 }
 
 

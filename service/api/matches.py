@@ -8,6 +8,7 @@ from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
+from starlette.datastructures import UploadFile
 
 from graphs.json_input import decode_json
 from graphs.observed import build_observed
@@ -22,6 +23,7 @@ from service.api.common import ERRORS, MAX_INT, read_body, result_public
 from service.db import Job, Result
 from service.deps import PoolDep, SessionDep, SettingsDep, TenantDep
 from service.inline import run_inline
+from service.sample_work import PARTS, MissingPart, run_sample_match
 from service.work import match_size, run_match
 
 __all__ = ["router"]
@@ -38,14 +40,63 @@ class JobAccepted(BaseModel):
     location: str
 
 
+_SAMPLE_FORM = {
+    "type": "object",
+    "description": "A stereo sample (with `disparity`) or one RGB image; see docs/STEREO.md",
+    "properties": {
+        "image": {"type": "string", "format": "binary"},
+        "disparity": {
+            "type": "string",
+            "format": "binary",
+            "description": "float32 TIFF (0/NaN invalid) or 16-bit PNG (calibration's scale)",
+        },
+        "calibration": {
+            "type": "string",
+            "description": "JSON {width, height, fx, fy, cx, cy, baseline_m}; or station_id",
+        },
+        "background": {"type": "string", "format": "binary"},
+        "mask": {"type": "string", "format": "binary"},
+        "mask_source": {"type": "string", "enum": ["given", "background", "color"]},
+        "part_id": {"type": "string", "maxLength": 200},
+        "measurement_id": {"type": "string", "maxLength": 200},
+    },
+    "required": ["image"],
+}
 _GRAPH_BODY = {
     "requestBody": {
         "required": True,
         "content": {
-            "application/json": {"schema": ObservedGraphSpec.model_json_schema(by_alias=True)}
+            "application/json": {"schema": ObservedGraphSpec.model_json_schema(by_alias=True)},
+            "multipart/form-data": {"schema": _SAMPLE_FORM},
         },
     }
 }
+_FORM_TEXT = ("calibration", "mask_source", "part_id", "measurement_id")
+
+
+async def _sample_form(request: Request) -> tuple[dict[str, bytes], dict[str, str]]:
+    """Files and text fields of a sample upload (text fields may come as files too)."""
+    form = await request.form()
+    files: dict[str, bytes] = {}
+    text: dict[str, str] = {}
+    for key, value in form.multi_items():
+        if key not in (*PARTS, *_FORM_TEXT):
+            raise MissingPart(
+                f"unknown form field {key!r}; expected some of {', '.join((*PARTS, *_FORM_TEXT))}",
+                field=key,
+                location="form",
+            )
+        raw = await value.read() if isinstance(value, UploadFile) else value.encode()
+        if key in PARTS:
+            files[key] = raw
+        else:
+            text[key] = raw.decode("utf-8", errors="replace")
+    if "calibration" in text:
+        files["calibration"] = text.pop("calibration").encode()
+    for key in ("part_id", "measurement_id"):
+        if len(text.get(key, "")) > 200:
+            raise MissingPart(f"{key} is longer than 200 characters", field=key, location="form")
+    return files, text
 
 
 def _wants_async(prefer: str | None) -> bool:
@@ -80,7 +131,31 @@ async def create_match(
     ] = None,
     prefer: Annotated[str | None, Header()] = None,
 ) -> Any:
-    body = await read_body(request, accepted=("application/json",))
+    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if media == "multipart/form-data":
+        files, text = await _sample_form(request)
+        query = {"k": k, "view": view, "max_hidden": max_hidden, "version": version}
+        ids = {
+            "part_id": text.get("part_id", part_id),
+            "measurement_id": text.get("measurement_id", measurement_id),
+            "station_id": station_id,
+        }
+        status, outcome = await run_in_threadpool(
+            _sample_match,
+            session=session,
+            settings=settings,
+            pool=pool,
+            tenant=tenant,
+            topology_id=topology_id,
+            files=files,
+            mask_source=text.get("mask_source"),
+            query=query,
+            ids=ids,
+            wants_async=_wants_async(prefer),
+            metrics=request.app.state.metrics,
+        )
+        return _answer(status, outcome, response)
+    body = await read_body(request, accepted=("application/json", "multipart/form-data"))
     metrics = request.app.state.metrics
 
     def work() -> tuple[int, Any]:
@@ -123,6 +198,10 @@ async def create_match(
         return _run_now(common, row.document, settings.request_timeout_s, metrics)
 
     status, outcome = await run_in_threadpool(work)
+    return _answer(status, outcome, response)
+
+
+def _answer(status: int, outcome: Any, response: Response) -> Any:
     if status == 202:
         location = f"/v1/jobs/{outcome.id}"
         accepted = JobAccepted(
@@ -136,6 +215,76 @@ async def create_match(
         )
     response.headers["Location"] = f"/v1/results/{outcome.id}"
     return result_public(outcome)
+
+
+def _sample_match(
+    *,
+    session: Any,
+    settings: Any,
+    pool: Any,
+    tenant: str,
+    topology_id: str,
+    files: dict[str, bytes],
+    mask_source: str | None,
+    query: dict[str, Any],
+    ids: dict[str, str | None],
+    wants_async: bool,
+    metrics: Any,
+) -> tuple[int, Any]:
+    """A stereo sample or an image: checked now, run now (small) or as a job (202)."""
+    _, row = storage.get_version(
+        session=session, tenant=tenant, topology_id=topology_id, version=query["version"]
+    )
+    build_topology(HarnessTopology.model_validate(row.document))  # a cycle: 422 now
+    job_request: dict[str, Any] = {
+        "k": query["k"],
+        "view": query["view"],
+        "max_hidden": query["max_hidden"],
+        "mask_source": mask_source,
+    }
+    station_version = None
+    if ids["station_id"] is not None:
+        _, station = storage.get_station_version(
+            session=session, tenant=tenant, station_id=ids["station_id"]
+        )
+        station_version = station.version
+        job_request["calibration"] = station.calibration
+        job_request["mask_source"] = mask_source or station.mask_source
+        if station.background_png is not None and "background" not in files:
+            files = {**files, "background": station.background_png}
+    if job_request["mask_source"] not in (None, "given", "background", "color"):
+        raise MissingPart(
+            f"mask_source must be given, background or color, got {job_request['mask_source']!r}",
+            field="mask_source",
+            location="form",
+        )
+    common = {
+        "session": session,
+        "tenant": tenant,
+        "kind": "sample_match",
+        "request": job_request,
+        "topology_id": topology_id,
+        "topology_version": row.version,
+        "part_id": ids["part_id"],
+        "measurement_id": ids["measurement_id"],
+        "station_id": ids["station_id"],
+        "station_version": station_version,
+        "files": files,
+    }
+    if wants_async:
+        job = storage.create_job(**common)
+        pool.notify()
+        return 202, job
+
+    def work(job: Job) -> tuple[dict[str, Any], bytes | None]:
+        with metrics.match_seconds.time():
+            return run_sample_match(row.document, job.request, files)
+
+    fields = {k: v for k, v in common.items() if k != "session"}
+    outcome = run_inline(
+        session=session, job_fields=fields, lease_s=settings.request_timeout_s, work=work
+    )
+    return (200, outcome) if isinstance(outcome, Result) else (202, outcome)
 
 
 def _run_now(

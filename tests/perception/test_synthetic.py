@@ -1,0 +1,268 @@
+"""The scene synthesizer: geometry, labels and disparity it promises, for the paper and movo."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from graphs.examples import paper_harness
+from graphs.formats import read_topology
+from graphs.topology import build_topology
+from perception.masks import background_mask
+from perception.stereo_sample import StereoSample, backproject, read_sample
+from perception.synthetic import SynthesisError, SynthKnobs, synthesize, write_synthetic_set
+from schemas.sample import ATTACHMENT_LABEL
+from schemas.topology import HarnessTopology
+
+MOVO = "kbl/2018-12-27-volkswagen-vobesng-old-beetle/kblxml_2.3sr-1_000971619_ltgs_movo_170718.kbl"
+#: A quarter of the camera's pixels with the same field of view: same layouts, faster.
+SMALL = SynthKnobs(width=608, height=512, fx=700.0)
+
+
+@pytest.fixture(scope="module")
+def paper() -> StereoSample:
+    return synthesize(paper_harness(), seed=0)
+
+
+@pytest.fixture(scope="module")
+def partial() -> StereoSample:
+    return synthesize(paper_harness(), seed=4, knobs=SynthKnobs(partial=True))
+
+
+@pytest.fixture(scope="module")
+def movo_design(harness_dir: Path) -> HarnessTopology:
+    return read_topology((harness_dir / MOVO).read_bytes()).topology
+
+
+@pytest.fixture(scope="module")
+def movo(movo_design: HarnessTopology) -> StereoSample:
+    return synthesize(movo_design, seed=0)
+
+
+def _design_lengths(sample: StereoSample) -> dict[str, float]:
+    return {s.id: s.length for s in sample.truth.topology.segments}
+
+
+def _adjacent(sample: StereoSample) -> set[frozenset[int]]:
+    """Pairs of labels whose design segments share a node."""
+    truth = sample.truth
+    label = {s.id: s.label for s in truth.segments}
+    at_node: dict[str, list[int]] = defaultdict(list)
+    for s in truth.topology.segments:
+        at_node[s.from_].append(label[s.id])
+        at_node[s.to].append(label[s.id])
+    return {frozenset((a, b)) for ls in at_node.values() for a in ls for b in ls if a != b}
+
+
+def _check_geometry(sample: StereoSample) -> None:
+    truth = sample.truth
+    lengths = _design_lengths(sample)
+    positions = {n.id: np.array(n.position_m) for n in truth.nodes}
+    for seg, design in zip(truth.segments, truth.topology.segments, strict=True):
+        assert seg.id == design.id
+        assert seg.length_m == pytest.approx(lengths[seg.id], rel=0.005)
+        # The two ends cannot be further apart than the cable between them is long.
+        chord = np.linalg.norm(positions[design.from_] - positions[design.to])
+        assert chord <= seg.length_m + 0.011
+    # 0.8–1.5 m along the optical axis; a surface tilted by 15° reaches further at the edges.
+    z = np.array([p[2] for p in positions.values()])
+    assert ((z > 0.65) & (z < 1.8)).all()
+
+
+def _check_labels(sample: StereoSample) -> None:
+    truth, labels = sample.truth, sample.segments
+    k = len(truth.segments)
+    values = set(np.unique(labels).tolist())
+    assert values <= {0, ATTACHMENT_LABEL, *range(1, k + 1)}
+    for seg in truth.segments:
+        if seg.visible_fraction > 0.05:
+            assert (labels == seg.label).sum() >= 5, seg.id
+    if truth.attachments:
+        assert (labels == ATTACHMENT_LABEL).any()
+    # Labels touch only where the design segments share a node.
+    adjacent = _adjacent(sample)
+    kernel = np.ones((5, 5), np.uint8)
+    for seg in truth.segments:
+        own = (labels == seg.label).astype(np.uint8)
+        if not own.any():
+            continue
+        ring = (cv2.dilate(own, kernel) > 0) & (own == 0)
+        for other in set(np.unique(labels[ring]).tolist()) - {0, ATTACHMENT_LABEL}:
+            assert frozenset((seg.label, other)) in adjacent, (seg.id, other)
+
+
+def _heights(sample: StereoSample, where: np.ndarray) -> np.ndarray:
+    """Height above the true surface of back-projected pixels (metres, valid disparity only)."""
+    rows, cols = np.nonzero(where & np.isfinite(sample.disparity))
+    xyz = backproject(rows, cols, sample.disparity, sample.calibration)
+    surface = sample.truth.surface
+    return (xyz - np.array(surface.point_m)) @ np.array(surface.normal)
+
+
+def test_paper_design_lengths_are_kept_in_3d(paper: StereoSample) -> None:
+    _check_geometry(paper)
+    assert all(not s.truncated and s.visible_fraction == 1 for s in paper.truth.segments)
+    assert all(n.pixel is not None for n in paper.truth.nodes)
+
+
+def test_paper_labels_are_consistent_and_segments_do_not_touch(paper: StereoSample) -> None:
+    _check_labels(paper)
+    assert len(paper.truth.attachments) == 2
+
+
+def test_nodes_are_seen_on_their_segments(paper: StereoSample) -> None:
+    labels = paper.segments
+    label = {s.id: s.label for s in paper.truth.segments}
+    for node in paper.truth.nodes:
+        u, v = (round(c) for c in node.pixel)
+        around = set(np.unique(labels[v - 3 : v + 4, u - 3 : u + 4]).tolist())
+        incident = {
+            label[s.id] for s in paper.truth.topology.segments if node.id in (s.from_, s.to)
+        }
+        assert around & incident, node.id
+
+
+def test_harness_lies_on_the_surface_within_a_diameter(paper: StereoSample) -> None:
+    cal = paper.calibration
+    z = paper.truth.surface.point_m[2]
+    sigma_z = z * z * paper.truth.knobs["disparity_noise_px"] / (cal.fx * cal.baseline_m)
+    diameter = paper.truth.knobs["default_diameter_m"]
+    on = _heights(paper, (paper.segments > 0) & (paper.segments != ATTACHMENT_LABEL))
+    share = np.mean((on > -3 * sigma_z) & (on < diameter + 3 * sigma_z))
+    assert share > 0.99
+    assert np.median(on) > 0.4 * diameter  # the tube's top, not the table
+    far = cv2.dilate((paper.segments > 0).astype(np.uint8), np.ones((15, 15), np.uint8)) == 0
+    off = _heights(paper, far)
+    assert abs(np.median(off)) < sigma_z and np.mean(np.abs(off) < 4 * sigma_z) > 0.99
+
+
+def test_realism_knobs_take_effect(paper: StereoSample) -> None:
+    harness = paper.segments > 0
+    invalid = np.isnan(paper.disparity)
+    assert 0.025 <= invalid[harness].mean() <= 0.06  # 3 % in blobs
+    assert 0.005 <= invalid[~harness].mean() <= 0.03  # the surface's 1 %
+    # Image and background differ only on the harness, by sensor noise elsewhere.
+    far = cv2.dilate(harness.astype(np.uint8), np.ones((9, 9), np.uint8)) == 0
+    diff = paper.image.astype(np.int16) - paper.background.astype(np.int16)
+    assert np.abs(diff[far]).mean() < 4
+    assert np.abs(diff[harness]).mean() > 25
+    mask = background_mask(paper.image, paper.background)
+    assert (mask & harness).sum() / (mask | harness).sum() > 0.85
+
+
+def test_same_seed_same_sample_other_seed_another() -> None:
+    a = synthesize(paper_harness(), seed=11, knobs=SMALL)
+    b = synthesize(paper_harness(), seed=11, knobs=SMALL)
+    c = synthesize(paper_harness(), seed=12, knobs=SMALL)
+    np.testing.assert_array_equal(a.image, b.image)
+    np.testing.assert_array_equal(a.background, b.background)
+    np.testing.assert_array_equal(a.segments, b.segments)
+    np.testing.assert_array_equal(a.disparity, b.disparity)  # NaN where NaN
+    assert a.truth == b.truth
+    assert not np.array_equal(a.segments, c.segments)
+    assert a.truth.nodes != c.truth.nodes
+
+
+def test_partial_view_truncates_part_of_the_harness(partial: StereoSample) -> None:
+    truth = partial.truth
+    lengths = np.array([s.length_m for s in truth.segments])
+    seen = np.array([s.visible_fraction for s in truth.segments])
+    outside = 1 - float((lengths * seen).sum() / lengths.sum())
+    assert 0.1 - 0.01 <= outside <= 0.4 + 0.01
+    assert any(s.truncated for s in truth.segments)
+    assert all(s.truncated == (s.visible_fraction < 1) for s in truth.segments)
+    # A node out of frame has only cut segments.
+    truncated = {seg.id for seg in truth.segments if seg.truncated}
+    for node in truth.nodes:
+        if node.pixel is None:
+            ends = [x.id for x in truth.topology.segments if node.id in (x.from_, x.to)]
+            assert set(ends) <= truncated, node.id
+    _check_geometry(partial)
+    _check_labels(partial)
+    for s in truth.segments:
+        if s.visible_fraction == 0:
+            assert not (partial.segments == s.label).any()
+    # What is left in view is one piece.
+    count, _ = cv2.connectedComponents((partial.segments > 0).astype(np.uint8))
+    assert count - 1 == 1
+
+
+def test_movo_fits_and_keeps_its_lengths(movo: StereoSample) -> None:
+    assert len(movo.truth.segments) == 30
+    _check_geometry(movo)
+    _check_labels(movo)
+    assert all(s.visible_fraction == 1 for s in movo.truth.segments)
+
+
+def test_diameters_come_from_the_design(movo: StereoSample, movo_design: HarnessTopology) -> None:
+    """A 10 mm bundle covers about 2.5× the pixels per metre of a 4 mm one."""
+    per_metre = defaultdict(list)
+    for seg, design in zip(movo.truth.segments, movo_design.segments, strict=True):
+        area = int((movo.segments == seg.label).sum())
+        per_metre[round(design.diameter, 3)].append(area / seg.length_m)
+    ratio = np.median(per_metre[0.01]) / np.median(per_metre[0.004])
+    assert 1.8 < ratio < 3.2
+
+
+def test_a_directed_topology_is_accepted() -> None:
+    """Its segments keep their design orientation; labels follow its breadth-first order."""
+    spec = paper_harness()
+    tree = build_topology(spec)
+    sample = synthesize(tree, seed=5, knobs=SMALL)
+    assert [s.id for s in sample.truth.segments] == [s.id for s in tree.segments]
+    written = {s.id: (s.from_, s.to, s.length) for s in sample.truth.topology.segments}
+    assert written == {s.id: (s.from_, s.to, s.length) for s in spec.segments}
+    _check_geometry(sample)
+
+
+def test_a_design_too_big_for_the_view_is_refused() -> None:
+    doc = {
+        "name": "long",
+        "nodes": [{"id": "a"}, {"id": "b"}],
+        "segments": [{"id": "s", "from": "a", "to": "b", "length": 60.0, "diameter": 0.01}],
+    }
+    with pytest.raises(SynthesisError) as info:
+        synthesize(HarnessTopology.model_validate(doc), seed=0)
+    assert info.value.field == "topology" and "field of view" in info.value.message
+
+
+def test_bad_requests_name_their_field() -> None:
+    doc = {
+        "name": "unknown",
+        "nodes": [{"id": "a"}, {"id": "b"}],
+        "segments": [{"id": "s", "from": "a", "to": "b", "length": None}],
+    }
+    with pytest.raises(SynthesisError) as info:
+        synthesize(HarnessTopology.model_validate(doc), seed=0)
+    assert info.value.field == "segments[0].length"
+    with pytest.raises(SynthesisError) as info:
+        synthesize(paper_harness(), seed=-1)
+    assert info.value.field == "seed"
+    for knobs, field in [
+        ({"invalid_fraction": -0.1}, "knobs.invalid_fraction"),
+        ({"distance_m": (1.5, 0.8)}, "knobs.distance_m"),
+        ({"fx": 0.0}, "knobs.fx"),
+        ({"attachments": -1}, "knobs.attachments"),
+    ]:
+        with pytest.raises(SynthesisError) as info:
+            SynthKnobs(**knobs)
+        assert info.value.field == field
+
+
+def test_a_set_is_written_with_seed_plus_index(tmp_path: Path) -> None:
+    knobs = SynthKnobs(width=304, height=256, fx=175.0 * 2, attachments=1)
+    seen: list[tuple[int, int, Path]] = []
+    folders = write_synthetic_set(
+        paper_harness(), tmp_path, seed=7, count=2, knobs=knobs, progress=lambda *a: seen.append(a)
+    )
+    assert folders == [tmp_path / "sample_0000", tmp_path / "sample_0001"]
+    assert [(i, n) for i, n, _ in seen] == [(0, 2), (1, 2)]
+    second = read_sample(folders[1])
+    again = synthesize(paper_harness(), seed=8, knobs=knobs)
+    np.testing.assert_array_equal(second.segments, again.segments)
+    np.testing.assert_array_equal(second.image, again.image)
+    assert second.truth == again.truth and second.truth.seed == 8
