@@ -45,6 +45,7 @@ __all__ = [
     "TreeOptions",
     "TreeSegment",
     "drop_leaf",
+    "merge_to_branches",
     "pixel_length",
     "prune_to_leaves",
     "skeleton_tree",
@@ -261,6 +262,34 @@ def drop_leaf(tree: SkeletonTree, index: int) -> SkeletonTree:
     return replace(tree, nodes=nodes, segments=segments)
 
 
+def merge_to_branches(
+    tree: SkeletonTree, branches: int, *, cap: float, length_of: LengthOf | None = None
+) -> SkeletonTree:
+    """Contract the shortest segments between branch nodes until ``branches`` remain.
+
+    Thinning can split a node where many cables meet into branch points further apart than
+    the fixed merge radius; where the design says how many branch nodes there are, the
+    surplus is merged, shortest first, as long as the segment is shorter than ``cap`` (a
+    real segment between two branch nodes is longer).
+    """
+    length = length_of or pixel_length
+    work = _Tree.from_frozen(tree)
+    while True:
+        deg = work.degrees()
+        if sum(1 for d in deg.values() if d >= 3) <= branches:
+            break
+        inner = [
+            (length(p), k)
+            for k, (a, b, p) in work.segs.items()
+            if a != b and deg[a] >= 3 and deg[b] >= 3
+        ]
+        if not inner or min(inner)[0] >= cap:
+            break
+        work.contract(min(inner)[1])
+    nodes, segments = work.freeze(tree.shape, tree.border_px)
+    return replace(tree, nodes=nodes, segments=segments)
+
+
 def prune_to_leaves(
     tree: SkeletonTree, leaves: int, *, length_of: LengthOf | None = None
 ) -> SkeletonTree:
@@ -365,6 +394,28 @@ def _smooth(points: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
     return out
 
 
+def _without_detours(path: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The path with every excursion that comes back to a pixel it left cut out.
+
+    Extending a segment along a contracted junction path can make it run out and back
+    over the same pixels (where the segment left the junction on the far side); lengths
+    would count that twice.
+    """
+    keys = path[:, 0].astype(np.int64) * 1_000_003 + path[:, 1]
+    out: list[int] = []
+    seen: dict[int, int] = {}
+    for i, key in enumerate(keys.tolist()):
+        j = seen.get(key)
+        if j is not None:
+            for dropped in out[j + 1 :]:
+                seen.pop(int(keys[dropped]), None)
+            del out[j + 1 :]
+            continue
+        seen[key] = len(out)
+        out.append(i)
+    return path[out]
+
+
 class _Tree:
     """A mutable tree of pixel paths for the merge and prune steps."""
 
@@ -404,23 +455,26 @@ class _Tree:
             ]
             if not short:
                 return
-            _, k = min(short)
-            a, b, rc = self.segs.pop(k)  # rc runs a → b
-            # the merged node sits at the middle of the contracted path; every segment of
-            # a and of b is extended to it along that path (not one side by all of it)
-            mid = len(rc) // 2
-            to_a, to_b = rc[: mid + 1][::-1], rc[mid:]  # from the middle to a, to b
-            for key, (x, y, q) in list(self.segs.items()):
-                for node, lead in ((a, to_a), (b, to_b)):
-                    if x == node:
-                        q = np.concatenate([lead, q[1:]])
-                        x = -1
-                    if y == node:
-                        q = np.concatenate([q, lead[::-1][1:]])
-                        y = -1
-                self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
-            self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
-            del self.nodes[b]
+            self.contract(min(short)[1])
+
+    def contract(self, k: int) -> None:
+        """Merge the two ends of segment ``k`` into one node, in the segment's middle."""
+        a, b, rc = self.segs.pop(k)  # rc runs a → b
+        # the merged node sits at the middle of the contracted path; every segment of
+        # a and of b is extended to it along that path (not one side by all of it)
+        mid = len(rc) // 2
+        to_a, to_b = rc[: mid + 1][::-1], rc[mid:]  # from the middle to a, to b
+        for key, (x, y, q) in list(self.segs.items()):
+            for node, lead in ((a, to_a), (b, to_b)):
+                if x == node:
+                    q = _without_detours(np.concatenate([lead, q[1:]]))
+                    x = -1
+                if y == node:
+                    q = _without_detours(np.concatenate([q, lead[::-1][1:]]))
+                    y = -1
+            self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
+        self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
+        del self.nodes[b]
 
     def drop_spurs(self, length: LengthOf, limit: float) -> None:
         """Remove leaf segments shorter than ``limit`` at branch nodes, shortest first.

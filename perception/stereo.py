@@ -43,6 +43,7 @@ from perception.skeleton_tree import (
     TreeOptions,
     TreeSegment,
     drop_leaf,
+    merge_to_branches,
     prune_to_leaves,
     skeleton_tree,
 )
@@ -124,6 +125,7 @@ def stereo_graph(
     options: StereoOptions | None = None,
     mask: NDArray[np.bool_] | None = None,
     min_leaf_m: float | None = None,
+    expected_branches: int | None = None,
 ) -> StereoGraph:
     """The observed 3D graph of a stereo sample (see the module notes).
 
@@ -134,6 +136,10 @@ def stereo_graph(
         The design's leaf count: the shortest leaf segments are pruned down to it. Fewer
         leaves seen than expected is reported in ``warnings`` (the matcher then treats
         the view as partial).
+    expected_branches : int, optional
+        The design's branch-node count: surplus branch nodes (a node where many cables meet,
+        split by thinning) are merged along their shortest segments, up to ``min_leaf_m``
+        long (:func:`perception.skeleton_tree.merge_to_branches`).
     min_leaf_m : float, optional
         Leaf segments shorter than this (3D), not at the image border, are dropped first;
         default ``options.min_leaf_m``. With a design, :func:`perception.stereo_match.match_sample`
@@ -189,6 +195,9 @@ def stereo_graph(
                 f"{leaves} leaves seen, the design has {expected_leaves}: part of the harness "
                 "is hidden or outside the image"
             )
+    if expected_branches is not None and len(tree.branch_nodes) > expected_branches:
+        cap = opts.min_leaf_m if min_leaf_m is None else min_leaf_m
+        tree = merge_to_branches(tree, expected_branches, cap=cap, length_of=depth.length)
     timings["graph"] = _lap(clock)
     spec, polylines, pixels = _spec(tree, depth, fg)
     return StereoGraph(

@@ -53,6 +53,10 @@ def leaf_count(topology: Topology) -> int:
     return sum(1 for kind in topology.kind.values() if kind == NodeKind.LEAF)
 
 
+def branch_count(topology: Topology) -> int:
+    return sum(1 for kind in topology.kind.values() if kind == NodeKind.BRANCH)
+
+
 def min_leaf_length(topology: Topology, options: StereoOptions | None = None) -> float:
     """Shorter observed leaves are clutter: the default threshold, bounded by half the
     design's shortest leaf segment (a design may have leaves shorter than a clip)."""
@@ -83,7 +87,14 @@ def match_sample(
     sample's own mask or background subtraction.
     """
     clock = time.perf_counter()
-    graph = stereo_graph(sample, expected_leaves=leaf_count(topology), options=options, mask=mask)
+    graph = stereo_graph(
+        sample,
+        expected_leaves=leaf_count(topology),
+        options=options,
+        mask=mask,
+        min_leaf_m=min_leaf_length(topology, options),
+        expected_branches=branch_count(topology),
+    )
     perceived = time.perf_counter()
     result = match(
         topology,

@@ -1072,6 +1072,43 @@ class _Attachment:
     colour: tuple[int, int, int]
 
 
+def _past_leaf_ends(
+    layout: _Layout,
+    centrelines: list[NDArray[np.float64]],
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    seg: NDArray[np.int32],
+    reach: float,
+) -> NDArray[np.bool_]:
+    """Pixels of a leaf segment that lie beyond its leaf node, along its end direction."""
+    out = np.zeros(len(rows), dtype=bool)
+    # a path end is a leaf end where no other path ends (told from the geometry itself)
+    tips = np.array([p[i] for p in layout.paths for i in (0, -1)])
+    owner = np.repeat(np.arange(len(layout.paths)), 2)
+    for k, uv in enumerate(centrelines):
+        if len(uv) < 2:
+            continue
+        mine = seg == k + 1
+        for end in (0, -1):
+            here = layout.paths[k][end]
+            near = np.linalg.norm(tips - here, axis=1) < 1e-4
+            if (near & (owner != k)).any():
+                continue  # a branch node (or an inliner): the cable goes on
+            tip = uv[end]
+            back = uv[min(len(uv) - 1, 3)] if end == 0 else uv[max(0, len(uv) - 4)]
+            direction = tip - back
+            norm = float(np.hypot(*direction))
+            if norm == 0:
+                continue
+            direction /= norm
+            dx, dy = cols - tip[0], rows - tip[1]
+            along = dx * direction[0] + dy * direction[1]
+            # only the cap itself: the half-plane beyond the tip, near the tip (a bent
+            # cable may come back past the same line further along)
+            out |= mine & (along > 0) & (dx * dx + dy * dy <= reach * reach)
+    return out
+
+
 def _render(
     design: _Design,
     spec: HarnessTopology,
@@ -1114,6 +1151,12 @@ def _render(
     band = dist <= radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0
     rows, cols = np.nonzero(band)
     seg = lut[nearest[rows, cols]]  # 1..k
+    # A cable ends at its leaf node, cut flat: the design length is to the end of the cable,
+    # so the tube must not run on past the node as a rounded cap.
+    beyond = _past_leaf_ends(
+        layout, centrelines, rows, cols, seg, radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0
+    )
+    rows, cols, seg = rows[~beyond], cols[~beyond], seg[~beyond]
     radii = np.concatenate([[0.0], design.radii]).astype(np.float32)
     r_m = radii[seg]
     r_px = r_m * np.float32(camera.fx) / z_plane[rows, cols]

@@ -90,15 +90,20 @@ def evaluate_stereo(
             )
         true_length = {s.id: s.length_m for s in truth.segments if not s.truncated}
         by_id = {s.id: s for s in found.graph.spec.segments}
+        # design segments matched to the same observed chain (a chain through an inliner)
+        # form one group: its estimate is the chain's length, its truth the group's
+        groups: dict[tuple[str, ...], list[str]] = {}
         for item in found.result.best.assignment:
-            for oid in item.observed:
-                on = observed_truth.get(oid, frozenset())
-                seg = by_id[oid]
-                if seg.truncated or not on or not on <= true_length.keys():
-                    continue
-                true = sum(true_length[t] for t in on)  # a chain through an inliner: both
-                errors.append(abs(seg.length - true))
-                errors_fps.append(abs(seg.features["length_fps_m"] - true))
+            groups.setdefault(tuple(item.observed), []).append(item.segment)
+        for chain, designs in groups.items():
+            seen = [by_id[o] for o in chain]
+            if any(o.truncated for o in seen) or not all(d in true_length for d in designs):
+                continue
+            if any(d in verdict.wrong for d in designs):
+                continue  # a wrong match says nothing about the length estimate
+            true = sum(true_length[d] for d in designs)
+            errors.append(abs(sum(o.length for o in seen) - true))
+            errors_fps.append(abs(sum(o.features["length_fps_m"] for o in seen) - true))
         per_sample.append(
             {
                 "name": name,
