@@ -18,6 +18,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.scene import DesignedRoute
+
 __all__ = ["LENGTH_UNITS", "HarnessTopology", "TopologyNode", "TopologySegment"]
 
 #: Length units a design may be written in, and their size in metres.
@@ -63,6 +65,10 @@ class HarnessTopology(BaseModel):
     nodes: list[TopologyNode]
     segments: list[TopologySegment]
     root: str | None = Field(default=None, description="A leaf node id; default: first leaf id")
+    routes: list[DesignedRoute] = Field(
+        default_factory=list,
+        description="Designed cable routes (centrelines, metres, world frame) for scenes",
+    )
 
     def in_metres(self) -> HarnessTopology:
         """Return the same design with lengths and diameters in metres."""

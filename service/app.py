@@ -17,7 +17,7 @@ from sqlalchemy import func, select
 
 from schemas.topology import HarnessTopology
 from service import migrate
-from service.api import health, instances, jobs, matches, results, stations, topologies
+from service.api import health, instances, jobs, matches, results, scenes, stations, topologies
 from service.api import metrics as metrics_api
 from service.db import Job, TopologyVersion, make_engine, make_sessionmaker
 from service.design_cache import VersionCache
@@ -59,7 +59,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             workers=settings.workers,
             lease_s=settings.job_lease_s,
             documents=documents,
-            observe=lambda kind, seconds: app.state.metrics.match_seconds.observe(seconds),
+            observe=app.state.metrics.observe_work,
         )
         app.state.engine, app.state.sessions, app.state.pool = engine, sessions, pool
         pool.start()
@@ -89,6 +89,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         matches.router,
         instances.router,
         stations.router,
+        scenes.router,
         jobs.router,
         results.router,
     ):

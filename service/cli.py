@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas.errors import LoomError
-from service import cli_stereo
+from service import cli_scene, cli_stereo
 from service.settings import Settings, get_settings
 from service.version import VERSION
 
@@ -112,6 +112,7 @@ def _parser() -> argparse.ArgumentParser:
     inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
     cli_stereo.add_eval_parser(eval_sub)
+    cli_scene.add_scene_eval_parser(eval_sub)
     cli_stereo.add_parsers(commands)
 
     convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
@@ -308,6 +309,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _serve(args, settings)
         elif args.command == "match":
             _match(args, settings)
+        elif args.command == "eval" and args.action == "scene":
+            cli_scene.run_eval_scene(args, settings)
         elif args.command == "eval" and args.action == "stereo":
             cli_stereo.run_eval(args, settings)
         elif args.command == "eval":

@@ -24,6 +24,7 @@ from schemas.errors import LoomError
 from service import storage
 from service.db import Job, utcnow
 from service.sample_work import run_sample_match
+from service.scene_work import run_scene
 from service.work import run_match
 
 __all__ = ["WORKS", "Work", "WorkerPool", "problem_of"]
@@ -41,6 +42,7 @@ Work = Callable[
 WORKS: dict[str, Work] = {
     "match": run_match,
     "sample_match": run_sample_match,
+    "scene": run_scene,
 }
 
 
@@ -80,7 +82,7 @@ class WorkerPool:
         lease_s: float,
         documents: Callable[[Job], dict[str, Any]],
         poll_s: float = 0.5,
-        observe: Callable[[str, float], None] | None = None,
+        observe: Callable[[str, float, dict[str, Any]], None] | None = None,
     ) -> None:
         self.sessions = sessions
         self.lease_s = lease_s
@@ -144,7 +146,7 @@ class WorkerPool:
                 files = storage.job_files(session=session, job_id=job.id)
             content, overlay = work(self.documents(job), job.request, files)
             if self.observe is not None:
-                self.observe(job.kind, time.perf_counter() - clock)
+                self.observe(job.kind, time.perf_counter() - clock, content)
             with self.sessions() as session:
                 storage.store_completed(
                     session=session,

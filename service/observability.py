@@ -89,6 +89,19 @@ class Metrics:
         )
         self.registry.register(_JobCollector(job_states, queue))
 
+    def observe_work(self, kind: str, seconds: float, content: dict[str, Any]) -> None:
+        """Record a finished piece of work: perception and matching apart where it says.
+
+        Work from images reports ``timings_ms.perception`` and ``timings_ms.matching``; a
+        graph match is all matching.
+        """
+        timings = content.get("timings_ms") or {}
+        if "perception" in timings:
+            self.perception_seconds.observe(float(timings["perception"]) / 1000.0)
+            self.match_seconds.observe(float(timings.get("matching", 0.0)) / 1000.0)
+        elif kind in ("match", "sample_match"):
+            self.match_seconds.observe(seconds)
+
 
 class _JobCollector(Collector):
     """Job states and queue length, read from the store at scrape time."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Header, Query, Request, Response
@@ -277,8 +278,10 @@ def _sample_match(
         return 202, job
 
     def work(job: Job) -> tuple[dict[str, Any], bytes | None]:
-        with metrics.match_seconds.time():
-            return run_sample_match(row.document, job.request, files)
+        clock = time.perf_counter()
+        content, overlay = run_sample_match(row.document, job.request, files)
+        metrics.observe_work("sample_match", time.perf_counter() - clock, content)
+        return content, overlay
 
     fields = {k: v for k, v in common.items() if k != "session"}
     outcome = run_inline(

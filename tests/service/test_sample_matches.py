@@ -66,6 +66,9 @@ def test_a_stereo_sample_is_matched_in_metres(client: TestClient, sample_files) 
     assert {a["segment"] for a in content["assignment"]} == _truth_assignment(sample_files)
     overlay = client.get(result["overlay_url"])
     assert overlay.status_code == 200 and overlay.content.startswith(b"\x89PNG")
+    metrics = client.get("/metrics").text
+    assert "loom_perception_duration_seconds_count 1.0" in metrics
+    assert "loom_match_duration_seconds_count 1.0" in metrics
 
 
 def test_a_station_sends_only_image_and_disparity(client: TestClient, sample_files) -> None:
