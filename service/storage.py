@@ -451,12 +451,13 @@ def finish_job(
     condition = [Job.id == job_id, Job.state == "processing"]
     if owner is not None:
         condition.append(Job.lease_owner == owner)
-    session.execute(
+    done = session.execute(
         update(Job)
         .where(*condition)
         .values(state=state, error=error, finished_at=utcnow(), lease_owner=None)
     )
-    _drop_files(session, job_id)
+    if done.rowcount:  # a worker that lost its lease leaves the files to the one that has it
+        _drop_files(session, job_id)
     session.commit()
 
 

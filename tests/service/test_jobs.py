@@ -158,3 +158,27 @@ def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
         assert result.content == {"sizes": {"image": 1000, "disparity": 10}}
         assert result.overlay_png == b"\x89PNG overlay"
         assert storage.job_files(session=s, job_id=job.id) == {}
+
+
+def test_a_worker_that_lost_its_lease_leaves_the_files(sessions) -> None:
+    with sessions() as s:
+        job = storage.create_job(
+            session=s,
+            tenant="default",
+            kind="echo",
+            request={},
+            topology_id=None,
+            topology_version=None,
+            part_id=None,
+            measurement_id=None,
+            files={"image": b"\x00"},
+        )
+        first = storage.claim_job(session=s, owner="a", lease_s=0.1)
+    time.sleep(0.2)
+    with sessions() as s:
+        second = storage.claim_job(session=s, owner="b", lease_s=30)
+        assert first is not None and second is not None and second.id == job.id
+        # the first worker fails late: its failure is not recorded, the input stays
+        storage.finish_job(session=s, job_id=job.id, owner="a", state="failed", error={})
+        assert storage.job_files(session=s, job_id=job.id) == {"image": b"\x00"}
+        assert storage.get_job(session=s, tenant="default", job_id=job.id).state == "processing"
