@@ -11,6 +11,7 @@ from typing import Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from schemas.station import StationCalibration
 from schemas.topology import HarnessTopology
 
 __all__ = [
@@ -35,21 +36,15 @@ Vector3 = tuple[float, float, float]
 Pixel = tuple[float, float]
 
 
-class StereoCalibration(BaseModel):
+class StereoCalibration(StationCalibration):
     """``calibration.json``: pinhole, rectified, OpenCV camera frame (x right, y down, z forward).
 
-    Depth follows from disparity as ``z = fx · baseline_m / d`` (left camera, horizontal baseline).
+    A station's calibration (:class:`schemas.station.StationCalibration`) whose baseline is
+    required. Depth follows from disparity as ``z = fx · baseline_m / d`` (left camera,
+    horizontal baseline).
     """
 
-    model_config = _STRICT
-
-    width: int = Field(gt=0, le=20000)
-    height: int = Field(gt=0, le=20000)
-    fx: float = Field(gt=0, allow_inf_nan=False)
-    fy: float = Field(gt=0, allow_inf_nan=False)
-    cx: float = Field(allow_inf_nan=False)
-    cy: float = Field(allow_inf_nan=False)
-    baseline_m: float = Field(gt=0, allow_inf_nan=False)
+    baseline_m: float = Field(gt=0, allow_inf_nan=False)  # type: ignore[assignment]
     disparity_scale: float = Field(
         default=DEFAULT_DISPARITY_SCALE,
         gt=0,

@@ -50,14 +50,13 @@ def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
 
 def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
     """Run the evaluation; print the table (or JSON with ``--json``)."""
+    from service.cli_args import require_folder
     from service.evaluate import progress_bar
     from service.evaluate_scene import evaluate_scene, print_scene_report
-    from service.files import FileProblem
 
     del settings  # nothing configurable beyond the arguments
     for name in ("root", "design"):
-        if not getattr(args, name).is_dir():
-            raise FileProblem(f"no such folder: {getattr(args, name)}", field=name)
+        require_folder(getattr(args, name), name)
     report = evaluate_scene(
         args.root,
         args.design,

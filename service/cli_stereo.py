@@ -8,36 +8,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from schemas.errors import LoomError
+from service.cli_args import require_folder, whole_number
+from service.files import FileProblem
 from service.settings import Settings
 
 __all__ = ["add_eval_parser", "add_parsers", "run_eval", "run_graph", "run_match", "run_synth"]
 
 
-class CommandProblem(LoomError):
-    """A command-line input that cannot be used (a missing folder, a bad count)."""
-
-    title = "Bad command-line input"
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
+_positive = whole_number(1)
+_seed = whole_number(0)
 
 
 def add_parsers(commands: Any) -> None:
@@ -79,9 +58,7 @@ def _design(path: Path, settings: Settings):  # -> Topology
 def _sample(path: Path):  # -> StereoSample
     from perception.stereo_sample import read_sample
 
-    if not path.is_dir():
-        raise CommandProblem(f"no such sample folder: {path}", field="sample")
-    return read_sample(path)
+    return read_sample(require_folder(path, "sample"))
 
 
 def _write_png(path: Path, image: Any) -> None:
@@ -89,7 +66,7 @@ def _write_png(path: Path, image: Any) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), image):
-        raise CommandProblem(f"cannot write {path}", field="overlay")
+        raise FileProblem(f"cannot write {path}", field="overlay")
 
 
 def run_synth(args: argparse.Namespace, settings: Settings) -> None:
@@ -151,8 +128,8 @@ def run_eval(args: argparse.Namespace, settings: Settings) -> None:
     from service.evaluate import progress_bar
     from service.evaluate_stereo import evaluate_stereo
 
-    if args.root is not None and not args.root.is_dir():
-        raise CommandProblem(f"no such folder: {args.root}", field="root")
+    if args.root is not None:
+        require_folder(args.root, "root")
     topology = _design(args.topology, settings)
     report = evaluate_stereo(
         topology,

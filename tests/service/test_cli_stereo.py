@@ -121,4 +121,4 @@ def test_eval_stereo_on_a_saved_set(design: Path, samples: Path, capsys) -> None
 
 def test_a_missing_sample_folder_is_a_clear_error(design: Path, tmp_path: Path, capsys) -> None:
     code = main(["match", "--topology", str(design), "--sample", str(tmp_path / "nope")])
-    assert code == 1 and "no such sample folder" in capsys.readouterr().err
+    assert code == 1 and "no such folder" in capsys.readouterr().err
