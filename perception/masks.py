@@ -352,9 +352,9 @@ def background_mask(
         # the weak pixels on the outline are the blur of the cable's edge, not cable
         mask = cv2.erode(grown, _disc(1)) | strong.astype(np.uint8)
     if open_radius > 0:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disc(open_radius))
+        mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disc(open_radius)), np.uint8)
     if close_radius > 0:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disc(close_radius))
+        mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disc(close_radius)), np.uint8)
     cleaned = clean_mask(mask > 0, max_hole_area=max_hole_area, min_area=min_area)
     return _non_empty(cleaned, allow_empty=allow_empty, field=field)
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 from skimage.morphology import skeletonize
@@ -359,7 +359,9 @@ def _neighbour_graph(
     return edges.astype(np.intp), np.maximum(weights, 1e-6), degree
 
 
-def _walk(tree, keep: NDArray[np.bool_]) -> tuple[list[int], list[tuple[int, int, list[int]]]]:
+def _walk(
+    tree: csr_matrix, keep: NDArray[np.bool_]
+) -> tuple[list[int], list[tuple[int, int, list[int]]]]:
     """Nodes (pixel indices of degree ≠ 2) and the pixel paths between them."""
     indptr, indices = tree.indptr, tree.indices
     degree = np.diff(indptr)

@@ -257,7 +257,9 @@ class _TreeDepth:
     ) -> None:
         self.calib = calib
         self.smooth_px = smooth_px
-        self.dist = cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5)
+        self.dist = np.asarray(
+            cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
+        )
         valid = fg & np.isfinite(disparity) & (disparity > 0)
         self._disp = np.where(valid, disparity, np.nan).astype(np.float32)
         self._half = max(1, round(tree.width_px / 4))
@@ -299,7 +301,7 @@ class _TreeDepth:
             b = ends[1] if ends[1] is not None else self._global
             return np.linspace(a, b, len(rc))
         s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rc, axis=0), axis=1))]
-        d = np.interp(s, s[finite], d[finite])
+        d = np.asarray(np.interp(s, s[finite], d[finite]), dtype=np.float64)
         if len(d) >= 3 and self.smooth_px > 0:
             d = gaussian_filter1d(d, self.smooth_px, mode="nearest")
         for i, e in ((0, ends[0]), (-1, ends[1])):
@@ -460,7 +462,7 @@ def _junction_centres(
             b += proj @ mean
         if np.linalg.cond(a) > 1e3:
             continue
-        centre = np.linalg.solve(a, b)
+        centre = np.asarray(np.linalg.solve(a, b), dtype=np.float64)
         if np.linalg.norm(centre - origin) <= radius:
             centres[node] = (centre, radius)
     return centres

@@ -115,7 +115,10 @@ def match_sample(
 
 def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.uint8]:
     """Each observed segment in its own colour; leaves ringed, branch nodes with degree."""
-    return draw_graph(image, graph.pixels, **_nodes(graph), thickness=_thickness(graph))
+    leaves, branches = _nodes(graph)
+    return draw_graph(
+        image, graph.pixels, leaves=leaves, branches=branches, thickness=_thickness(graph)
+    )
 
 
 def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.uint8]:
@@ -124,11 +127,13 @@ def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.ui
     for item in found.result.best.assignment:
         for observed in item.observed:
             labels[observed] = item.segment
+    leaves, branches = _nodes(found.graph)
     return draw_graph(
         image,
         found.graph.pixels,
         labels=labels,
-        **_nodes(found.graph),
+        leaves=leaves,
+        branches=branches,
         thickness=_thickness(found.graph),
     )
 
@@ -137,12 +142,13 @@ def _thickness(graph: StereoGraph) -> int:
     return int(np.clip(round(graph.tree.width_px * 0.5), 2, 8))
 
 
-def _nodes(graph: StereoGraph) -> dict[str, list]:
+def _nodes(
+    graph: StereoGraph,
+) -> tuple[list[tuple[int, int]], list[tuple[tuple[int, int], int]]]:
     deg = graph.tree.degree()
-    return {
-        "leaves": [graph.tree.nodes[n] for n, d in deg.items() if d == 1],
-        "branches": [(graph.tree.nodes[n], d) for n, d in deg.items() if d >= 3],
-    }
+    leaves = [graph.tree.nodes[n] for n, d in deg.items() if d == 1]
+    branches = [(graph.tree.nodes[n], d) for n, d in deg.items() if d >= 3]
+    return leaves, branches
 
 
 # ---------------------------------------------------------------------------------------------
