@@ -265,20 +265,24 @@ class _TreeDepth:
         self._half = max(1, round(tree.width_px / 4))
         self._global = float(np.median(disparity[valid]))
         self._cache: dict[bytes, NDArray[np.float64]] = {}
+        self._median: NDArray[np.float64] | None = None
+        self._known: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
         self._node_disp = self._nodes(tree)
 
     def _window_median(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
-        h, w = self._disp.shape
-        k = self._half
-        off = np.arange(-k, k + 1)
-        rr = np.clip(rc[:, 0, None, None] + off[None, :, None], 0, h - 1)
-        cc = np.clip(rc[:, 1, None, None] + off[None, None, :], 0, w - 1)
-        patch = self._disp[rr, cc].reshape(len(rc), -1)
-        out = np.full(len(rc), np.nan)
-        ok = np.isfinite(patch).any(axis=1)
-        if ok.any():
-            out[ok] = np.nanmedian(patch[ok], axis=1)
-        return out
+        """The median valid disparity in each pixel's window (NaN where none), computed once
+        per pixel: later paths (pruned, joined, extended) reuse the same pixels."""
+        if self._median is None:
+            self._median = np.full(self._disp.shape, np.nan, dtype=np.float64)
+            self._known = np.zeros(self._disp.shape, dtype=bool)
+        todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
+        if len(todo):
+            todo = np.unique(todo, axis=0)
+            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(
+                self._disp, todo, self._half
+            )
+            self._known[todo[:, 0], todo[:, 1]] = True
+        return self._median[rc[:, 0], rc[:, 1]]
 
     def _nodes(self, tree: SkeletonTree) -> dict[tuple[int, int], float]:
         """Each node's disparity: its window, else the nearest valid along its segments."""
@@ -352,7 +356,35 @@ class _TreeDepth:
         return polyline_length(self.points(rc))
 
     def node_disparity(self, pixel: NDArray[np.intp]) -> float:
-        return self._node_disp.get((int(pixel[0]), int(pixel[1])), self._global)
+        """A node's disparity: as found for it, else its window's, else the harness's."""
+        key = (int(pixel[0]), int(pixel[1]))
+        if key in self._node_disp:
+            return self._node_disp[key]
+        value = float(self._window_median(np.asarray([key], dtype=np.intp))[0])
+        return value if np.isfinite(value) else self._global
+
+
+def _nan_median_windows(
+    values: NDArray[np.float32], rc: NDArray[np.intp], half: int
+) -> NDArray[np.float64]:
+    """Median of the finite values in the (2·half + 1)² window of each pixel; NaN if none.
+
+    Sorting puts NaN last, so the median of the k finite values of a row is the mean of its
+    ⌊(k − 1)/2⌋-th and ⌊k/2⌋-th sorted values (faster than ``np.nanmedian``).
+    """
+    h, w = values.shape
+    off = np.arange(-half, half + 1)
+    rr = np.clip(rc[:, 0, None, None] + off[None, :, None], 0, h - 1)
+    cc = np.clip(rc[:, 1, None, None] + off[None, None, :], 0, w - 1)
+    patch = np.sort(values[rr, cc].reshape(len(rc), -1), axis=1)
+    k = np.isfinite(patch).sum(axis=1)
+    rows = np.arange(len(rc))
+    last = patch.shape[1] - 1
+    lo = patch[rows, np.clip((k - 1) // 2, 0, last)].astype(np.float64)
+    hi = patch[rows, np.clip(k // 2, 0, last)].astype(np.float64)
+    out = 0.5 * (lo + hi)
+    out[k == 0] = np.nan
+    return out
 
 
 def _prune_short_leaves(tree: SkeletonTree, depth: _TreeDepth, min_leaf_m: float) -> SkeletonTree:

@@ -106,3 +106,19 @@ def test_synthesized_paper_harness_samples_are_matched_right(seed: int) -> None:
     assert verdict.right, verdict.wrong
     overlay = match_overlay(sample.image, found)
     assert overlay.shape == sample.image.shape and overlay.dtype == np.uint8
+
+
+def test_window_medians_equal_numpys_nanmedian() -> None:
+    import warnings
+
+    from perception.stereo import _nan_median_windows
+
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(50, 60)).astype(np.float32)
+    values[rng.random(values.shape) < 0.3] = np.nan
+    values[10:20, 10:20] = np.nan  # windows with no valid value at all
+    rc = np.argwhere(np.ones((46, 56), bool)) + 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
+        want = np.array([np.nanmedian(values[r - 2 : r + 3, c - 2 : c + 3]) for r, c in rc])
+    assert np.allclose(_nan_median_windows(values, rc, 2), want, equal_nan=True)
