@@ -2,10 +2,11 @@
 
 Run: ``.venv/bin/python bench/instances.py`` (``LOOM_DATA``, default ``../shared/data``).
 
-For each row it runs ``loom eval instances`` (the same function) and prints DICE,
-PQ_dlo (the authors' evaluation), standard PQ and the median milliseconds per
-image (mask in → routes out, after one warm-up), with the paper's Table II
-PQ_dlo and the authors' code measured here (``../shared/docs/ANCHORS.md``).
+For each row it runs ``loom eval instances`` (the same function) with both methods, the
+faithful CVF-DLO pipeline and Loom's (``--method faithful|loom``), one after the other on
+the same machine, and prints DICE, PQ_dlo (the authors' evaluation), standard PQ and the
+median milliseconds per image (mask in → routes out, after one warm-up), with the paper's
+Table II PQ_dlo and the authors' code measured here (``../shared/docs/ANCHORS.md``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ ROWS = [
 def main() -> None:
     data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data")) / "cvf-dlo"
     header = (
-        f"{'set':<5} {'mask':<6} {'imgs':>4} {'DICE':>6} {'PQ_dlo':>7} {'PQ':>6} {'ms':>6}"
+        f"{'set':<5} {'mask':<6} {'method':<8} {'imgs':>4} {'DICE':>6} {'PQ_dlo':>7} "
+        f"{'PQ':>6} {'ms':>6}"
         f"   {'paper PQ_dlo':>12}   {'authors code here PQ_dlo/PQ/ms':>31}"
     )
     print(header)
@@ -43,15 +45,16 @@ def main() -> None:
         if not root.is_dir():
             print(f"{name:<5} {mask:<6} (no data at {root})")
             continue
-        r = evaluate_instances(name, root, mask=mask)
         anchor = "—" if paper is None else f"{paper:.2f}"
         here = "—" if code is None else f"{code[0]:.2f} / {code[1]:.1f} / {code[2]:.1f}"
-        print(
-            f"{name:<5} {mask:<6} {r['images']:>4} {100 * r['dice']:>6.2f} "
-            f"{100 * r['pq_dlo']:>7.2f} {100 * r['pq']:>6.2f} {r['ms_per_image_median']:>6.1f}"
-            f"   {anchor:>12}   {here:>31}",
-            flush=True,
-        )
+        for method in ("faithful", "loom"):
+            r = evaluate_instances(name, root, mask=mask, method=method)
+            print(
+                f"{name:<5} {mask:<6} {method:<8} {r['images']:>4} {100 * r['dice']:>6.2f} "
+                f"{100 * r['pq_dlo']:>7.2f} {100 * r['pq']:>6.2f} "
+                f"{r['ms_per_image_median']:>6.1f}   {anchor:>12}   {here:>31}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

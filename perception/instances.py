@@ -15,8 +15,20 @@
 5. each route's pixels are its paths' pixels in walking order, joined across each
    intersection disc by a straight line of pixels, and its mask is drawn from them.
 
-Route masks (the "distance-based" drawing)
-------------------------------------------
+That is ``method="faithful"``. ``method="loom"`` (the default, :data:`LOOM_OPTIONS`; lengths in
+cable widths, the same for every data set) keeps steps 1, 3 and 4 and changes the rest: spurs
+and false junctions are resolved (:func:`~perception.crossings.simplify_skeleton`); free ends
+facing each other across a gap of the mask, or facing a junction just beyond, are joined
+(:func:`~perception.crossings.bridge_gaps`); End Pairs are the minimum-cost matching of each
+junction's ends with a turn limit, leftovers attached
+(:func:`~perception.crossings.match_ends`); chains of paths on no route (loops, knots closed
+through junctions) become routes; route masks come from the mask itself
+(:class:`~perception.route_masks.ElementMasks`), and in unbranched images the pixels of a
+crossing go to the cable whose colour they show. The observed graph is built on first access
+of :attr:`Instances.graph`.
+
+Route masks (the faithful, "distance-based" drawing)
+----------------------------------------------------
 One distance transform of the complement of the path pixels, with the label of the nearest
 source pixel (:func:`cv2.distanceTransformWithLabels`, 5×5 chamfer L2, on the mask's bounding
 box only; several times faster than :func:`scipy.ndimage.distance_transform_edt` with
@@ -40,8 +52,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Mapping
-from dataclasses import dataclass
-from typing import Any, Final
+from dataclasses import dataclass, field
+from typing import Any, Final, Literal
 
 import cv2
 import numpy as np
@@ -57,14 +69,31 @@ from graphs.routes import (
     route_consistency,
     select_routes,
 )
+from perception.clean_fast import clean_mask_fast
+from perception.crossings import (
+    bridge_gaps,
+    end_directions,
+    fast_end_features,
+    match_ends,
+    median_rows,
+    simplify_skeleton,
+)
 from perception.images import InvalidImage
-from perception.masks import clean_mask
 from perception.pairing import Leftover, Pairing, end_features, pair_ends
+from perception.route_masks import ElementMasks
 from perception.skeleton import PathEnd, Skeleton, skeletonize_mask
 from schemas.errors import SolutionSpaceTooLarge
 from schemas.graph import ObservedGraphSpec, ObservedNode, ObservedSegment
 
-__all__ = ["CROSSING_MERGE", "Instances", "RouteInstance", "cable_width", "segment_instances"]
+__all__ = [
+    "CROSSING_MERGE",
+    "LOOM_OPTIONS",
+    "METHODS",
+    "Instances",
+    "RouteInstance",
+    "cable_width",
+    "segment_instances",
+]
 
 HSV = tuple[float, float, float]
 
@@ -89,6 +118,32 @@ OPTIONS: Final[dict[str, Any]] = {
     "max_steps": DEFAULT_MAX_STEPS,  # iter_routes
     "rule": "per_endpoint",  # select_routes
     "orphans": True,  # paths on no route become routes of their own
+}
+
+Method = Literal["faithful", "loom"]
+#: ``method=`` choices of :func:`segment_instances`.
+METHODS: Final = ("faithful", "loom")
+
+#: The options of ``method="loom"`` (lengths in cable widths, :func:`cable_width`), shared by
+#: every data set; see :mod:`perception.crossings` and :mod:`perception.route_masks`.
+LOOM_OPTIONS: Final[dict[str, Any]] = {
+    "clean": True,  # run clean_mask first
+    "crossing_merge": CROSSING_MERGE,  # unbranched images: junctions this close are one
+    "spur_length": 1.0,  # spurs shorter than this are dropped
+    "select_branched": False,  # branched: per-endpoint choice by C_R, + same-end routes
+    "max_gap": 8.0,  # free ends facing each other this close are joined (0: never)
+    "top_contrast": 20.0,  # unbranched: a crossing goes to the cable on top if colours differ
+    "junction_gap": 1.0,  # a free end this close to a junction's disc, facing it, joins it
+    "gap_turn": 30.0,  # degrees: how far each path may turn from the chord across a gap
+    "direction_length": 1.5,  # arc length of the end-direction window (at least `window`)
+    "max_turn": 90.0,  # degrees: the sharpest turn an End Pair may make
+    "unmatched_cost": 0.6,  # cost of leaving an end out of every pair
+    "hue_weight": 1.0,  # weight of C_H in a pair's cost
+    "leftover": "attach",  # an end left over also pairs with its best partner
+    "limit": DEFAULT_LIMIT,  # iter_routes
+    "max_steps": DEFAULT_MAX_STEPS,  # iter_routes
+    "rule": "per_endpoint",  # select_routes (unbranched)
+    "route_cost": "cr",  # unbranched: "cr" (Eq. 11) or "pairs" (sum of the End Pairs' costs)
 }
 
 
@@ -147,8 +202,20 @@ class Instances:
     routes: tuple[RouteInstance, ...]
     skeleton: Skeleton
     pairings: tuple[Pairing, ...]
-    graph: ObservedGraphSpec
+    graph_spec: ObservedGraphSpec | None = field(default=None, repr=False, compare=False)
     reason: str | None = None
+
+    @property
+    def graph(self) -> ObservedGraphSpec:
+        """The observed 2-D graph, built from :attr:`skeleton` on first access.
+
+        Built lazily because its polylines (every skeleton pixel as a list of floats) cost
+        more than the route search on large images, and the routes do not need it.
+        """
+        if self.graph_spec is None:
+            object.__setattr__(self, "graph_spec", _graph(self.skeleton))
+        assert self.graph_spec is not None
+        return self.graph_spec
 
 
 def cable_width(mask: NDArray[np.bool_]) -> float:
@@ -159,10 +226,40 @@ def cable_width(mask: NDArray[np.bool_]) -> float:
     """
     import cv2
 
-    if not mask.any():
+    box = _box(mask)
+    if box is None:
         return 0.0
-    distance = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
-    return 4.0 * float(distance[mask].mean())
+    sub = mask[box]  # the bounding box + 1 px of background: the same distances, cheaper
+    distance = cv2.distanceTransform(sub.astype(np.uint8), cv2.DIST_L2, 5)
+    return 4.0 * float(distance[sub].mean())
+
+
+def _box(mask: NDArray[np.generic]) -> tuple[slice, slice] | None:
+    """The mask's bounding box with a one-pixel margin (clipped to the image), or None."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    h, w = mask.shape
+    return (
+        slice(max(int(rows[0]) - 1, 0), min(int(rows[-1]) + 2, h)),
+        slice(max(int(cols[0]) - 1, 0), min(int(cols[-1]) + 2, w)),
+    )
+
+
+def _clean(mask: NDArray[np.generic]) -> NDArray[np.bool_]:
+    """:func:`~perception.masks.clean_mask` on the bounding box only: the same result.
+
+    Outside the box everything is background and reaches the image border, so the holes and
+    specks :func:`clean_mask` finds are the same in the box with its one-pixel margin (which
+    is background and touches the box's border) as in the whole image. The box is cleaned by
+    :func:`~perception.clean_fast.clean_mask_fast` (capped flood fills, the same pixels).
+    """
+    out = np.zeros(mask.shape, dtype=bool)
+    box = _box(mask)
+    if box is not None:
+        out[box] = clean_mask_fast(mask[box])
+    return out
 
 
 def segment_instances(
@@ -171,6 +268,7 @@ def segment_instances(
     *,
     branched: bool = True,
     window: int = 10,
+    method: Method = "loom",
     **options: Any,
 ) -> Instances:
     """DLO instances (routes) of one image from its cable mask ([CVF-DLO]_ §III-A, §III-C).
@@ -186,6 +284,14 @@ def segment_instances(
         consistent route of each endpoint by C_R (Eq. 11), as the paper does on EWD and SBHC.
     window : int, optional
         Half-size of the end window of §III-A (:func:`~perception.pairing.end_features`).
+    method : {"faithful", "loom"}, optional
+        ``"loom"`` (default, measured better on every set: ``docs/BENCHMARKS.md``): spurs
+        dropped and false junctions resolved (:func:`~perception.crossings.simplify_skeleton`),
+        End Pairs by minimum-cost matching with width-scaled directions
+        (:func:`~perception.crossings.match_ends`), chains of paths on no route kept as
+        routes (loops and knots), and route masks from the mask itself
+        (:mod:`perception.route_masks`); its options are :data:`LOOM_OPTIONS`.
+        ``"faithful"``: the paper's pipeline as described here, options :data:`OPTIONS`.
     **options
         ``clean`` (bool, default True: :func:`~perception.masks.clean_mask` first),
         ``merge_dist``, ``min_spur_length`` (:func:`~perception.skeleton.skeletonize_mask`),
@@ -220,10 +326,13 @@ def segment_instances(
     yet used on that route, until a free end, an end in no pair, or a repeat; routes found
     from both ends are kept once. Closed loops are routes of their own either way.
     """
-    unknown = set(options) - set(OPTIONS)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    known = OPTIONS if method == "faithful" else LOOM_OPTIONS
+    unknown = set(options) - set(known)
     if unknown:
-        raise TypeError(f"unknown option(s) {sorted(unknown)}; known: {sorted(OPTIONS)}")
-    opt = {**OPTIONS, **options}
+        raise TypeError(f"unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
+    opt = {**known, **options}
     img = np.asarray(image_bgr)
     fg = np.asarray(mask)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
@@ -235,15 +344,17 @@ def segment_instances(
             f"mask size {tuple(fg.shape)} differs from image size {tuple(img.shape[:2])}",
             field="mask",
         )
-    fg = clean_mask(fg) if opt["clean"] else fg.astype(bool)
+    fg = _clean(fg) if opt["clean"] else fg.astype(bool)
+    if method == "loom":
+        return _segment_loom(img, fg, branched=branched, window=window, opt=opt)
     merge = opt["merge_dist"]
     if merge is None and not branched and opt["crossing_merge"]:
         merge = max(1, round(float(opt["crossing_merge"]) * cable_width(fg)))
     skeleton = skeletonize_mask(fg, merge_dist=merge, min_spur_length=int(opt["min_spur_length"]))
     if not fg.any():
-        return Instances((), skeleton, (), _graph(skeleton), "empty mask")
+        return Instances((), skeleton, (), None, "empty mask")
     if not skeleton.paths:
-        return Instances((), skeleton, (), _graph(skeleton), "no skeleton")
+        return Instances((), skeleton, (), None, "no skeleton")
 
     features = end_features(
         skeleton,
@@ -297,7 +408,265 @@ def segment_instances(
     drawer = _Drawer(skeleton)
     instances = tuple(drawer.instance(r, c) for r, c in kept)
     reason = None if instances else "no route"
-    return Instances(instances, skeleton, pairings, _graph(skeleton), reason)
+    return Instances(instances, skeleton, pairings, None, reason)
+
+
+# ---------------------------------------------------------------------------------------------
+# the loom method
+
+
+def _segment_loom(
+    img: NDArray[np.uint8],
+    fg: NDArray[np.bool_],
+    *,
+    branched: bool,
+    window: int,
+    opt: Mapping[str, Any],
+) -> Instances:
+    """``method="loom"`` (see :func:`segment_instances`); ``fg`` is already cleaned."""
+    distance = np.zeros(fg.shape, dtype=np.float32)
+    box = _box(fg)
+    if box is not None:  # one distance transform for the width and the skeleton
+        distance[box] = cv2.distanceTransform(fg[box].astype(np.uint8), cv2.DIST_L2, 5)
+    width = 4.0 * float(distance[fg].mean()) if box is not None else 0.0  # = cable_width
+    merge = None
+    if not branched and opt["crossing_merge"]:
+        merge = max(1, round(float(opt["crossing_merge"]) * width))
+    skeleton = skeletonize_mask(fg, merge_dist=merge, distance=distance)
+    if not fg.any():
+        return Instances((), skeleton, (), None, "empty mask")
+    skeleton = simplify_skeleton(skeleton, spur_length=float(opt["spur_length"]) * width)
+    if not skeleton.paths:
+        return Instances((), skeleton, (), None, "no skeleton")
+    length = max(window, round(float(opt["direction_length"]) * width))
+    directions = end_directions(skeleton, length)
+    if opt["max_gap"] or opt["junction_gap"]:
+        skeleton = bridge_gaps(
+            skeleton,
+            directions,
+            max_gap=float(opt["max_gap"]) * width,
+            max_turn=float(opt["gap_turn"]),
+            junction_gap=float(opt["junction_gap"]) * width,
+        )
+        directions = end_directions(skeleton, length)
+    features = fast_end_features(skeleton, img, directions, window=window)
+    leftover = opt["leftover"]
+    pairings = match_ends(
+        skeleton,
+        features,
+        img,
+        max_turn=float(opt["max_turn"]),
+        unmatched_cost=float(opt["unmatched_cost"]),
+        hue_weight=float(opt["hue_weight"]),
+        attach=leftover == "attach",
+    )
+    graph = _route_graph(skeleton, pairings)
+    try:
+        routes = list(iter_routes(graph, limit=opt["limit"], max_steps=opt["max_steps"]))
+    except SolutionSpaceTooLarge:
+        routes = _greedy_routes(skeleton, graph, pairings)
+    path_colours = _path_colours(skeleton, img)
+    end_colours: dict[Hashable, HSV] = {e: f.hsv for e, f in features.items()}
+    if opt["route_cost"] == "pairs":
+        conn_cost = [c.cost for c in graph.connections]
+        costs: list[float | None] = [sum(conn_cost[k] for k in r.connections) for r in routes]
+    else:
+        costs = [_cost(r, end_colours, path_colours) for r in routes]
+    elements = ElementMasks(skeleton, [(c.a, c.b) for c in graph.connections])
+    if (not branched or opt["select_branched"]) and routes:
+        lengths = {p.index: float(len(p)) for p in skeleton.paths}
+        keep = set(
+            map(
+                id,
+                select_routes(
+                    routes,
+                    [math.inf if c is None else c for c in costs],
+                    rule=opt["rule"],
+                    lengths=lengths,
+                ),
+            )
+        )
+        if branched:  # also every route between the same two ends as a chosen one
+            pairs = {frozenset((r.start, r.stop)) for r in routes if id(r) in keep}
+            keep |= {id(r) for r in routes if frozenset((r.start, r.stop)) in pairs}
+            keep |= _cover(routes, costs, keep)
+        kept = [(r, c) for r, c in zip(routes, costs, strict=True) if id(r) in keep]
+    else:  # branched: every candidate (the paper's protocol)
+        kept = list(zip(routes, costs, strict=True))
+    kept += [(r, None) for r in _chains(skeleton, graph, {p for r, _ in kept for p in r.paths})]
+    n = len(skeleton.paths)
+    instances = []
+    ids = [
+        [int(p) for p in route.paths] + [n + k for k in route.connections]  # type: ignore[call-overload]
+        for route, _ in kept
+    ]
+    if not branched and opt["top_contrast"] is not None:
+        elements.give_crossings_to_top(
+            img, _crossings(pairings, graph, kept, n), min_contrast=float(opt["top_contrast"])
+        )
+    masks = [elements.mask(e) for e in ids]
+    for (route, cost), out in zip(kept, masks, strict=True):
+        pixels, inters = _route_pixels(skeleton, route)
+        out.setflags(write=False)
+        ends = () if route.closed else (route.ends[0], route.ends[-1])
+        instances.append(RouteInstance(pixels, out, ends, inters, cost, route.closed))
+    reason = None if instances else "no route"
+    return Instances(tuple(instances), skeleton, pairings, None, reason)
+
+
+def _chains(skeleton: Skeleton, graph: RouteGraph, used: set[Hashable]) -> list[Route]:
+    """Routes for the paths on no route: chains of them joined by connections.
+
+    A cable that closes on itself through junctions (a loop, a knot whose every end is
+    paired) has no free end, so the route search never starts on it; neither does a chain
+    whose ends are dead (an end in no pair). Each such chain, followed through the
+    connections among the unused paths, is one route: closed where it comes back to its
+    start. Closed paths not yet on a route are routes of their own.
+    """
+    by_end: dict[Hashable, list[tuple[int, Hashable]]] = {}
+    for k, c in enumerate(graph.connections):
+        if c.a.path not in used and c.b.path not in used:  # type: ignore[attr-defined]
+            by_end.setdefault(c.a, []).append((k, c.b))
+            by_end.setdefault(c.b, []).append((k, c.a))
+    other: dict[PathEnd, PathEnd] = {}
+    for p in skeleton.paths:
+        if not p.closed:
+            other[p.ends[0]], other[p.ends[1]] = p.ends[1], p.ends[0]
+    done: set[int] = set(int(p) for p in used)  # type: ignore[call-overload]
+    out: list[Route] = []
+    for p in skeleton.paths:
+        if p.index in done:
+            continue
+        if p.closed:
+            done.add(p.index)
+            out.append(Route((), (p.index,), ()))
+            continue
+        # walk back from p.ends[0] to the chain's start (or round to p: a closed chain)
+        start, back, closed = p.ends[0], set(), False
+        while True:
+            step = next((t for t in by_end.get(start, []) if t[0] not in back), None)
+            if step is None:
+                break
+            back.add(step[0])
+            if step[1].path == p.index:  # type: ignore[attr-defined]
+                closed, start = True, p.ends[0]
+                break
+            start = other[step[1]]  # type: ignore[index]
+        ends: list[Hashable] = []
+        paths: list[Hashable] = []
+        conns: list[int] = []
+        end: PathEnd = start
+        while True:
+            far = other[end]
+            ends += [end, far]
+            paths.append(far.path)
+            done.add(far.path)
+            step = next((t for t in by_end.get(far, []) if t[0] not in conns), None)
+            if step is None:
+                break
+            nxt = step[1]
+            assert isinstance(nxt, PathEnd)
+            if nxt == start and closed:
+                conns.append(step[0])
+                break
+            if nxt.path in done:
+                break
+            conns.append(step[0])
+            end = nxt
+        if closed:
+            out.append(Route((), tuple(paths), tuple(conns)))
+        else:
+            out.append(Route(tuple(ends), tuple(paths), tuple(conns)))
+    return out
+
+
+def _cover(routes: list[Route], costs: list[float | None], keep: set[int]) -> set[int]:
+    """Routes to add so that every path of a candidate route is on a chosen one.
+
+    Greedy set cover: the candidate with the most paths on no chosen route, the cheapest of
+    those (C_R) on ties, until none is left.
+    """
+    covered = {p for r in routes if id(r) in keep for p in r.paths}
+    added: set[int] = set()
+    while True:
+        best, best_key = None, None
+        for r, c in zip(routes, costs, strict=True):
+            if id(r) in keep or id(r) in added:
+                continue
+            new = len(set(r.paths) - covered)
+            if new == 0:
+                continue
+            key = (-new, math.inf if c is None else c)
+            if best_key is None or key < best_key:
+                best, best_key = r, key
+        if best is None:
+            return added
+        added.add(id(best))
+        covered |= set(best.paths)
+
+
+def _crossings(
+    pairings: tuple[Pairing, ...],
+    graph: RouteGraph,
+    kept: list[tuple[Route, float | None]],
+    n_paths: int,
+) -> list[tuple[int, int, list[int], list[int]]]:
+    """The crossings of an unbranched image, for :meth:`ElementMasks.give_crossings_to_top`.
+
+    A junction whose ends form exactly two End Pairs, each on a kept route: the two bridges
+    (elements) and the paths of each pair's route (the cable's colour).
+    """
+    index = {frozenset((c.a, c.b)): k for k, c in enumerate(graph.connections)}
+    route_of: dict[int, Route] = {}
+    for route, _ in kept:
+        for k in route.connections:
+            route_of.setdefault(k, route)
+    out = []
+    for pairing in pairings:
+        if len(pairing.pairs) != 2 or pairing.unpaired:
+            continue
+        ks = [index.get(frozenset((p.end_a, p.end_b))) for p in pairing.pairs]
+        if any(k is None or k not in route_of for k in ks):
+            continue
+        ka, kb = ks
+        assert ka is not None and kb is not None
+        ra, rb = route_of[ka], route_of[kb]
+        if ra is rb:  # a loop crossing itself: one colour
+            continue
+        out.append(
+            (n_paths + ka, n_paths + kb, [int(p) for p in ra.paths], [int(p) for p in rb.paths])  # type: ignore[call-overload]
+        )
+    return out
+
+
+def _route_pixels(skeleton: Skeleton, route: Route) -> tuple[NDArray[np.intp], tuple[int, ...]]:
+    """A route's pixels in walking order (bridged across junctions) and its junctions."""
+    paths = skeleton.paths
+    pieces: list[NDArray[np.intp]] = []
+    inters: list[int] = []
+    if route.closed and not route.connections:
+        pixels = np.asarray(paths[int(route.paths[0])].pixels, dtype=np.intp)  # type: ignore[call-overload]
+        pixels = pixels.copy()
+    else:
+        prev: NDArray[np.intp] | None = None
+        for k in range(len(route.paths)):
+            start = route.ends[2 * k] if route.ends else None
+            if isinstance(start, PathEnd):
+                px = paths[start.path].pixels
+                px = px if start.side == 0 else px[::-1]
+                if prev is not None and start.intersection is not None:
+                    inters.append(start.intersection)
+            else:
+                px = paths[int(route.paths[k])].pixels  # type: ignore[call-overload]
+            if prev is not None:
+                pieces.append(
+                    _line((int(prev[-1, 0]), int(prev[-1, 1])), (int(px[0, 0]), int(px[0, 1])))
+                )
+            pieces.append(px)
+            prev = px
+        pixels = np.concatenate(pieces) if pieces else np.empty((0, 2), np.intp)
+    pixels.setflags(write=False)
+    return pixels, tuple(inters)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -385,7 +754,7 @@ def _path_colours(skeleton: Skeleton, img: NDArray[np.uint8]) -> dict[int, HSV]:
     out: dict[int, HSV] = {}
     start = 0
     for p in skeleton.paths:
-        v, x, y = np.median(xyz[start : start + len(p)], axis=0)
+        v, x, y = median_rows(xyz[start : start + len(p)])
         start += len(p)
         out[p.index] = (float(math.atan2(y, x) % (2 * math.pi)), float(math.hypot(x, y)), float(v))
     return out
@@ -495,9 +864,18 @@ def _from(node: str) -> dict[str, Any]:
 
 
 def _graph(skeleton: Skeleton) -> ObservedGraphSpec:
+    """The observed 2-D graph (see :class:`Instances`).
+
+    Built with pydantic's ``model_construct``: every value is made here and meets the schema
+    (non-empty ids, lengths ≥ 1, diameters > 0 or None), and validating the polylines of a
+    large skeleton cost up to 5 ms an image; ``tests/perception/test_loom.py`` checks that
+    validating the result changes nothing.
+    """
     h, w = skeleton.shape
     nodes = [
-        ObservedNode(id=f"i{x.index}", position=[float(x.center[1]), float(x.center[0])])
+        ObservedNode.model_construct(
+            id=f"i{x.index}", position=[float(x.center[1]), float(x.center[0])]
+        )
         for x in skeleton.intersections
     ]
     segments = []
@@ -506,14 +884,20 @@ def _graph(skeleton: Skeleton) -> ObservedGraphSpec:
         if end.intersection is not None:
             return f"i{end.intersection}"
         name = f"e{end.path}_{end.side}"
-        nodes.append(ObservedNode(id=name, position=[float(end.pixel[1]), float(end.pixel[0])]))
+        nodes.append(
+            ObservedNode.model_construct(
+                id=name, position=[float(end.pixel[1]), float(end.pixel[0])]
+            )
+        )
         return name
 
     for p in skeleton.paths:
         px = p.pixels
         if p.closed:
             a = b = f"l{p.index}"
-            nodes.append(ObservedNode(id=a, position=[float(px[0, 1]), float(px[0, 0])]))
+            nodes.append(
+                ObservedNode.model_construct(id=a, position=[float(px[0, 1]), float(px[0, 0])])
+            )
             ring = np.concatenate([px, px[:1]])
         else:
             a, b = node_of(p.ends[0]), node_of(p.ends[1])
@@ -526,14 +910,18 @@ def _graph(skeleton: Skeleton) -> ObservedGraphSpec:
             for e in p.ends
         )
         segments.append(
-            ObservedSegment(
+            ObservedSegment.model_construct(
                 id=f"p{p.index}",
-                **_from(a),
+                from_=a,
                 to=b,
                 length=max(length, 1.0),
                 polyline=ring[:, ::-1].astype(np.float64).tolist(),
                 diameter=2.0 * half if half > 0 else None,
+                color=None,
                 truncated=truncated,
+                features={},
             )
         )
-    return ObservedGraphSpec(units="px", frame="image", nodes=nodes, segments=segments)
+    return ObservedGraphSpec.model_construct(
+        units="px", frame="image", nodes=nodes, segments=segments
+    )

@@ -25,9 +25,11 @@ from typing import Final, Literal
 
 import cv2
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
-from skimage.morphology import skeletonize
+
+from perception.thinning import thin
 
 __all__ = [
     "ENDPOINT",
@@ -251,6 +253,7 @@ def skeletonize_mask(
     merge_dist: int | None = None,
     merge_touching: bool = True,
     min_spur_length: int = 0,
+    distance: NDArray[np.float32] | None = None,
 ) -> Skeleton:
     """Paths, intersections and ends of a cable mask (§III-A of [CVF-DLO]_).
 
@@ -275,6 +278,10 @@ def skeletonize_mask(
         path, as the paper's text does; the authors' code drops paths of at most 4 px
         (``kernel_size``). Dropped pixels stay in :attr:`Skeleton.skeleton` but belong to no
         path, and their intersection loses that end.
+    distance : (H, W) ndarray of float32, optional
+        The mask's distance to the background as :attr:`Skeleton.distance` defines it
+        (``cv2.distanceTransform(mask, cv2.DIST_L2, 5)``), where the caller has it already;
+        computed here otherwise.
 
     Returns
     -------
@@ -288,8 +295,10 @@ def skeletonize_mask(
 
     Notes
     -----
-    1. ``M_sk`` = :func:`skimage.morphology.skeletonize` of the mask (Zhang's thinning as
-       scikit-image implements it: one pixel wide, 8-connected, no redundant corner pixels, so
+    1. ``M_sk`` = :func:`skimage.morphology.skeletonize` of the mask, computed by
+       :func:`perception.thinning.thin` (the same pixels, visiting only the outline; Zhang's
+       thinning as scikit-image implements it: one pixel wide, 8-connected, no redundant
+       corner pixels, so
        a pixel of class > 12 is a real branching of the skeleton; the paper follows FASTDLO
        and thins with its reference [31]).
     2. Pixel classes ``M_sk ⊗ K`` with ``K`` of Eq. 1 (:func:`classify_pixels`).
@@ -311,7 +320,7 @@ def skeletonize_mask(
     same result as the whole image. After the thinning, the skeleton is a list of its P pixels
     with a vectorised (P, 8) neighbour table; the walk is the only Python loop, once over the
     skeleton's pixels, so everything but the thinning is O(P) (plus O(P log P) for the k-d
-    tree of the disc cut). On the 896×504 BWH masks thinning takes most of the time.
+    tree of the disc cut).
 
     References
     ----------
@@ -332,8 +341,14 @@ def skeletonize_mask(
     ks = merge_distance(fg.shape) if merge_dist is None else int(merge_dist)
     if min_spur_length < 0:
         raise ValueError(f"min_spur_length must be ≥ 0, got {min_spur_length!r}")
+    if distance is not None and np.shape(distance) != fg.shape:
+        raise ValueError(f"distance is {np.shape(distance)}, the mask {fg.shape}")
     return _skeletonize(
-        fg, ks=ks, merge_touching=merge_touching, min_spur_length=int(min_spur_length)
+        fg,
+        ks=ks,
+        merge_touching=merge_touching,
+        min_spur_length=int(min_spur_length),
+        distance=distance,
     )
 
 
@@ -349,7 +364,12 @@ def _classify(sk: NDArray[np.bool_]) -> NDArray[np.uint8]:
 
 
 def _skeletonize(
-    fg: NDArray[np.bool_], *, ks: int, merge_touching: bool, min_spur_length: int
+    fg: NDArray[np.bool_],
+    *,
+    ks: int,
+    merge_touching: bool,
+    min_spur_length: int,
+    distance: NDArray[np.float32] | None = None,
 ) -> Skeleton:
     h, w = fg.shape
     full_skel = np.zeros((h, w), dtype=bool)
@@ -368,12 +388,22 @@ def _skeletonize(
     r0, r1 = max(rows[0] - 1, 0), min(rows[-1] + 2, h)
     c0, c1 = max(cols[0] - 1, 0), min(cols[-1] + 2, w)
     sub = fg[r0:r1, c0:c1]
-    skel = skeletonize(sub)
+    skel = thin(sub)  # = skimage.morphology.skeletonize, pixel for pixel, 4× faster
     # 5×5 chamfer approximation of the Euclidean distance (relative error < 2 %), a quarter
     # of the cost of the exact transform
-    dist = np.asarray(cv2.distanceTransform(sub.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32)
+    if distance is None:
+        dist = np.asarray(
+            cv2.distanceTransform(sub.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
+        )
+    else:
+        dist = np.asarray(distance[r0:r1, c0:c1], dtype=np.float32)
 
-    pixels = np.argwhere(skel)
+    found = cv2.findNonZero(skel.view(np.uint8))  # (x, y) in row-major order, as argwhere
+    pixels = (
+        np.empty((0, 2), np.intp)
+        if found is None
+        else found.reshape(-1, 2)[:, ::-1].astype(np.intp)
+    )
     nb = _neighbours(pixels, skel.shape)
     degree = (nb >= 0).sum(axis=1)
     # Eq. 1: M_sk ⊗ K = 10 on the pixel itself + 1 per 8-neighbour on the skeleton
@@ -564,7 +594,9 @@ def _neighbours(pixels: NDArray[np.intp], shape: tuple[int, int]) -> NDArray[np.
     return index[rr, cc].astype(np.intp)
 
 
-def _walk_pieces(nb: NDArray[np.intp], keep: NDArray[np.bool_]) -> list[tuple[list[int], bool]]:
+def _walk_pieces(
+    nb: NDArray[np.intp], keep: NDArray[np.bool_]
+) -> list[tuple[NDArray[np.intp], bool]]:
     """Order the kept pixels of every piece (each has at most two kept neighbours) (step 5).
 
     Strategy: dropping the removed pixels from the neighbour table leaves each kept pixel at
@@ -579,38 +611,58 @@ def _walk_pieces(nb: NDArray[np.intp], keep: NDArray[np.bool_]) -> list[tuple[li
     degree = (kept_nb >= 0).sum(axis=1)
     if (degree[keep] > 2).any():  # cannot happen after the disc cut; guards the walk
         raise AssertionError("a pixel with more than two neighbours survived the disc cut")
-    a_list = kept_nb[:, -1].tolist()
-    b_list = kept_nb[:, -2].tolist()
+    a_arr = np.ascontiguousarray(kept_nb[:, -1])
+    b_arr = np.ascontiguousarray(kept_nb[:, -2])
     kept = np.flatnonzero(keep)
-    starts = kept[degree[kept] <= 1].tolist() + kept.tolist()
+    starts = np.concatenate([kept[degree[kept] <= 1], kept]).astype(np.intp)
+    order, bounds, closed = _walk(a_arr, b_arr, np.ascontiguousarray(keep), starts)
+    return [(order[bounds[k] : bounds[k + 1]], bool(closed[k])) for k in range(len(bounds) - 1)]
+
+
+@njit(cache=True, nogil=True)
+def _walk(
+    a_nb: NDArray[np.intp],
+    b_nb: NDArray[np.intp],
+    keep: NDArray[np.bool_],
+    starts: NDArray[np.intp],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+    """The walk of :func:`_walk_pieces`: pixel order of every piece, its bounds, closedness."""
+    n = len(keep)
     seen = ~keep
-    pieces: list[tuple[list[int], bool]] = []
+    order = np.empty(n, dtype=np.intp)
+    bounds = np.empty(n + 1, dtype=np.intp)
+    closed = np.zeros(n, dtype=np.bool_)
+    m = 0
+    pieces = 0
+    bounds[0] = 0
     for start in starts:
         if seen[start]:
             continue
-        order = [start]
+        first = m
+        order[m] = start
+        m += 1
         seen[start] = True
         prev, cur = -1, start
-        closed = False
         while True:
-            a, b = a_list[cur], b_list[cur]
-            nxt = b if a == prev else a
+            nxt = b_nb[cur] if a_nb[cur] == prev else a_nb[cur]
             if nxt < 0:
                 break
             if nxt == start:
-                closed = len(order) > 2
+                closed[pieces] = (m - first) > 2
                 break
-            if seen[nxt]:  # pragma: no cover - impossible on a max-degree-2 graph
+            if seen[nxt]:
                 break
-            order.append(nxt)
+            order[m] = nxt
+            m += 1
             seen[nxt] = True
             prev, cur = cur, nxt
-        pieces.append((order, closed))
-    return pieces
+        pieces += 1
+        bounds[pieces] = m
+    return order[:m], bounds[: pieces + 1], closed[:pieces]
 
 
 def _end_owners(
-    order: list[int],
+    order: NDArray[np.intp],
     nb: NDArray[np.intp],
     owner: NDArray[np.intp],
     pixels: NDArray[np.intp],

@@ -109,6 +109,7 @@ def _parser() -> argparse.ArgumentParser:
     inst.add_argument("--dataset", required=True, choices=("bwh", "ewd", "sbhc", "labd"))
     inst.add_argument("--root", required=True, type=Path, help="the data-set folder, e.g. …/BWH")
     inst.add_argument("--mask", default="gt", choices=("gt", "color", "r101", "r50"))
+    inst.add_argument("--method", default="loom", choices=("loom", "faithful"))
     inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
     cli_stereo.add_eval_parser(eval_sub)
@@ -266,6 +267,7 @@ def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
         args.dataset,
         args.root,
         mask=args.mask,
+        method=args.method,
         overlays=args.overlays,
         progress=progress_bar(sys.stderr),
     )

@@ -12,12 +12,12 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, cast
 
 import numpy as np
-from perception.instances import Instances, segment_instances
 
 from perception.datasets import Sample, open_dataset, read_soft_mask
+from perception.instances import METHODS, Instances, Method, segment_instances
 from perception.masks import color_mask, given_mask
 from perception.metrics import ImageScores, mean_by_tier, mean_scores, score_image
 from schemas.errors import LoomError
@@ -94,10 +94,18 @@ def evaluate_instances(
     mask: str = "gt",
     overlays: Path | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    method: str = "loom",
+    **options: Any,
 ) -> dict[str, Any]:
-    """Score the instance pipeline on every image of ``root``; the keys of ``--json``."""
+    """Score the instance pipeline on every image of ``root``; the keys of ``--json``.
+
+    ``method`` and ``options`` go to :func:`~perception.instances.segment_instances`.
+    """
     if mask not in MASK_CHOICES:
         raise ValueError(f"mask must be one of {', '.join(MASK_CHOICES)}, got {mask!r}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    chosen = cast(Method, method)
     data = open_dataset(dataset, root)
     if len(data) == 0:
         raise MissingMask(f"no images found under {root}", field="root", location="query")
@@ -110,9 +118,11 @@ def evaluate_instances(
     for i, sample in enumerate(data):
         foreground = _mask_of(sample, mask)
         if i == 0:  # warm-up: caches, lazy imports, first allocations
-            segment_instances(sample.image, foreground, branched=branched)
+            segment_instances(sample.image, foreground, branched=branched, method=chosen, **options)
         start = time.perf_counter()
-        found = segment_instances(sample.image, foreground, branched=branched)
+        found = segment_instances(
+            sample.image, foreground, branched=branched, method=chosen, **options
+        )
         ms = (time.perf_counter() - start) * 1e3
         routes = [r.mask for r in found.routes]
         score = score_image(
@@ -144,6 +154,7 @@ def evaluate_instances(
     return {
         "dataset": dataset.lower(),
         "mask": mask,
+        "method": method,
         "pq_dlo": overall.pq_dlo,
         "pq": overall.pq,
         "dice": overall.dice,

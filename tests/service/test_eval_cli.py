@@ -71,3 +71,17 @@ def test_eval_instances_text_and_errors(tmp_path: Path, capsys: pytest.CaptureFi
     assert "r50" in capsys.readouterr().err
     assert main(["eval", "instances", "--dataset", "ewd", "--root", root]) == 1
     assert main(["eval", "instances", "--dataset", "bwh", "--root", str(tmp_path / "x")]) == 1
+
+
+@pytest.mark.parametrize("method", ["faithful", "loom"])
+def test_eval_instances_method(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], method: str
+) -> None:
+    _bwh_copy(tmp_path / "BWH")
+    argv = ["eval", "instances", "--dataset", "bwh", "--root", str(tmp_path / "BWH")]
+    assert main([*argv, "--method", method, "--json"]) in (0, None)
+    report = json.loads(capsys.readouterr().out)
+    assert report["method"] == method
+    assert report["images"] == 2 and report["pq_dlo"] > 0.8
+    with pytest.raises(SystemExit):
+        main([*argv, "--method", "nope"])
