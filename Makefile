@@ -17,5 +17,12 @@ test: setup
 lint: setup
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/mypy
 
+## Every benchmark, one after the other (figures recorded in docs/BENCHMARKS.md)
 bench: setup
 	$(VENV)/bin/python bench/uniqueness.py
+	$(VENV)/bin/python bench/matching.py
+	$(VENV)/bin/python bench/stereo.py
+	$(VENV)/bin/python bench/real_masks.py
+	$(VENV)/bin/python bench/instances.py
+	$(VENV)/bin/python bench/scene.py
+	$(VENV)/bin/python bench/service.py

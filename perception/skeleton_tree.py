@@ -35,8 +35,8 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
-from skimage.morphology import skeletonize
 
+from perception.thinning import thin
 from schemas.errors import LoomError
 
 __all__ = [
@@ -200,8 +200,15 @@ def skeleton_tree(
     if fg.ndim != 2:
         raise ValueError(f"mask must be 2-D, got shape {fg.shape}")
     h, w = fg.shape
-    skel = skeletonize(fg)
-    pixels = np.argwhere(skel)
+    # Zhang's thinning (as scikit-image's skeletonize, pixel for pixel) on the mask's
+    # bounding box: pixels beyond the border count as background either way
+    rows = np.flatnonzero(fg.any(axis=1))
+    cols = np.flatnonzero(fg.any(axis=0))
+    if rows.size == 0:
+        raise NoSkeleton("the mask is empty: nothing cable-like was seen", field="mask")
+    r0, c0 = int(rows[0]), int(cols[0])
+    offset = np.array([r0, c0], dtype=np.intp)
+    pixels = np.argwhere(thin(fg[r0 : rows[-1] + 1, c0 : cols[-1] + 1])) + offset
     if len(pixels) < 2:
         raise NoSkeleton("the mask has no skeleton: nothing cable-like was seen", field="mask")
     import cv2  # local: the distance transform only
