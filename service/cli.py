@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,30 +18,15 @@ from typing import Any
 
 from schemas.errors import LoomError
 from service import cli_scene, cli_stereo
+from service.cli_args import require_folder, tolerance, whole_number
 from service.settings import Settings, get_settings
 from service.version import VERSION
 
 __all__ = ["main"]
 
 
-def _tolerance(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
+_tolerance = tolerance
+_count = whole_number(0)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -259,10 +243,8 @@ def _print_match(report: Any) -> None:
 
 def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
     from service.evaluate import evaluate_instances, progress_bar
-    from service.files import FileProblem
 
-    if not args.root.is_dir():
-        raise FileProblem(f"no such folder: {args.root}", field="root")
+    require_folder(args.root, "root")
     report = evaluate_instances(
         args.dataset,
         args.root,
