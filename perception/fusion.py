@@ -143,6 +143,13 @@ class Path3D:
         The path ends of the views that lie on this path3D.
     members : tuple of str
         Ids of the single-view path3Ds merged into it (itself for a single view).
+    refined : (N, 3) ndarray, optional
+        Where triangulation across views corrected the surface hits (:func:`triangulated_path3ds`
+        with surfaces):
+        each point moved along its ray to the cable; ``None`` when nothing was triangulated.
+    anchored : (N,) ndarray of bool, optional
+        Which refined points were triangulated themselves (the others carry the offset of
+        the nearest triangulated ones).
     """
 
     id: str
@@ -153,6 +160,14 @@ class Path3D:
     curve: Curve
     carried: tuple[CarriedEnd, ...]
     members: tuple[str, ...]
+    refined: NDArray[np.float64] | None = None
+    anchored: NDArray[np.bool_] | None = None
+
+    def subset(self, sel: NDArray[np.bool_]) -> tuple[Any, Any]:
+        """``refined`` and ``anchored`` of the points ``sel`` (``None`` stays ``None``)."""
+        if self.refined is None or self.anchored is None:
+            return None, None
+        return self.refined[sel], self.anchored[sel]
 
     @property
     def length(self) -> float:
@@ -336,8 +351,11 @@ def _pieces(
     min_points: int,
     end_slack: int,
     step: float,
+    refined: NDArray[np.float64] | None = None,
+    anchored: NDArray[np.bool_] | None = None,
 ) -> list[Path3D]:
-    """A path's 3-D points (NaN where unknown) → its path3D pieces, ends carried."""
+    """A path's 3-D points (NaN where unknown) → its path3D pieces, ends carried
+    (``refined`` / ``anchored``, per pixel, are cut along)."""
     n = len(pts)
     ok = np.isfinite(pts[:, 0])
     runs = _runs(pts, ok, max_jump=max_jump, max_gap=max_gap, min_points=min_points)
@@ -360,7 +378,11 @@ def _pieces(
             carried.append(CarriedEnd((view, path.index, 1), float(u[-1]), -1, _tuple(piece[-1])))
         name = f"{view}/p{path.index}" + (f".{k}" if len(runs) > 1 else "")
         curve = fit_bspline(piece, parameter=u, step=step)
-        out.append(Path3D(name, (view,), piece, u, piece, curve, tuple(carried), (name,)))
+        fine = None if refined is None else refined[idx]
+        anchor = None if anchored is None else anchored[idx]
+        out.append(
+            Path3D(name, (view,), piece, u, piece, curve, tuple(carried), (name,), fine, anchor)
+        )
     return out
 
 
@@ -450,6 +472,11 @@ def triangulated_path3ds(
     support_bonus: float = 0.01,
     max_candidates: int = 16,
     max_partners: int = 5,
+    surfaces: Surfaces | None = None,
+    standoff: float = 0.3,
+    surface_cost: float = 0.01,
+    unverified_cost: float = 0.02,
+    field_window: int = 15,
     step: float = STEP,
 ) -> dict[str, tuple[list[Path3D], int, int]]:
     """path3Ds without a surface: path points seen in two or more views, triangulated.
@@ -470,10 +497,28 @@ def triangulated_path3ds(
     continuous chain), smoothed by a running median of 7; the rest is as with a surface
     (cuts at jumps, B-spline fit).
 
+    **With opaque** ``surfaces`` (a primitive or scan that only approximates where the
+    cables lie) the path3Ds are the surface projections, as :func:`view_path3ds` makes them,
+    so that views merge as they do on the surface, and triangulation *refines* them
+    (:attr:`Path3D.refined`): candidates farther than ``standoff`` from the surfaces are
+    dropped; the ray's surface hit joins as one more candidate at ``surface_cost`` (m) plus
+    its contradictions (a cable standing off the surface projects, from the other views,
+    beside its mask); a triangulated candidate costs ``unverified_cost`` more where its
+    partner's epipolar line crossed several paths and no further view supports it (with two
+    views every point of the line meets the other ray: no evidence against the surface).
+    Where the chain takes a triangulated point, its depth offset from the surface hit is
+    kept (zero within ε: on the surface); the offsets, median-filtered over
+    ``field_window`` pixels and interpolated along the path (held beyond the last
+    triangulated pixel), move every surface hit along its ray.
+    Views without a partner keep their surface hits.
+
     Returns
     -------
     dict of view → (path3Ds, pixels, pixels with a 3-D point)
+        With ``surfaces``, the third count is the pixels whose rays met a surface.
     """
+    if surfaces is not None and not surfaces.opaque:
+        raise ValueError("refining by triangulation needs opaque surfaces (first hits)")
     import cv2
 
     cams = {v.name: v.camera for v in views}
@@ -530,16 +575,90 @@ def triangulated_path3ds(
                         depth=depth,
                     )
                 )
-            if not cand:
+            if not cand and surfaces is None:
                 continue
-            hits, source = _stack_candidates(cand, max_candidates)
+            if cand:
+                hits, source = _stack_candidates(cand, max_candidates)
+            else:
+                hits, source = np.full((n, 1, 3), np.nan), np.full((n, 1), -1, np.intp)
             unary = _contradictions(hits, v.name, cams, far, off_mask_px) * contradiction_cost
-            unary -= _support(hits, source, agree) * support_bonus
+            support = _support(hits, source, agree)
+            unary -= support * support_bonus
+            if surfaces is not None:
+                # a partner whose epipolar line crossed several paths left the match open
+                rivals = (source[:, :, None] == source[:, None, :]) & (source[:, :, None] >= 0)
+                ambiguous = rivals.sum(axis=2) > 1
+                unary += np.where((support > 0) | ~ambiguous, 0.0, unverified_cost)
+                hits, unary = _with_surface(
+                    v.camera, path.pixels, hits, unary, surfaces, standoff=standoff
+                )
+                seen = _contradictions(hits[:, -1:], v.name, cams, far, off_mask_px)
+                unary[:, -1] = surface_cost + seen[:, 0] * contradiction_cost
+                chosen = smoothest_hits(hits, unary=unary)
+                pts = hits[:, -1]
+                fine, anchor = _offset_field(v.camera, path.pixels, chosen, pts, field_window)
+                found += int(np.isfinite(pts[:, 0]).sum())
+                paths += _pieces(
+                    v.name, path, pts, MAX_JUMP, MAX_GAP, MIN_POINTS, END_SLACK, step, fine, anchor
+                )
+                continue
             pts = _running_median(smoothest_hits(hits, unary=unary), 7)
             found += int(np.isfinite(pts[:, 0]).sum())
             paths += _pieces(v.name, path, pts, MAX_JUMP, MAX_GAP, MIN_POINTS, END_SLACK, step)
         out[v.name] = (paths, total, found)
     return out
+
+
+def _with_surface(
+    camera: PinholeCamera,
+    pixels: NDArray[np.intp],
+    hits: NDArray[np.float64],
+    unary: NDArray[np.float64],
+    surfaces: Surfaces,
+    *,
+    standoff: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Triangulated candidates farther than ``standoff`` from the surfaces dropped, and the
+    ray's surface hit appended as the last candidate (its cost is set by the caller)."""
+    n, k = hits.shape[:2]
+    near = surfaces.distance(hits.reshape(-1, 3)).reshape(n, k) <= standoff
+    hits = np.where(near[:, :, None], hits, np.nan)
+    unary = np.where(near, unary, 0.0)
+    origin, dirs = camera.rays(pixels)
+    on = surfaces.cast(origin, dirs).points
+    return np.concatenate([hits, on[:, None, :]], axis=1), np.c_[unary, np.zeros(n)]
+
+
+def _offset_field(
+    camera: PinholeCamera,
+    pixels: NDArray[np.intp],
+    chosen: NDArray[np.float64],
+    on: NDArray[np.float64],
+    window: int,
+    on_surface: float = EPSILON,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Every surface hit moved along its ray by the depth offset of the triangulated points
+    (see :func:`triangulated_path3ds`); also which pixels were triangulated themselves."""
+    origin, dirs = camera.rays(pixels)
+    origin = np.broadcast_to(origin, dirs.shape)
+    t_on = np.einsum("ij,ij->i", on - origin, dirs)
+    t_ch = np.einsum("ij,ij->i", chosen - origin, dirs)
+    tri = np.isfinite(t_on) & np.isfinite(t_ch) & (np.linalg.norm(chosen - on, axis=1) > 1e-9)
+    idx = np.flatnonzero(tri)
+    out = on.copy()
+    if len(idx) == 0:
+        return out, tri
+    off = t_ch[idx] - t_on[idx]
+    off[np.abs(off) <= on_surface] = 0.0  # within triangulation's error: on the surface
+    if len(idx) >= window:
+        from scipy.ndimage import median_filter
+
+        off = median_filter(off, size=window, mode="nearest")
+    allx = np.arange(len(pixels))
+    field_ = np.interp(allx, idx, off)
+    ok = np.isfinite(t_on)
+    out[ok] = origin[ok] + dirs[ok] * (t_on[ok] + field_[ok])[:, None]
+    return out, tri
 
 
 def _epipolar_candidates(
@@ -952,8 +1071,26 @@ def _combine(members: list[Path3D], ref: NDArray[np.float64], eps: float, step: 
     curve = fit_bspline(pts_k, parameter=s_k, step=step)
     views = tuple(dict.fromkeys(v for m in members for v in m.views))
     names = tuple(n for m in members for n in m.members)
-    return Path3D("", views, pts_k, s_k, ref, curve, tuple(carried), names)
+    fine = anchor = None
+    if any(m.refined is not None for m in members):
+        fine = np.vstack([m.points if m.refined is None else m.refined for m in members])
+        anchor = np.concatenate(
+            [np.zeros(len(m.points), bool) if m.anchored is None else m.anchored for m in members]
+        )
+        fine, anchor = fine[keep][order], anchor[keep][order]
+    return Path3D("", views, pts_k, s_k, ref, curve, tuple(carried), names, fine, anchor)
 
 
 def _renamed(p: Path3D, name: str) -> Path3D:
-    return Path3D(name, p.views, p.points, p.s, p.reference, p.curve, p.carried, p.members)
+    return Path3D(
+        name,
+        p.views,
+        p.points,
+        p.s,
+        p.reference,
+        p.curve,
+        p.carried,
+        p.members,
+        p.refined,
+        p.anchored,
+    )

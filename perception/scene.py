@@ -111,6 +111,8 @@ COVERAGE_REQUIRED: Final = 0.80
 ROUTE_LIMIT: Final = 20_000
 #: End Pairs dearer than this C_P (Eq. 7) get a cheaper way out (see :func:`scene_pairs`).
 PAIR_CEILING: Final = 1.0
+#: Arc-length bins (m) in which triangulated points outrank offset-carried ones.
+REFINE_BIN: Final = 0.02
 #: Terminal gap (m) at which the terminal term of the identification cost saturates.
 _TERMINAL_SCALE: Final = 0.10
 
@@ -302,6 +304,7 @@ def build_network(
     pairs = _end_pairs(usable)
     paired_keys = {k for a, b, _, _ in pairs for k in (a, b)}
     paths, joins = _split_at_junctions(merged, paired_keys, end_tol=end_tol, step=step)
+    paths = [_refined(p, step=step) for p in paths]
     where, end_views = _place_ends(paths, end_tol=end_tol)
     connections: dict[tuple[str, str], tuple[float, tuple[str, ...]]] = {}
 
@@ -416,9 +419,19 @@ def _split_at_junctions(
             carried = tuple(c for c, o in zip(p.carried, owner, strict=True) if o == k)
             ref = _sub_polyline(p.reference, a, b)
             curve = fit_bspline(p.points[sel], parameter=p.s[sel], step=step)
+            fine, anchor = p.subset(sel)
             pieces.append(
                 Path3D(
-                    f"{p.id}.{k}", p.views, p.points[sel], p.s[sel], ref, curve, carried, p.members
+                    f"{p.id}.{k}",
+                    p.views,
+                    p.points[sel],
+                    p.s[sel],
+                    ref,
+                    curve,
+                    carried,
+                    p.members,
+                    fine,
+                    anchor,
                 )
             )
         if not pieces:
@@ -427,6 +440,37 @@ def _split_at_junctions(
         out.extend(pieces)
         joins += [(f"{pieces[k].id}:1", f"{pieces[k + 1].id}:0") for k in range(len(pieces) - 1)]
     return out, joins
+
+
+def _refined(p: Path3D, *, step: float, bin_: float = REFINE_BIN) -> Path3D:
+    """The path3D's curve refitted through its triangulation-refined points.
+
+    Where one view triangulated a stretch (every ``bin_`` of arc length) and another only
+    carried an offset from farther along, the triangulated points alone count.
+    """
+    if p.refined is None or p.anchored is None:
+        return p
+    keep = np.ones(len(p.s), bool)
+    if p.anchored.any():
+        b = np.floor((p.s - p.s[0]) / bin_).astype(int)
+        has = np.zeros(b.max() + 1, bool)
+        has[b[p.anchored]] = True
+        keep = p.anchored | ~has[b]
+    if keep.sum() < 2 or p.s[keep][-1] <= p.s[keep][0]:
+        return p
+    curve = fit_bspline(p.refined[keep], parameter=p.s[keep], step=step)
+    return Path3D(
+        p.id,
+        p.views,
+        p.points,
+        p.s,
+        p.reference,
+        curve,
+        p.carried,
+        p.members,
+        p.refined,
+        p.anchored,
+    )
 
 
 def _piece_of(c: CarriedEnd, bounds: Sequence[float], end_tol: float) -> int:
@@ -535,16 +579,20 @@ def _greedy(graph: RouteGraph) -> list[Route]:
 
 
 def triangulate_views(
-    views: Sequence[ViewResult], masks: Mapping[str, NDArray[np.bool_]]
+    views: Sequence[ViewResult],
+    masks: Mapping[str, NDArray[np.bool_]],
+    surfaces: Surfaces | None = None,
 ) -> list[ViewResult]:
-    """path3Ds of every view by triangulation across views (no surface; see
-    :func:`perception.fusion.triangulated_path3ds`)."""
+    """path3Ds of every view by triangulation across views: without ``surfaces`` the
+    triangulated points themselves; with opaque ``surfaces`` the projections, refined where
+    triangulated (see :func:`perception.fusion.triangulated_path3ds`)."""
     ready = [
         ViewSkeleton(v.name, v.camera, v.skeleton, masks[v.name])
         for v in views
         if v.problem is None and v.camera is not None and v.skeleton is not None
     ]
-    found = triangulated_path3ds(ready) if len(ready) > 1 else {}
+    enough = len(ready) > 1 or (surfaces is not None and ready)
+    found = triangulated_path3ds(ready, surfaces=surfaces) if enough else {}
     out = []
     for v in views:
         if v.name not in found:
@@ -554,9 +602,17 @@ def triangulate_views(
         paths, pixels, hits = found[v.name]
         problem = None
         if pixels and not hits:
-            problem = "no cable pixel of the view was matched in another view"
+            problem = (
+                "no cable pixel of the view was matched in another view"
+                if surfaces is None
+                else "no ray of the view's cable pixels meets a laying surface"
+            )
         elif pixels and not paths:
-            problem = "too few triangulated points to make a path3D"
+            problem = (
+                "too few triangulated points to make a path3D"
+                if surfaces is None
+                else "too few cable pixels on a laying surface to make a path3D"
+            )
         out.append(
             ViewResult(
                 v.name, v.camera, v.skeleton, v.pairings, tuple(paths), pixels, hits, problem
@@ -571,22 +627,27 @@ def run_scene(
     *,
     designed: Sequence[DesignedRoute] | None = None,
     eps: float = EPSILON,
+    refine: bool = True,
 ) -> tuple[SceneNet, list[Identification] | None]:
     """Views → scene route network → (with a design) the cables identified.
 
     ``views`` may mix inputs (:class:`SceneView`) and views that already failed
     (:func:`failed_view`): those are reported, and the rest of the scene is still processed.
     ``surfaces=None`` triangulates across views instead of projecting (``--surface none``).
+    Opaque surfaces (primitives, scans: approximations of where cables lie) are refined by
+    triangulation where ``refine``; design ribbons, which lie on the designed centrelines,
+    are projected onto alone.
     """
+    across = surfaces is None or (refine and surfaces.opaque)
     results = [
         v
         if isinstance(v, ViewResult)
-        else extract_view(v.name, v.image, v.mask, v.camera, surfaces)
+        else extract_view(v.name, v.image, v.mask, v.camera, None if across else surfaces)
         for v in views
     ]
-    if surfaces is None:
+    if across:
         masks = {v.name: clean_mask(v.mask) for v in views if isinstance(v, SceneView)}
-        results = triangulate_views(results, masks)
+        results = triangulate_views(results, masks, surfaces)
     net = build_network(results, eps=eps)
     return net, (identify(net, designed) if designed else None)
 

@@ -192,6 +192,16 @@ class Surfaces:
         normals[miss] = 0.0
         return RayHits(pts, t, gid.astype(np.intp), normals)
 
+    def distance(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Unsigned distance (m) from each point to the nearest surface; NaN rows stay NaN."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = np.full(len(p), np.nan)
+        ok = np.isfinite(p).all(axis=1)
+        if ok.any():
+            d = self._scene.compute_distance(_tensor(p[ok].astype(np.float32)))
+            out[ok] = d.numpy().astype(np.float64)
+        return out
+
     def cast_all(
         self, origins: ArrayLike, directions: ArrayLike, *, max_hits: int = 16, merge: float = 0.005
     ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:

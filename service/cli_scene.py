@@ -1,7 +1,7 @@
 """``loom eval scene``: the argparse part (hooked into :mod:`service.cli` by the lead).
 
 ``loom eval scene --root DIR --design DIR [--surface ribbon|cylinder|none|MESHFILE]
-[--principal-point file|center] [--plot OUT.png] [--json]``
+[--principal-point file|center] [--no-refine] [--plot OUT.png] [--json]``
 """
 
 from __future__ import annotations
@@ -43,6 +43,12 @@ def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
         choices=("wall", "radial"),
         help="design ribbons lie on the wall (default) or stand radially (docs/SCENES.md)",
     )
+    scene.add_argument(
+        "--no-refine",
+        dest="refine",
+        action="store_false",
+        help="project onto a cylinder or mesh alone, without refining by triangulation",
+    )
     scene.add_argument("--plot", type=Path, metavar="OUT.png", help="draw the routes in 3-D")
     scene.add_argument("--json", action="store_true", help="print JSON")
     return scene
@@ -63,6 +69,7 @@ def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
         surface=args.surface,
         principal_point=args.principal_point,
         orientation=args.ribbon_orientation,
+        refine=args.refine,
         plot=args.plot,
         progress=progress_bar(sys.stderr),
     )

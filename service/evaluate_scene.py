@@ -138,6 +138,7 @@ def evaluate_scene(
     surface: str = "ribbon",
     principal_point: str = "center",
     orientation: str = "wall",
+    refine: bool = True,
     plot: Path | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> dict[str, Any]:
@@ -151,7 +152,7 @@ def evaluate_scene(
     designed = read_design_dir(design)
     views = read_labd_views(Path(root), principal_point=principal_point, progress=progress)
     surfaces = load_surfaces(surface, designed=designed, orientation=orientation)
-    net, found = run_scene(views, surfaces, designed=designed)
+    net, found = run_scene(views, surfaces, designed=designed, refine=refine)
     assert found is not None
     by_route = {r.id: r for r in net.routes}
     design_line = {d.id: np.asarray(d.polyline, float) for d in designed}

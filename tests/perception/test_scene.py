@@ -116,7 +116,7 @@ def test_two_views_of_a_y_harness_give_both_cables() -> None:
     routes = y_harness()
     views = scene_views(routes)
     assert all(v.mask[:, 0].any() or v.mask[:, -1].any() for v in views)  # each sees a part
-    net, found = run_scene(views, wall(), designed=routes)
+    net, found = run_scene(views, wall(), designed=routes, refine=False)
     assert found is not None
     assert {c.cable for c in found if c.identified} == {"A", "B"}
     assert len({c.route for c in found}) == 2  # one route each
@@ -240,6 +240,53 @@ def test_triangulation_without_a_surface() -> None:
     design = np.vstack([resample(np.asarray(r.polyline), 0.001) for r in routes])
     assert np.median(cKDTree(design).query(points)[0]) < 0.005
     assert {c.cable for c in found if c.identified} == {"A", "B"}
+
+
+def four_views(routes: list[DesignedRoute]) -> list[SceneView]:
+    """Side by side and above/below (a vertical baseline for the horizontal trunk)."""
+    views = scene_views(routes)
+    for name, cam in (("high", camera(0.15, 0.25)), ("low", camera(-0.15, -0.25))):
+        image, mask = render(cam, routes)
+        views.append(SceneView(name, image, mask, cam))
+    return views
+
+
+def test_triangulation_refines_cables_standing_off_the_surface() -> None:
+    """The harness hangs 60 mm in front of the wall: projected onto the wall alone every
+    point lands up to 60 mm behind the cable, and neither cable is covered within 30 mm;
+    refined by triangulation the routes come back onto the cables."""
+    standoff = 0.06
+    routes = [
+        DesignedRoute(
+            id=r.id,
+            polyline=(np.asarray(r.polyline) - [0, 0, standoff]).tolist(),
+            terminals=(np.asarray(r.terminals) - [0, 0, standoff]).tolist(),
+        )
+        for r in y_harness()
+    ]
+    views = four_views(routes)
+    _, flat = run_scene(views, wall(), designed=routes, refine=False)
+    assert flat is not None and not any(c.identified for c in flat)
+    net, found = run_scene(views, wall(), designed=routes)
+    assert found is not None
+    assert {c.cable for c in found if c.identified} == {"A", "B"}
+    for c in found:
+        assert c.error is not None and np.median(c.error) < 0.005
+    # the network is still the wall's: every path3D is made of the views' surface hits,
+    # and the refined points lie on the rays in front of it
+    for p in net.paths:
+        assert np.abs(p.points[:, 2] - WALL_Z).max() < 1e-4
+        assert p.refined is not None and np.median(p.refined[:, 2]) < WALL_Z - 0.03
+
+
+def test_cables_on_the_surface_stay_identified_when_refined() -> None:
+    """On the wall itself refinement costs a little accuracy (median 0 → ~3.5 mm, and one
+    wrong two-view match held to a branch end: docs/SCENES.md) but loses no cable."""
+    routes = y_harness()
+    _, found = run_scene(four_views(routes), wall(), designed=routes)
+    assert found is not None and {c.cable for c in found if c.identified} == {"A", "B"}
+    for c in found:
+        assert c.error is not None and np.median(c.error) < 0.005
 
 
 def test_extract_view_checks_sizes() -> None:

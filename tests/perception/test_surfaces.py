@@ -223,3 +223,9 @@ def test_mesh_formats_open3d_writes_are_read_back(tmp_path: Path, suffix: str) -
     assert len(mesh.triangles) == 12
     hit = Surfaces((mesh,)).cast([0.5, 0.5, -1.0], [[0.0, 0.0, 1.0]])
     assert hit.hit[0] and hit.points[0, 2] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_distance_to_the_surfaces_is_unsigned_and_keeps_nan() -> None:
+    wall = Surfaces((plane_mesh((0, 0, 1.0), (0, 0, -1), size=4.0),))
+    d = wall.distance([[0.1, 0.2, 0.94], [0.0, 0.0, 1.05], [np.nan, 0.0, 0.0]])
+    assert np.allclose(d[:2], [0.06, 0.05], atol=1e-5) and np.isnan(d[2])
