@@ -23,6 +23,7 @@ from service.evaluate import evaluate_instances  # noqa: E402
 #: (set, folder, mask, paper PQ_dlo, authors' code here: PQ_dlo, PQ, ms)
 ROWS = [
     ("sbhc", "SBHC", "color", 96.69, (89.62, 94.6, 32.8)),
+    ("sbhc", "SBHC", "color-authors", 96.69, (89.62, 94.6, 32.8)),
     ("sbhc", "SBHC", "gt", None, (83.93, 88.4, 37.7)),
     ("ewd", "EWD", "gt", 80.45, (79.88, 87.1, 13.1)),
     ("ewd", "EWD", "r101", 65.31, None),
@@ -34,7 +35,7 @@ ROWS = [
 def main() -> None:
     data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data")) / "cvf-dlo"
     header = (
-        f"{'set':<5} {'mask':<6} {'method':<8} {'imgs':>4} {'DICE':>6} {'PQ_dlo':>7} "
+        f"{'set':<5} {'mask':<13} {'method':<8} {'imgs':>4} {'DICE':>6} {'PQ_dlo':>7} "
         f"{'PQ':>6} {'ms':>6}"
         f"   {'paper PQ_dlo':>12}   {'authors code here PQ_dlo/PQ/ms':>31}"
     )
@@ -43,14 +44,14 @@ def main() -> None:
     for name, folder, mask, paper, code in ROWS:
         root = data / folder
         if not root.is_dir():
-            print(f"{name:<5} {mask:<6} (no data at {root})")
+            print(f"{name:<5} {mask:<13} (no data at {root})")
             continue
         anchor = "—" if paper is None else f"{paper:.2f}"
         here = "—" if code is None else f"{code[0]:.2f} / {code[1]:.1f} / {code[2]:.1f}"
         for method in ("faithful", "loom"):
             r = evaluate_instances(name, root, mask=mask, method=method)
             print(
-                f"{name:<5} {mask:<6} {method:<8} {r['images']:>4} {100 * r['dice']:>6.2f} "
+                f"{name:<5} {mask:<13} {method:<8} {r['images']:>4} {100 * r['dice']:>6.2f} "
                 f"{100 * r['pq_dlo']:>7.2f} {100 * r['pq']:>6.2f} "
                 f"{r['ms_per_image_median']:>6.1f}   {anchor:>12}   {here:>31}",
                 flush=True,

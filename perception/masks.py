@@ -44,6 +44,8 @@ from schemas.errors import LoomError
 __all__ = [
     "MAX_HOLE_AREA",
     "MIN_AREA",
+    "SBHC_HSV_RANGES",
+    "HsvRange",
     "ModelError",
     "OnnxMaskModel",
     "background_mask",
@@ -56,6 +58,19 @@ __all__ = [
 MAX_HOLE_AREA: Final = 16
 #: Foreground components (8-connected) smaller than this area are removed.
 MIN_AREA: Final = 32
+
+#: An OpenCV HSV box ``((h, s, v), (h, s, v))``, inclusive; H runs 0–180 (degrees / 2).
+HsvRange = tuple[tuple[int, int, int], tuple[int, int, int]]
+#: The CVF-DLO authors' SBHC colour mask (``run_test_SBHC.py``, ``detect_pink_green_teal``):
+#: pink (two boxes across the hue wrap) and green from V ≥ 75, teal from V ≥ 20, all S ≥ 20.
+#: The SBHC ground truth matches it (IoU 0.999), not any one contrast level: a rule blind to
+#: hue cannot follow its teal rim, kept 1–2 px wider than the others' (see :func:`color_mask`).
+SBHC_HSV_RANGES: Final[tuple[HsvRange, ...]] = (
+    ((0, 20, 75), (20, 255, 255)),
+    ((160, 20, 75), (180, 255, 255)),
+    ((25, 20, 75), (50, 255, 255)),
+    ((50, 20, 20), (120, 255, 255)),
+)
 
 
 class ModelError(LoomError):
@@ -192,6 +207,7 @@ def color_mask(
     edge_fraction: float = 0.4,
     min_contrast: int = 20,
     min_saturation: int = 0,
+    hsv_ranges: Sequence[HsvRange] | None = None,
     max_hole_area: int = MAX_HOLE_AREA,
     min_area: int = MIN_AREA,
     allow_empty: bool = False,
@@ -215,6 +231,11 @@ def color_mask(
     min_saturation : int, optional
         HSV saturation (0–255) a cable pixel needs. ``0`` (default) disables the gate; on light
         backgrounds with grey shadows, e.g. 40 keeps only coloured pixels.
+    hsv_ranges : sequence of HsvRange, optional
+        Known cable colours instead of the contrast rule: a pixel is cable inside any of these
+        OpenCV HSV boxes, then a 3×3 closing and opening (the CVF-DLO authors' SBHC rule, see
+        :data:`SBHC_HSV_RANGES`). ``border``, ``edge_fraction``, ``min_contrast`` and
+        ``min_saturation`` are then unused. ``None`` (default): the contrast rule.
     max_hole_area, min_area : int, optional
         Clean-up, see :func:`clean_mask`.
     allow_empty : bool, optional
@@ -228,8 +249,8 @@ def color_mask(
 
     Notes
     -----
-    The rule, for a background of one colour (dark as in SBHC or light) and cables that differ
-    from it in any channel:
+    The contrast rule, for a background of one colour (dark as in SBHC or light) and cables
+    that differ from it in any channel:
 
     1. the background colour ``b`` is the per-channel median of a border strip (cables may
        leave the image, but they cover far less than half of its border);
@@ -243,27 +264,29 @@ def color_mask(
        the cable, not the exposure.
 
     On the SBHC development split (90 images, ground truth ``gt_labels > 0``) this gives a mean
-    IoU of 0.980 (minimum 0.92); the ground truth was made with the authors' hue-specific HSV
-    ranges, which keep the dark rim of teal cables (V ≥ 20) but not of pink or green ones
-    (V ≥ 75), and most of the remaining difference is that rim.
+    IoU of 0.980 (minimum 0.92); :data:`SBHC_HSV_RANGES` gives 0.999. The ground truth was made
+    with those ranges: pink and green edges cut at V ≥ 75 (about half their interior), teal
+    edges at V ≥ 20, 1–2 px further out on each side. A level blind to hue errs on one of them
+    (the best single level per image still averages 0.988): 98 % of the disagreeing pixels lie
+    on the ground truth's outline (anti-aliased edge pixels, not shadows or highlights), and
+    teal cables score an IoU of about 0.90 against 0.97 for the others.
     """
-    if not 0 < border < 0.5:
-        raise ValueError(f"border must be within (0, 0.5), got {border!r}")
-    if not 0 < edge_fraction <= 1:
-        raise ValueError(f"edge_fraction must be within (0, 1], got {edge_fraction!r}")
-    bgr = as_bgr(image, field=field)
-    contrast = _background_contrast(bgr, border=border)
-    if min_saturation > 0:
-        saturation = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)[..., 1]
-        contrast[saturation < min_saturation] = 0
-    otsu, _ = cv2.threshold(contrast, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    strong = contrast > otsu
-    if strong.any():
-        interior = float(np.median(contrast[strong]))
-        level = max(float(min_contrast), edge_fraction * interior)
-        mask = contrast >= level
+    if hsv_ranges is not None:
+        bgr = as_bgr(image, field=field)
+        mask = _in_hsv_ranges(bgr, hsv_ranges)
     else:
-        mask = np.zeros(contrast.shape, dtype=bool)
+        if not 0 < border < 0.5:
+            raise ValueError(f"border must be within (0, 0.5), got {border!r}")
+        if not 0 < edge_fraction <= 1:
+            raise ValueError(f"edge_fraction must be within (0, 1], got {edge_fraction!r}")
+        bgr = as_bgr(image, field=field)
+        mask = _contrast_mask(
+            bgr,
+            border=border,
+            edge_fraction=edge_fraction,
+            min_contrast=min_contrast,
+            min_saturation=min_saturation,
+        )
     cleaned = clean_mask(mask, max_hole_area=max_hole_area, min_area=min_area)
     return _non_empty(cleaned, allow_empty=allow_empty, field=field)
 
@@ -550,6 +573,28 @@ def _small_components(
     return np.asarray(small[labels])
 
 
+def _contrast_mask(
+    bgr: NDArray[np.uint8],
+    *,
+    border: float,
+    edge_fraction: float,
+    min_contrast: int,
+    min_saturation: int,
+) -> NDArray[np.bool_]:
+    """Steps 1–4 of :func:`color_mask`'s contrast rule, before clean-up."""
+    contrast = _background_contrast(bgr, border=border)
+    if min_saturation > 0:
+        saturation = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)[..., 1]
+        contrast[saturation < min_saturation] = 0
+    otsu, _ = cv2.threshold(contrast, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    strong = contrast > otsu
+    if not strong.any():
+        return np.zeros(contrast.shape, dtype=bool)
+    interior = float(np.median(contrast[strong]))
+    level = max(float(min_contrast), edge_fraction * interior)
+    return np.asarray(contrast >= level)
+
+
 def _background_contrast(bgr: NDArray[np.uint8], *, border: float) -> NDArray[np.uint8]:
     """Chebyshev distance of every pixel from the median colour of the border strip."""
     h, w = bgr.shape[:2]
@@ -562,8 +607,31 @@ def _background_contrast(bgr: NDArray[np.uint8], *, border: float) -> NDArray[np
             bgr[b:-b, -b:].reshape(-1, 3),
         ]
     )
-    colour = np.median(strip, axis=0).round().astype(np.int16)
-    return np.abs(bgr.astype(np.int16) - colour).max(axis=2).astype(np.uint8)
+    colour = np.median(strip, axis=0).round().astype(np.uint8)
+    # all in 8-bit OpenCV: an int16 image and a NumPy max over channels cost 5× more
+    blue, green, red = cv2.split(cv2.absdiff(bgr, np.full(bgr.shape, colour, np.uint8)))
+    return np.asarray(cv2.max(cv2.max(blue, green), red), dtype=np.uint8)
+
+
+def _in_hsv_ranges(bgr: NDArray[np.uint8], ranges: Sequence[HsvRange]) -> NDArray[np.bool_]:
+    """Pixels inside any HSV box, closed then opened 3×3 (the CVF-DLO authors' SBHC mask)."""
+    try:
+        boxes = [np.asarray(box, dtype=np.int64) for box in ranges]
+    except (TypeError, ValueError):  # ragged or non-numeric boxes
+        boxes = []
+    if not boxes or any(
+        b.shape != (2, 3) or (b < 0).any() or (b > 255).any() or (b[0] > b[1]).any() for b in boxes
+    ):
+        raise ValueError(
+            f"hsv_ranges must be a non-empty sequence of ((h, s, v), (h, s, v)) boxes within "
+            f"0–255, low ≤ high, got {ranges!r}"
+        )
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    inside = [cv2.inRange(hsv, low.astype(np.uint8), high.astype(np.uint8)) for low, high in boxes]
+    mask = np.asarray(np.bitwise_or.reduce(inside), dtype=np.uint8)
+    square = np.ones((3, 3), np.uint8)
+    closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, square)
+    return np.asarray(cv2.morphologyEx(closed, cv2.MORPH_OPEN, square) > 0)
 
 
 def _lab8(bgr: NDArray[np.uint8], sigma: float) -> NDArray[np.uint8]:

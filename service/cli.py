@@ -19,6 +19,7 @@ from typing import Any
 from schemas.errors import LoomError
 from service import cli_scene, cli_stereo
 from service.cli_args import require_folder, tolerance, whole_number
+from service.evaluate import MASK_CHOICES
 from service.settings import Settings, get_settings
 from service.version import VERSION
 
@@ -92,7 +93,12 @@ def _parser() -> argparse.ArgumentParser:
     inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
     inst.add_argument("--dataset", required=True, choices=("bwh", "ewd", "sbhc", "labd"))
     inst.add_argument("--root", required=True, type=Path, help="the data-set folder, e.g. …/BWH")
-    inst.add_argument("--mask", default="gt", choices=("gt", "color", "r101", "r50"))
+    inst.add_argument(
+        "--mask",
+        default="gt",
+        choices=MASK_CHOICES,
+        help="color: Loom's colour rule; color-authors: the CVF-DLO authors' SBHC thresholds",
+    )
     inst.add_argument("--method", default="loom", choices=("loom", "faithful"))
     inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")

@@ -18,14 +18,16 @@ import numpy as np
 
 from perception.datasets import Sample, open_dataset, read_soft_mask
 from perception.instances import METHODS, Instances, Method, segment_instances
-from perception.masks import color_mask, given_mask
+from perception.masks import SBHC_HSV_RANGES, color_mask, given_mask
 from perception.metrics import ImageScores, mean_by_tier, mean_scores, score_image
 from schemas.errors import LoomError
 
 __all__ = ["MASK_CHOICES", "evaluate_instances", "progress_bar"]
 
-#: ``--mask`` choices: the ground truth, the colour rule, or the shipped DeepLabv3+ masks.
-MASK_CHOICES = ("gt", "color", "r101", "r50")
+#: ``--mask`` choices: the ground truth, Loom's colour rule, the CVF-DLO authors' SBHC colour
+#: thresholds (their published HSV ranges for SBHC's pink, green and teal cables on black: the
+#: mask their code and the paper's SBHC rows use), or the shipped DeepLabv3+ masks.
+MASK_CHOICES = ("gt", "color", "color-authors", "r101", "r50")
 #: Data sets of branched harnesses (routes overlap on trunks: keep every candidate route).
 _BRANCHED = {"bwh", "labd"}
 
@@ -42,6 +44,8 @@ def _mask_of(sample: Sample, choice: str) -> np.ndarray:
         return np.asarray(sample.gt_mask)
     if choice == "color":
         return color_mask(sample.image, allow_empty=True)
+    if choice == "color-authors":
+        return color_mask(sample.image, allow_empty=True, hsv_ranges=SBHC_HSV_RANGES)
     path = sample.masks.get(choice)
     if path is None:
         raise MissingMask(

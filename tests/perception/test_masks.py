@@ -26,6 +26,7 @@ from perception.images import (
 from perception.masks import (
     MAX_HOLE_AREA,
     MIN_AREA,
+    SBHC_HSV_RANGES,
     ModelError,
     OnnxMaskModel,
     background_mask,
@@ -353,6 +354,35 @@ def test_color_mask_on_a_plain_image_is_empty() -> None:
 def test_color_mask_options_are_checked() -> None:
     with pytest.raises(ValueError, match="edge_fraction"):
         color_mask(np.zeros((10, 10, 3), np.uint8), edge_fraction=0)
+    for bad in (
+        [],
+        [((0, 0, 0), (255, 255))],
+        [((10, 0, 0), (5, 255, 255))],
+        [((0, 0, 0), (300,) * 3)],
+    ):
+        with pytest.raises(ValueError, match="hsv_ranges"):
+            color_mask(np.zeros((10, 10, 3), np.uint8), hsv_ranges=bad)  # type: ignore[arg-type]
+
+
+def _bgr(h: int, s: int, v: int) -> tuple[int, int, int]:
+    pixel = cv2.cvtColor(np.array([[[h, s, v]]], np.uint8), cv2.COLOR_HSV2BGR)[0, 0]
+    return int(pixel[0]), int(pixel[1]), int(pixel[2])
+
+
+def test_color_mask_hsv_ranges_cut_each_colour_at_its_own_level() -> None:
+    # on black: a teal and a green bar with a 2 px rim at V = 40, and a violet bar (H = 140)
+    img = np.zeros((60, 100, 3), np.uint8)
+    for x0, hue in ((5, 75), (40, 35), (75, 140)):
+        img[10:50, x0 : x0 + 20] = _bgr(hue, 150, 40)
+        img[10:50, x0 + 2 : x0 + 18] = _bgr(hue, 150, 180)
+    contrast = color_mask(img)
+    assert contrast[10:50, 7:23].all() and contrast[10:50, 42:58].all()
+    assert contrast[10:50, 77:93].all()  # hue-blind: the violet bar is a cable too
+    authors = color_mask(img, hsv_ranges=SBHC_HSV_RANGES)
+    teal, green, violet = authors[:, :35], authors[:, 35:70], authors[:, 70:]
+    assert teal[10:50, 5:25].all() and teal.sum() == 40 * 20  # the dim rim is kept
+    assert green[10:50, 42:58].all() and green.sum() == 40 * 16  # the dim rim is not
+    assert not violet.any()  # a colour outside the ranges is no cable
 
 
 # --------------------------------------------------------------------------- #
@@ -567,6 +597,18 @@ def test_color_mask_on_sbhc(loom_data: Path, part: str, k: int) -> None:
     truth = read_mask(root / part / "gt_labels" / f"img{k}.npy", threshold=1)
     mask = color_mask(read_image(img_path))
     assert iou(mask, truth) > 0.9
+
+
+@pytest.mark.parametrize(("part", "k"), [("S2", 1), ("S3", 25), ("S3", 37)])
+def test_authors_ranges_reproduce_the_sbhc_ground_truth(loom_data: Path, part: str, k: int) -> None:
+    root = _sbhc(loom_data)
+    img_path = root / part / "images" / f"img{k}.jpg"
+    if not img_path.exists():
+        pytest.skip(f"{img_path} not in this copy of the data")
+    truth = read_mask(root / part / "gt_labels" / f"img{k}.npy", threshold=1)
+    img = read_image(img_path)
+    authors = iou(color_mask(img, hsv_ranges=SBHC_HSV_RANGES), truth)
+    assert authors > 0.99 and authors > iou(color_mask(img), truth)
 
 
 def test_sbhc_exif_rotated_image_matches_its_labels(loom_data: Path) -> None:

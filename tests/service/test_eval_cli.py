@@ -85,3 +85,27 @@ def test_eval_instances_method(
     assert report["images"] == 2 and report["pq_dlo"] > 0.8
     with pytest.raises(SystemExit):
         main([*argv, "--method", "nope"])
+
+
+def test_sbhc_with_the_authors_colour_thresholds(loom_data: Path, capsys) -> None:
+    """The CVF-DLO authors' SBHC colour rule is the mask their code and the paper's rows use."""
+    root = loom_data / "cvf-dlo" / "SBHC"
+    if not root.is_dir():
+        pytest.skip(f"SBHC absent: {root} (set LOOM_DATA)")
+    code = main(
+        [
+            "eval",
+            "instances",
+            "--dataset",
+            "sbhc",
+            "--root",
+            str(root),
+            "--mask",
+            "color-authors",
+            "--json",
+        ]
+    )
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["images"] >= 80
+    assert report["dice"] > 0.99 and report["pq_dlo"] > 0.97 and report["pq"] > 0.98
