@@ -50,6 +50,7 @@ __all__ = [
     "bridge_gaps",
     "end_directions",
     "fast_end_features",
+    "line_between",
     "match_ends",
     "median_rows",
     "simplify_skeleton",
@@ -133,13 +134,13 @@ def simplify_skeleton(skeleton: Skeleton, *, spur_length: float) -> Skeleton:
                 (i, si), (j, sj) = ends
                 if i == j:  # both ends of one path: a closed loop through the disc
                     px = paths[i][0]
-                    paths[i] = [np.concatenate([px, _line(px[-1], px[0])]), True, None, None]
+                    paths[i] = [np.concatenate([px, line_between(px[-1], px[0])]), True, None, None]
                     continue
                 a = paths[i][0] if si == 1 else paths[i][0][::-1]  # ends at the junction
                 b = paths[j][0] if sj == 0 else paths[j][0][::-1]  # starts at the junction
                 far_a = paths[i][3 - si]  # the other end of i
                 far_b = paths[j][3 - sj]
-                joined = np.concatenate([a, _line(a[-1], b[0]), b])
+                joined = np.concatenate([a, line_between(a[-1], b[0]), b])
                 paths[i] = [joined, False, far_a, far_b]
                 alive[j] = False
     return _rebuild(skeleton, paths, alive, inters, inter_alive)
@@ -183,7 +184,7 @@ def _rebuild(
     return replace(skeleton, paths=tuple(new_paths), intersections=new_inters)
 
 
-def _line(a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.intp]:
+def line_between(a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.intp]:
     """Pixels strictly between ``a`` and ``b`` on a straight 8-connected line."""
     n = int(max(abs(int(b[0]) - int(a[0])), abs(int(b[1]) - int(a[1]))))
     if n <= 1:

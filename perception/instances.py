@@ -74,6 +74,7 @@ from perception.crossings import (
     bridge_gaps,
     end_directions,
     fast_end_features,
+    line_between,
     match_ends,
     median_rows,
     simplify_skeleton,
@@ -379,18 +380,7 @@ def segment_instances(
     end_colours: dict[Hashable, HSV] = {e: f.hsv for e, f in features.items()}
     costs = [_cost(r, end_colours, path_colours) for r in routes]
     if not branched and routes:
-        lengths = {p.index: float(len(p)) for p in skeleton.paths}
-        keep = set(
-            map(
-                id,
-                select_routes(
-                    routes,
-                    [math.inf if c is None else c for c in costs],
-                    rule=opt["rule"],
-                    lengths=lengths,
-                ),
-            )
-        )
+        keep = _selected(skeleton, routes, costs, opt["rule"])
         kept = [(r, c) for r, c in zip(routes, costs, strict=True) if id(r) in keep]
     else:
         kept = list(zip(routes, costs, strict=True))
@@ -474,18 +464,7 @@ def _segment_loom(
         costs = [_cost(r, end_colours, path_colours) for r in routes]
     elements = ElementMasks(skeleton, [(c.a, c.b) for c in graph.connections])
     if (not branched or opt["select_branched"]) and routes:
-        lengths = {p.index: float(len(p)) for p in skeleton.paths}
-        keep = set(
-            map(
-                id,
-                select_routes(
-                    routes,
-                    [math.inf if c is None else c for c in costs],
-                    rule=opt["rule"],
-                    lengths=lengths,
-                ),
-            )
-        )
+        keep = _selected(skeleton, routes, costs, opt["rule"])
         if branched:  # also every route between the same two ends as a chosen one
             pairs = {frozenset((r.start, r.stop)) for r in routes if id(r) in keep}
             keep |= {id(r) for r in routes if frozenset((r.start, r.stop)) in pairs}
@@ -512,6 +491,15 @@ def _segment_loom(
         instances.append(RouteInstance(pixels, out, ends, inters, cost, route.closed))
     reason = None if instances else "no route"
     return Instances(tuple(instances), skeleton, pairings, None, reason)
+
+
+def _selected(
+    skeleton: Skeleton, routes: list[Route], costs: list[float | None], rule: Any
+) -> set[int]:
+    """Ids of the routes Eq. 11's selection keeps (an unpriced route costs infinity)."""
+    lengths = {p.index: float(len(p)) for p in skeleton.paths}
+    priced = [math.inf if c is None else c for c in costs]
+    return set(map(id, select_routes(routes, priced, rule=rule, lengths=lengths)))
 
 
 def _chains(skeleton: Skeleton, graph: RouteGraph, used: set[Hashable]) -> list[Route]:
@@ -659,9 +647,7 @@ def _route_pixels(skeleton: Skeleton, route: Route) -> tuple[NDArray[np.intp], t
             else:
                 px = paths[int(route.paths[k])].pixels  # type: ignore[call-overload]
             if prev is not None:
-                pieces.append(
-                    _line((int(prev[-1, 0]), int(prev[-1, 1])), (int(px[0, 0]), int(px[0, 1])))
-                )
+                pieces.append(line_between(prev[-1], px[0]))
             pieces.append(px)
             prev = px
         pixels = np.concatenate(pieces) if pieces else np.empty((0, 2), np.intp)
@@ -816,7 +802,7 @@ class _Drawer:
                 if prev is not None:
                     a = (int(prev[-1, 0]), int(prev[-1, 1]))
                     b = (int(px[0, 0]), int(px[0, 1]))
-                    pieces.append(_line(a, b))
+                    pieces.append(line_between(np.asarray(a), np.asarray(b)))
                     bridges.append((a, b))
                     if start.intersection is not None:
                         inters.append(start.intersection)
@@ -842,21 +828,6 @@ class _Drawer:
         out.setflags(write=False)
         ends = () if route.closed else (route.ends[0], route.ends[-1])
         return RouteInstance(pixels, out, ends, tuple(inters), cost, route.closed)
-
-
-def _line(a: tuple[int, int], b: tuple[int, int]) -> NDArray[np.intp]:
-    """The pixels strictly between ``a`` and ``b`` on a straight 8-connected line."""
-    n = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
-    if n <= 1:
-        return np.empty((0, 2), dtype=np.intp)
-    t = np.arange(1, n) / n
-    rows = np.rint(a[0] + t * (b[0] - a[0]))
-    cols = np.rint(a[1] + t * (b[1] - a[1]))
-    return np.stack([rows, cols], axis=1).astype(np.intp)
-
-
-# ---------------------------------------------------------------------------------------------
-# the observed graph
 
 
 def _from(node: str) -> dict[str, Any]:

@@ -23,17 +23,18 @@ def sessions(database_url: str):
         engine.dispose()
 
 
-def new_job(sessions) -> str:
+def new_job(sessions, *, kind: str = "match", files: dict[str, bytes] | None = None) -> str:
     with sessions() as s:
         return storage.create_job(
             session=s,
             tenant="default",
-            kind="match",
+            kind=kind,
             request={},
             topology_id=None,
             topology_version=None,
             part_id=None,
             measurement_id=None,
+            files=files,
         ).id
 
 
@@ -124,26 +125,18 @@ def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
         return {"sizes": {k: len(v) for k, v in files.items()}}, b"\x89PNG overlay"
 
     monkeypatch.setitem(WORKS, "echo", echo)
+    job_id = new_job(
+        sessions, kind="echo", files={"image": b"\x00" * 1000, "disparity": b"\x01" * 10}
+    )
     with sessions() as s:
-        job = storage.create_job(
-            session=s,
-            tenant="default",
-            kind="echo",
-            request={},
-            topology_id=None,
-            topology_version=None,
-            part_id=None,
-            measurement_id=None,
-            files={"image": b"\x00" * 1000, "disparity": b"\x01" * 10},
-        )
-        assert storage.job_files(session=s, job_id=job.id)["disparity"] == b"\x01" * 10
+        assert storage.job_files(session=s, job_id=job_id)["disparity"] == b"\x01" * 10
     pool = WorkerPool(sessions, workers=1, lease_s=30, documents=lambda job: {}, poll_s=0.05)
     pool.start()
     try:
         for _ in range(200):
             with sessions() as s:
                 if (
-                    storage.get_job(session=s, tenant="default", job_id=job.id).state
+                    storage.get_job(session=s, tenant="default", job_id=job_id).state
                     != "processing"
                 ):
                     break
@@ -152,33 +145,23 @@ def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
         pool.stop()
     assert seen == [{"image": b"\x00" * 1000, "disparity": b"\x01" * 10}]
     with sessions() as s:
-        done = storage.get_job(session=s, tenant="default", job_id=job.id)
+        done = storage.get_job(session=s, tenant="default", job_id=job_id)
         assert done.state == "completed"
         result = storage.get_result(session=s, tenant="default", result_id=done.result_id)
         assert result.content == {"sizes": {"image": 1000, "disparity": 10}}
         assert result.overlay_png == b"\x89PNG overlay"
-        assert storage.job_files(session=s, job_id=job.id) == {}
+        assert storage.job_files(session=s, job_id=job_id) == {}
 
 
 def test_a_worker_that_lost_its_lease_leaves_the_files(sessions) -> None:
+    job_id = new_job(sessions, kind="echo", files={"image": b"\x00"})
     with sessions() as s:
-        job = storage.create_job(
-            session=s,
-            tenant="default",
-            kind="echo",
-            request={},
-            topology_id=None,
-            topology_version=None,
-            part_id=None,
-            measurement_id=None,
-            files={"image": b"\x00"},
-        )
         first = storage.claim_job(session=s, owner="a", lease_s=0.1)
     time.sleep(0.2)
     with sessions() as s:
         second = storage.claim_job(session=s, owner="b", lease_s=30)
-        assert first is not None and second is not None and second.id == job.id
+        assert first is not None and second is not None and second.id == job_id
         # the first worker fails late: its failure is not recorded, the input stays
-        storage.finish_job(session=s, job_id=job.id, owner="a", state="failed", error={})
-        assert storage.job_files(session=s, job_id=job.id) == {"image": b"\x00"}
-        assert storage.get_job(session=s, tenant="default", job_id=job.id).state == "processing"
+        storage.finish_job(session=s, job_id=job_id, owner="a", state="failed", error={})
+        assert storage.job_files(session=s, job_id=job_id) == {"image": b"\x00"}
+        assert storage.get_job(session=s, tenant="default", job_id=job_id).state == "processing"
