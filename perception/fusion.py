@@ -706,12 +706,13 @@ def _epipolar_candidates(
     bb = np.sum(da * db, axis=1)
     d_, e_ = da @ w0, db @ w0
     denom = 1.0 - bb**2
+    # parallel rays (denom 0) give inf/NaN here; the angle test below drops them
     with np.errstate(divide="ignore", invalid="ignore"):
         ta = (bb * e_ - d_) / denom
         tb = (e_ - bb * d_) / denom
-    xa = origin_a + da * ta[:, None]
-    xb = origin_b + db * tb[:, None]
-    gap = np.linalg.norm(xa - xb, axis=1)
+        xa = origin_a + da * ta[:, None]
+        xb = origin_b + db * tb[:, None]
+        gap = np.linalg.norm(xa - xb, axis=1)
     keep = (
         (crossing >= math.sin(min_crossing))
         & (denom >= math.sin(min_angle) ** 2)
