@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from graphs.topology import Topology
-from perception.stereo_match import judge, match_sample, true_segments
+from perception.stereo_match import judge, match_sample, min_leaf_length, true_segments
 from perception.stereo_sample import StereoSample, read_sample
 from schemas.errors import LoomError
 
@@ -49,6 +49,7 @@ def evaluate_stereo(
         else _synthesize(topology, samples, seed, partial, knobs)
     )
     total = len(sample_folders(root)) if root is not None else samples
+    shortest_seen = min_leaf_length(topology)
     right = 0
     seg_right = seg_total = 0
     errors: list[float] = []
@@ -79,7 +80,9 @@ def evaluate_stereo(
         times.append(1e3 * (time.perf_counter() - clock))
         ids = [s.id for s in truth.segments]
         observed_truth = true_segments(found.graph, sample.segments, ids)
-        visible = {s.id for s in truth.segments if s.visible_fraction > 0}
+        # in view: more of it in the frame than the shortest leaf perception keeps (a sliver
+        # at the border is indistinguishable from a clip, and is pruned as one)
+        visible = {s.id for s in truth.segments if s.visible_fraction * s.length_m >= shortest_seen}
         verdict = judge(topology, found, observed_truth, visible=visible)
         right += verdict.right
         seg_right += verdict.segments_right
