@@ -278,9 +278,7 @@ class _TreeDepth:
         todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
         if len(todo):
             todo = np.unique(todo, axis=0)
-            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(
-                self._disp, todo, self._half
-            )
+            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
             self._known[todo[:, 0], todo[:, 1]] = True
         return self._median[rc[:, 0], rc[:, 1]]
 
