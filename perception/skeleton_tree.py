@@ -45,8 +45,10 @@ __all__ = [
     "TreeOptions",
     "TreeSegment",
     "drop_leaf",
+    "fit_leaves",
     "merge_to_branches",
     "pixel_length",
+    "polyline_length",
     "prune_to_leaves",
     "skeleton_tree",
 ]
@@ -167,11 +169,15 @@ def pixel_length(pixels: NDArray[np.intp]) -> float:
     overestimates its length by up to 8 %; chords over every 4th pixel of the path smoothed
     at σ = 1 px come within 1 % for the gentle bends of a cable.
     """
-    if len(pixels) < 2:
+    return polyline_length(_smooth(pixels.astype(np.float64), 1.0), step=4)
+
+
+def polyline_length(points: NDArray[np.float64], *, step: int = 8) -> float:
+    """Chord length over every ``step``-th point (and the last) of a dense polyline."""
+    if len(points) < 2:
         return 0.0
-    pts = _smooth(pixels.astype(np.float64), 1.0)
-    idx = np.unique(np.r_[np.arange(0, len(pts), 4), len(pts) - 1])
-    return float(np.linalg.norm(np.diff(pts[idx], axis=0), axis=1).sum())
+    idx = np.unique(np.r_[np.arange(0, len(points), step), len(points) - 1])
+    return float(np.linalg.norm(np.diff(points[idx], axis=0), axis=1).sum())
 
 
 def skeleton_tree(
@@ -295,6 +301,22 @@ def merge_to_branches(
         work.contract(min(inner)[1])
     nodes, segments = work.freeze(tree.shape, tree.border_px)
     return replace(tree, nodes=nodes, segments=segments)
+
+
+def fit_leaves(
+    tree: SkeletonTree, leaves: int, *, length_of: LengthOf | None = None
+) -> tuple[SkeletonTree, str | None]:
+    """The tree pruned to a design's ``leaves`` (:func:`prune_to_leaves`), and a warning
+    when fewer were seen: then part of the harness is hidden, and the match is partial."""
+    seen = len(tree.leaves)
+    if seen > leaves:
+        return prune_to_leaves(tree, leaves, length_of=length_of), None
+    if seen < leaves:
+        return tree, (
+            f"{seen} leaves seen, the design has {leaves}: part of the harness is hidden or "
+            "outside the image"
+        )
+    return tree, None
 
 
 def prune_to_leaves(

@@ -43,8 +43,9 @@ from perception.skeleton_tree import (
     TreeOptions,
     TreeSegment,
     drop_leaf,
+    fit_leaves,
     merge_to_branches,
-    prune_to_leaves,
+    polyline_length,
     skeleton_tree,
 )
 from perception.stereo_sample import StereoSample, backproject
@@ -186,15 +187,9 @@ def stereo_graph(
     # clips and connectors make short leaves: drop them first, whatever the count, so a
     # view with design leaves out of frame does not keep them in their place
     tree = _prune_short_leaves(tree, depth, opts.min_leaf_m if min_leaf_m is None else min_leaf_m)
-    leaves = len(tree.leaves)
     if expected_leaves is not None:
-        if leaves > expected_leaves:
-            tree = prune_to_leaves(tree, expected_leaves, length_of=depth.length)
-        elif leaves < expected_leaves:
-            warnings.append(
-                f"{leaves} leaves seen, the design has {expected_leaves}: part of the harness "
-                "is hidden or outside the image"
-            )
+        tree, warning = fit_leaves(tree, expected_leaves, length_of=depth.length)
+        warnings.extend([warning] if warning else [])
     if expected_branches is not None and len(tree.branch_nodes) > expected_branches:
         cap = opts.min_leaf_m if min_leaf_m is None else min_leaf_m
         tree = merge_to_branches(tree, expected_branches, cap=cap, length_of=depth.length)
@@ -209,14 +204,6 @@ def stereo_graph(
         warnings=tuple(warnings),
         timings_ms=timings,
     )
-
-
-def polyline_length(points: NDArray[np.float64], *, step: int = 8) -> float:
-    """Chord length over every ``step``-th point (and the last) of a dense polyline."""
-    if len(points) < 2:
-        return 0.0
-    idx = np.unique(np.r_[np.arange(0, len(points), step), len(points) - 1])
-    return float(np.linalg.norm(np.diff(points[idx], axis=0), axis=1).sum())
 
 
 def farthest_point_length(points: NDArray[np.float64], *, samples: int = 10) -> float:

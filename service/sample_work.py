@@ -24,7 +24,7 @@ from graphs.topology import build_topology
 from perception.graph_overlay import draw_graph
 from perception.images import read_image
 from perception.masks import background_mask, color_mask, given_mask
-from perception.skeleton_tree import pixel_length, prune_to_leaves, skeleton_tree
+from perception.skeleton_tree import fit_leaves, pixel_length, skeleton_tree
 from perception.stereo_match import leaf_count, match_overlay, match_sample
 from perception.stereo_sample import read_sample_files, stereo_calibration
 from schemas.errors import InvalidTopology, LoomError
@@ -151,15 +151,8 @@ def _image(
     image = read_image(files["image"], field="image")
     mask = _mask(image, files, source)
     tree = skeleton_tree(mask)
-    warnings = []
-    leaves = leaf_count(topology)
-    if len(tree.leaves) > leaves:
-        tree = prune_to_leaves(tree, leaves)
-    elif len(tree.leaves) < leaves:
-        warnings.append(
-            f"{len(tree.leaves)} leaves seen, the design has {leaves}: part of the harness is "
-            "hidden or outside the image"
-        )
+    tree, warning = fit_leaves(tree, leaf_count(topology))
+    warnings = [warning] if warning else []
     deg = tree.degree()
     spec = ObservedGraphSpec.model_validate(
         {
