@@ -21,7 +21,9 @@ and false junctions are resolved (:func:`~perception.crossings.simplify_skeleton
 facing each other across a gap of the mask, or facing a junction just beyond, are joined
 (:func:`~perception.crossings.bridge_gaps`); End Pairs are the minimum-cost matching of each
 junction's ends with a turn limit, leftovers attached
-(:func:`~perception.crossings.match_ends`); chains of paths on no route (loops, knots closed
+(:func:`~perception.crossings.match_ends`); in branched images the candidates that swap between
+two cables running together are dropped where colour decides it
+(:func:`~graphs.route_swaps.drop_swapped_routes`); chains of paths on no route (loops, knots closed
 through junctions) become routes; route masks come from the mask itself
 (:class:`~perception.route_masks.ElementMasks`), and in unbranched images the pixels of a
 crossing go to the cable whose colour they show. The observed graph is built on first access
@@ -59,6 +61,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from graphs.route_swaps import drop_swapped_routes
 from graphs.routes import (
     DEFAULT_LIMIT,
     DEFAULT_MAX_STEPS,
@@ -132,6 +135,8 @@ LOOM_OPTIONS: Final[dict[str, Any]] = {
     "crossing_merge": CROSSING_MERGE,  # unbranched images: junctions this close are one
     "spur_length": 1.0,  # spurs shorter than this are dropped
     "select_branched": False,  # branched: per-endpoint choice by C_R, + same-end routes
+    "swap_ratio": 0.6,  # branched: drop swaps between cables running together (0: keep all)
+    "single_width": 1.5,  # an end this much wider than the narrowest end is a bundle
     "max_gap": 8.0,  # free ends facing each other this close are joined (0: never)
     "top_contrast": 20.0,  # unbranched: a crossing goes to the cable on top if colours differ
     "junction_gap": 1.0,  # a free end this close to a junction's disc, facing it, joins it
@@ -470,6 +475,10 @@ def _segment_loom(
             keep |= {id(r) for r in routes if frozenset((r.start, r.stop)) in pairs}
             keep |= _cover(routes, costs, keep)
         kept = [(r, c) for r, c in zip(routes, costs, strict=True) if id(r) in keep]
+    elif opt["swap_ratio"] and routes:  # branched: every candidate but the swaps
+        single = _single_cable_ends(skeleton, routes, float(opt["single_width"]))
+        chosen = drop_swapped_routes(routes, costs, single, ratio=float(opt["swap_ratio"]))
+        kept = [(routes[i], costs[i]) for i in chosen]
     else:  # branched: every candidate (the paper's protocol)
         kept = list(zip(routes, costs, strict=True))
     kept += [(r, None) for r in _chains(skeleton, graph, {p for r, _ in kept for p in r.paths})]
@@ -491,6 +500,27 @@ def _segment_loom(
         instances.append(RouteInstance(pixels, out, ends, inters, cost, route.closed))
     reason = None if instances else "no route"
     return Instances(tuple(instances), skeleton, pairings, None, reason)
+
+
+def _single_cable_ends(
+    skeleton: Skeleton, routes: list[Route], single_width: float
+) -> dict[Hashable, bool]:
+    """Whether each route end carries one cable: its width is within ``single_width`` times
+    the narrowest route end's (width: twice the median distance to the background over the
+    third of its path next to the end)."""
+    widths: dict[Hashable, float] = {}
+    for route in routes:
+        for end in () if route.closed else (route.start, route.stop):
+            if end not in widths:
+                assert isinstance(end, PathEnd)
+                pixels = skeleton.paths[end.path].pixels
+                span = max(3, len(pixels) // 3)
+                near = pixels[:span] if end.side == 0 else pixels[-span:]
+                widths[end] = 2.0 * float(np.median(skeleton.distance[near[:, 0], near[:, 1]]))
+    if not widths:
+        return {}
+    narrowest = min(widths.values())
+    return {end: w <= single_width * narrowest for end, w in widths.items()}
 
 
 def _selected(

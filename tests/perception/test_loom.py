@@ -297,14 +297,25 @@ def test_the_crossing_goes_to_the_cable_on_top() -> None:
     assert min(ious) > 0.95
 
 
-def test_select_branched_drops_swapped_routes_of_parallel_cables() -> None:
+def test_swaps_of_parallel_cables_are_dropped_in_branched_images() -> None:
     img, _ = _canvas(160, 300)
     red, blue = np.zeros((160, 300), np.uint8), np.zeros((160, 300), np.uint8)
     cv2.polylines(red, [np.array([(10, 30), (100, 76), (200, 76), (290, 30)])], False, 1, 7)
     cv2.polylines(blue, [np.array([(10, 130), (100, 84), (200, 84), (290, 130)])], False, 1, 7)
     img[red > 0], img[blue > 0] = (0, 0, 220), (220, 0, 0)
-    every = segment_instances(img, red | blue, method="loom")
-    chosen = segment_instances(img, red | blue, method="loom", select_branched=True)
+    every = segment_instances(img, red | blue, method="loom", swap_ratio=0)
     assert len(every.routes) > 2  # the two cables and the swaps between them
-    assert len(chosen.routes) == 2
-    assert min(_best_ious([r.mask for r in chosen.routes], [red > 0, blue > 0])) > 0.8
+    for options in ({}, {"select_branched": True}):
+        chosen = segment_instances(img, red | blue, method="loom", **options)
+        assert len(chosen.routes) == 2
+        assert min(_best_ious([r.mask for r in chosen.routes], [red > 0, blue > 0])) > 0.8
+
+
+def test_swaps_are_kept_where_the_cables_share_a_colour() -> None:
+    img, _ = _canvas(160, 300)
+    red, blue = np.zeros((160, 300), np.uint8), np.zeros((160, 300), np.uint8)
+    cv2.polylines(red, [np.array([(10, 30), (100, 76), (200, 76), (290, 30)])], False, 1, 7)
+    cv2.polylines(blue, [np.array([(10, 130), (100, 84), (200, 84), (290, 130)])], False, 1, 7)
+    img[(red | blue) > 0] = (0, 0, 220)  # nothing tells which way each cable goes
+    found = segment_instances(img, red | blue, method="loom")
+    assert len(found.routes) == len(segment_instances(img, red | blue, swap_ratio=0).routes)
