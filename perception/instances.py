@@ -82,6 +82,7 @@ from perception.crossings import (
     median_rows,
     simplify_skeleton,
 )
+from perception.fork_lanes import split_fork_lanes
 from perception.images import InvalidImage
 from perception.pairing import Leftover, Pairing, end_features, pair_ends
 from perception.route_masks import ElementMasks
@@ -137,6 +138,7 @@ LOOM_OPTIONS: Final[dict[str, Any]] = {
     "select_branched": False,  # branched: per-endpoint choice by C_R, + same-end routes
     "swap_ratio": 0.6,  # branched: drop swaps between cables running together (0: keep all)
     "single_width": 1.5,  # an end this much wider than the narrowest end is a bundle
+    "fork_lanes": True,  # branched: near a fork each of two routes keeps its own side
     "max_gap": 8.0,  # free ends facing each other this close are joined (0: never)
     "top_contrast": 20.0,  # unbranched: a crossing goes to the cable on top if colours differ
     "junction_gap": 1.0,  # a free end this close to a junction's disc, facing it, joins it
@@ -493,6 +495,10 @@ def _segment_loom(
             img, _crossings(pairings, graph, kept, n), min_contrast=float(opt["top_contrast"])
         )
     masks = [elements.mask(e) for e in ids]
+    if branched and opt["fork_lanes"]:
+        masks = split_fork_lanes(
+            skeleton, [r for r, _ in kept], masks, lambda p: _element_pixels(elements, p), width
+        )
     for (route, cost), out in zip(kept, masks, strict=True):
         pixels, inters = _route_pixels(skeleton, route)
         out.setflags(write=False)
@@ -500,6 +506,13 @@ def _segment_loom(
         instances.append(RouteInstance(pixels, out, ends, inters, cost, route.closed))
     reason = None if instances else "no route"
     return Instances(tuple(instances), skeleton, pairings, None, reason)
+
+
+def _element_pixels(elements: ElementMasks, index: int) -> NDArray[np.intp]:
+    """``(row, col)`` of the pixels of one element of the route masks."""
+    flat = elements.flat[elements.element == index]
+    w = elements.shape[1]
+    return np.stack([elements.r0 + flat // w, elements.c0 + flat % w], axis=1)
 
 
 def _single_cable_ends(

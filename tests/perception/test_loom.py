@@ -319,3 +319,38 @@ def test_swaps_are_kept_where_the_cables_share_a_colour() -> None:
     img[(red | blue) > 0] = (0, 0, 220)  # nothing tells which way each cable goes
     found = segment_instances(img, red | blue, method="loom")
     assert len(found.routes) == len(segment_instances(img, red | blue, swap_ratio=0).routes)
+
+
+def _fork(
+    h: int = 160, w: int = 300
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8]]:
+    """Two cables that come from opposite sides and run on side by side to the right edge."""
+    img, _ = _canvas(h, w)
+    red, blue = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+    cv2.polylines(red, [np.array([(10, 20), (110, 76), (299, 76)])], False, 1, 7)
+    cv2.polylines(blue, [np.array([(10, 140), (110, 84), (299, 84)])], False, 1, 7)
+    img[red > 0], img[blue > 0] = (0, 0, 220), (220, 0, 0)
+    return img, red, blue
+
+
+def test_near_a_fork_each_route_keeps_its_own_side() -> None:
+    img, red, blue = _fork()
+    whole = segment_instances(img, red | blue, method="loom", fork_lanes=False)
+    lanes = segment_instances(img, red | blue, method="loom")
+    assert len(lanes.routes) == len(whole.routes) == 2
+    truth = [red > 0, blue > 0]
+    before = _best_ious([r.mask for r in whole.routes], truth)
+    after = _best_ious([r.mask for r in lanes.routes], truth)
+    assert all(a > b + 0.02 for a, b in zip(after, before, strict=True))
+    # only the stretch next to the fork is split: the far part of the trunk stays shared
+    shared = lanes.routes[0].mask & lanes.routes[1].mask
+    assert shared[:, 250:].sum() > 0.9 * (red | blue)[:, 250:].astype(bool).sum()
+
+
+def test_fork_lanes_leave_unbranched_images_alone() -> None:
+    img, red, blue = _fork()
+    plain = segment_instances(img, red | blue, branched=False, method="loom", fork_lanes=False)
+    lanes = segment_instances(img, red | blue, branched=False, method="loom")
+    assert all(
+        np.array_equal(a.mask, b.mask) for a, b in zip(plain.routes, lanes.routes, strict=True)
+    )
