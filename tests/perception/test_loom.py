@@ -184,9 +184,13 @@ def test_element_masks_pixels_go_to_the_nearest_path() -> None:
 
 
 @pytest.mark.parametrize("op", ["dilate", "erode"])
-@pytest.mark.parametrize("shape", ["cross", "alpha", "t"])
+@pytest.mark.parametrize("shape", ["cross", "alpha", "t", "fork"])
 def test_routes_stable_under_one_pixel_mask_changes(op: str, shape: str) -> None:
-    if shape == "alpha":
+    if shape == "fork":  # branched: swaps dropped by colour, lanes near the fork
+        img, red, blue = _fork()
+        m = red | blue
+        branched = True
+    elif shape == "alpha":
         img, m = _alpha_loop()
         branched = False
     elif shape == "cross":
