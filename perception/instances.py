@@ -244,15 +244,12 @@ def cable_width(mask: NDArray[np.bool_]) -> float:
 
 def _box(mask: NDArray[np.generic]) -> tuple[slice, slice] | None:
     """The mask's bounding box with a one-pixel margin (clipped to the image), or None."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
+    fg = mask if mask.dtype == np.uint8 else (mask != 0).view(np.uint8)
+    x, y, bw, bh = cv2.boundingRect(np.ascontiguousarray(fg))
+    if bw == 0:
         return None
-    cols = np.flatnonzero(mask.any(axis=0))
     h, w = mask.shape
-    return (
-        slice(max(int(rows[0]) - 1, 0), min(int(rows[-1]) + 2, h)),
-        slice(max(int(cols[0]) - 1, 0), min(int(cols[-1]) + 2, w)),
-    )
+    return slice(max(y - 1, 0), min(y + bh + 1, h)), slice(max(x - 1, 0), min(x + bw + 1, w))
 
 
 def _clean(mask: NDArray[np.generic]) -> NDArray[np.bool_]:
@@ -496,9 +493,7 @@ def _segment_loom(
         )
     masks = [elements.mask(e) for e in ids]
     if branched and opt["fork_lanes"]:
-        masks = split_fork_lanes(
-            skeleton, [r for r, _ in kept], masks, lambda p: _element_pixels(elements, p), width
-        )
+        masks = split_fork_lanes(skeleton, [r for r, _ in kept], masks, elements.pixels, width)
     for (route, cost), out in zip(kept, masks, strict=True):
         pixels, inters = _route_pixels(skeleton, route)
         out.setflags(write=False)
@@ -506,13 +501,6 @@ def _segment_loom(
         instances.append(RouteInstance(pixels, out, ends, inters, cost, route.closed))
     reason = None if instances else "no route"
     return Instances(tuple(instances), skeleton, pairings, None, reason)
-
-
-def _element_pixels(elements: ElementMasks, index: int) -> NDArray[np.intp]:
-    """``(row, col)`` of the pixels of one element of the route masks."""
-    flat = elements.flat[elements.element == index]
-    w = elements.shape[1]
-    return np.stack([elements.r0 + flat // w, elements.c0 + flat % w], axis=1)
 
 
 def _single_cable_ends(

@@ -44,26 +44,31 @@ class ElementMasks:
         self.skeleton = skeleton
         self.n_paths = len(skeleton.paths)
         h, w = skeleton.shape
-        rows = np.flatnonzero(skeleton.mask.any(axis=1))
-        cols = np.flatnonzero(skeleton.mask.any(axis=0))
-        self.r0, self.c0 = max(int(rows[0]) - 1, 0), max(int(cols[0]) - 1, 0)
-        r1, c1 = min(int(rows[-1]) + 2, h), min(int(cols[-1]) + 2, w)
+        bx, by, bw, bh = cv2.boundingRect(skeleton.mask.view(np.uint8))
+        self.r0, self.c0 = max(by - 1, 0), max(bx - 1, 0)
+        r1, c1 = min(by + bh + 1, h), min(bx + bw + 1, w)
         fg = skeleton.mask[self.r0 : r1, self.c0 : c1]
-        labels = np.full(fg.shape, -1, dtype=np.int32)
-        off = np.array([self.r0, self.c0])
+        # labels of the box with one more pixel all round: −1 unlabelled foreground, −2
+        # background (the margin too, so the growth needs no bounds checks)
+        labels = _blank_labels(fg.view(np.uint8))
+        off = np.array([self.r0 - 1, self.c0 - 1])
+        ends = np.empty((len(connections), 4), dtype=np.intp)
         for k, (a, b) in enumerate(connections):
             assert isinstance(a, PathEnd) and isinstance(b, PathEnd)
-            line = _segment(np.array(a.pixel) - off, np.array(b.pixel) - off)
-            labels[line[:, 0], line[:, 1]] = self.n_paths + k
-        for p in skeleton.paths:  # paths win over bridges where they meet
-            labels[p.pixels[:, 0] - self.r0, p.pixels[:, 1] - self.c0] = p.index
-        fg8 = np.ascontiguousarray(fg, dtype=np.uint8)
-        reached = _grow(labels, fg8)  # every labelled pixel, in the order reached
-        reached = reached[fg8.ravel()[reached] > 0]
+            ends[k] = (*a.pixel, *b.pixel)
+        box = np.array([self.r0, self.c0, self.r0, self.c0])
+        _draw_segments(labels, ends - box, self.n_paths)  # box coordinates: see its notes
+        if skeleton.paths:  # paths win over bridges where they meet
+            px = np.concatenate([p.pixels for p in skeleton.paths]) - off
+            ids = np.repeat(
+                np.arange(self.n_paths, dtype=np.int32), [len(p) for p in skeleton.paths]
+            )
+            _draw_pixels(labels, px, ids)
+        # every labelled foreground pixel, in the order reached: its flat index in the box
+        # and in the whole image (for mask()), and its element
+        self.flat, self._full, self.element = _grow(labels, fg.view(np.uint8), self.r0, self.c0, w)
         self.n_elements = self.n_paths + len(connections)
         self.shape = fg.shape
-        self.flat = reached.astype(np.intp)
-        self.element = labels.ravel()[reached]
 
     def give_crossings_to_top(
         self,
@@ -84,41 +89,48 @@ class ElementMasks:
         """
         if not crossings:
             return
-        w = self.shape[1]
-
-        def lab_of(idx: NDArray[np.intp]) -> NDArray[np.float64]:
-            flat = self.flat[idx]
-            bgr = image[self.r0 + flat // w, self.c0 + flat % w].reshape(-1, 1, 3)
-            out = cv2.cvtColor(np.ascontiguousarray(bgr), cv2.COLOR_BGR2LAB)
-            return out.reshape(-1, 3).astype(np.float64)
-
-        colour_of: dict[tuple[int, ...], NDArray[np.float64] | None] = {}
-
-        def cable_colour(paths: Sequence[int]) -> NDArray[np.float64] | None:
-            key = tuple(sorted(set(paths)))
-            if key not in colour_of:
-                lut = np.zeros(self.n_elements + 1, dtype=bool)
-                lut[list(key)] = True
-                idx = np.flatnonzero(lut[self.element])[::4]  # every 4th pixel is plenty
-                colour_of[key] = np.median(lab_of(idx), axis=0) if idx.size else None
-            return colour_of[key]
-
+        # the samples of every cable and the bridges' pixels of every crossing, converted to
+        # Lab in one call (the contrast and the reassignment below only read them)
+        keys = list(dict.fromkeys(tuple(sorted(set(p))) for c in crossings for p in c[2:]))
+        samples = []
+        for key in keys:
+            lut = np.zeros(self.n_elements + 1, dtype=bool)
+            lut[list(key)] = True
+            samples.append(_every_fourth(self.element, lut))  # every 4th pixel is plenty
         is_bridge = np.zeros(self.n_elements + 1, dtype=bool)
         for a, b, _, _ in crossings:
             is_bridge[[a, b]] = True
         at = np.flatnonzero(is_bridge[self.element])
         at = at[np.argsort(self.element[at], kind="stable")]
         bounds = np.searchsorted(self.element[at], np.arange(self.n_elements + 1))
-        for a, b, cable_a, cable_b in crossings:
-            ca, cb = cable_colour(cable_a), cable_colour(cable_b)
+        centres = [
+            np.concatenate([at[bounds[a] : bounds[a + 1]], at[bounds[b] : bounds[b + 1]]])
+            for a, b, _, _ in crossings
+        ]
+        parts = samples + centres
+        cuts = np.cumsum([len(p) for p in parts])[:-1]
+        lab = np.split(self._lab(image, np.concatenate(parts)), cuts)
+        colour_of = {
+            key: np.median(part, axis=0) if len(part) else None
+            for key, part in zip(keys, lab[: len(keys)], strict=True)
+        }
+        for (a, b, cable_a, cable_b), centre, px in zip(
+            crossings, centres, lab[len(keys) :], strict=True
+        ):
+            ca = colour_of[tuple(sorted(set(cable_a)))]
+            cb = colour_of[tuple(sorted(set(cable_b)))]
             if ca is None or cb is None or float(np.linalg.norm(ca - cb)) <= min_contrast:
                 continue
-            centre = np.concatenate([at[bounds[a] : bounds[a + 1]], at[bounds[b] : bounds[b + 1]]])
             if centre.size == 0:
                 continue
-            px = lab_of(centre)
             nearer_a = np.linalg.norm(px - ca, axis=1) <= np.linalg.norm(px - cb, axis=1)
             self.element[centre] = np.where(nearer_a, a, b)
+
+    def _lab(self, image: NDArray[np.uint8], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+        """CIE Lab (OpenCV's 8-bit scale) of the labelled pixels ``idx``, one row each."""
+        bgr = np.take(image.reshape(-1, 3), self._full[idx], axis=0).reshape(-1, 1, 3)
+        out = cv2.cvtColor(bgr, cv2.COLOR_BGR2LAB)
+        return out.reshape(-1, 3).astype(np.float64)
 
     def mask(self, elements: Iterable[int]) -> NDArray[np.bool_]:
         """Full-size mask of the foreground pixels nearest to any of ``elements``."""
@@ -126,53 +138,140 @@ class ElementMasks:
         idx = np.fromiter(elements, dtype=np.intp)
         if idx.size:
             lut[idx] = True
-        crop = np.zeros(self.shape[0] * self.shape[1], dtype=bool)
-        crop[self.flat[lut[self.element]]] = True
         out = np.zeros(self.skeleton.shape, dtype=bool)
-        h, w = self.shape
-        out[self.r0 : self.r0 + h, self.c0 : self.c0 + w] = crop.reshape(self.shape)
+        _paint(out.ravel(), self._full, self.element, lut)
         return out
 
-
-def _segment(a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.intp]:
-    """The pixels of the straight 8-connected line from ``a`` to ``b``, both included."""
-    n = int(max(abs(int(b[0]) - int(a[0])), abs(int(b[1]) - int(a[1]))))
-    t = np.arange(n + 1) / max(n, 1)
-    rows = np.rint(a[0] + t * (b[0] - a[0]))
-    cols = np.rint(a[1] + t * (b[1] - a[1]))
-    return np.stack([rows, cols], axis=1).astype(np.intp)
+    def pixels(self, element: int) -> NDArray[np.intp]:
+        """``(N, 2)`` ``(row, col)`` of the foreground pixels nearest to one element."""
+        full = self._full[self.element == element]
+        w = self.skeleton.shape[1]
+        return np.stack([full // w, full % w], axis=1).astype(np.intp)
 
 
 @njit(cache=True, nogil=True)
-def _grow(labels: NDArray[np.int32], fg: NDArray[np.uint8]) -> NDArray[np.int64]:
-    """Multi-source breadth-first labelling of the foreground from the labelled pixels.
+def _every_fourth(element: NDArray[np.int32], lut: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """``np.flatnonzero(lut[element])[::4]`` in one pass."""
+    out = np.empty((len(element) + 3) // 4, dtype=np.intp)
+    seen = 0
+    k = 0
+    for i in range(len(element)):
+        if lut[element[i]]:
+            if seen % 4 == 0:
+                out[k] = i
+                k += 1
+            seen += 1
+    return out[:k]
 
-    Returns the flat indices of every labelled pixel (the sources first).
+
+@njit(cache=True, nogil=True)
+def _paint(
+    out: NDArray[np.bool_],
+    full: NDArray[np.intp],
+    element: NDArray[np.int32],
+    lut: NDArray[np.bool_],
+) -> None:
+    """Set ``out[full[i]]`` where ``lut[element[i]]``: one pass, no crop to copy."""
+    for i in range(len(full)):
+        if lut[element[i]]:
+            out[full[i]] = True
+
+
+@njit(cache=True, nogil=True)
+def _draw_segments(labels: NDArray[np.int32], ends: NDArray[np.intp], first: int) -> None:
+    """Label ``first + k`` on the straight 8-connected line of pixels ``ends[k]`` =
+    ``(row a, col a, row b, col b)``, both ends included, in order (a later line wins).
+
+    ``ends`` are in box coordinates, ``labels`` has one pixel of margin: the line is rounded
+    (half to even) where the coordinates are the box's, as it always was, then shifted.
     """
-    h, w = labels.shape
-    queue = np.empty(h * w, dtype=np.int64)
-    n = 0
+    for k in range(len(ends)):
+        ar, ac, br, bc = ends[k, 0], ends[k, 1], ends[k, 2], ends[k, 3]
+        n = max(abs(br - ar), abs(bc - ac))
+        div = max(n, 1)
+        for i in range(n + 1):
+            t = i / div
+            r = int(np.rint(ar + t * (br - ar)))
+            c = int(np.rint(ac + t * (bc - ac)))
+            labels[r + 1, c + 1] = first + k
+
+
+@njit(cache=True, nogil=True)
+def _draw_pixels(labels: NDArray[np.int32], px: NDArray[np.intp], ids: NDArray[np.int32]) -> None:
+    """``labels[px[i]] = ids[i]`` in order (a later pixel wins)."""
+    for i in range(len(px)):
+        labels[px[i, 0], px[i, 1]] = ids[i]
+
+
+@njit(cache=True, nogil=True)
+def _blank_labels(fg: NDArray[np.uint8]) -> NDArray[np.int32]:
+    """``(h + 2, w + 2)`` labels: −1 on the foreground of ``fg`` (offset by one), −2 elsewhere."""
+    h, w = fg.shape
+    labels = np.full((h + 2, w + 2), -2, dtype=np.int32)
     for r in range(h):
         for c in range(w):
-            if labels[r, c] >= 0:
-                queue[n] = r * w + c
+            if fg[r, c]:
+                labels[r + 1, c + 1] = -1
+    return labels
+
+
+@njit(cache=True, nogil=True)
+def _grow(
+    labels: NDArray[np.int32], fg: NDArray[np.uint8], r0: int, c0: int, full_w: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.int32]]:
+    """Multi-source breadth-first labelling of the foreground from the labelled pixels.
+
+    ``labels`` is :func:`_blank_labels` with the sources drawn in (labels ≥ 0), ``fg`` the
+    unpadded mask, whose box starts at ``(r0, c0)`` of an image ``full_w`` wide. Returns,
+    for every labelled foreground pixel (the sources first, in row-major order; a bridge's
+    pixels off the mask are sources but not returned), its flat index in ``fg``, in the
+    image, and its label. With the background margin, a step is one flat offset and one
+    test; the queue carries each pixel's row, so nothing is divided.
+    """
+    h, w = labels.shape
+    flat = labels.ravel()
+    queue = np.empty(h * w, dtype=np.int64)
+    rows = np.empty(h * w, dtype=np.int64)
+    n_fg = 0
+    for r in range(h - 2):
+        for c in range(w - 2):
+            n_fg += fg[r, c] != 0
+    box = np.empty(n_fg, dtype=np.intp)
+    full = np.empty(n_fg, dtype=np.intp)
+    element = np.empty(n_fg, dtype=np.int32)
+    n = 0
+    m = 0
+    for r in range(1, h - 1):
+        for c in range(1, w - 1):
+            p = r * w + c
+            if flat[p] >= 0:
+                queue[n] = p
+                rows[n] = r
                 n += 1
+                if fg[r - 1, c - 1]:
+                    box[m] = (r - 1) * (w - 2) + c - 1
+                    full[m] = (r - 1 + r0) * full_w + c - 1 + c0
+                    element[m] = flat[p]
+                    m += 1
     head = 0
     while head < n:
         p = queue[head]
+        r = rows[head]
         head += 1
-        r, c = p // w, p % w
-        lab = labels[r, c]
+        lab = flat[p]
         for dr in (-1, 0, 1):
             rr = r + dr
-            if rr < 0 or rr >= h:
-                continue
+            base = p + dr * w
             for dc in (-1, 0, 1):
-                cc = c + dc
-                if cc < 0 or cc >= w:
-                    continue
-                if fg[rr, cc] and labels[rr, cc] < 0:
-                    labels[rr, cc] = lab
-                    queue[n] = rr * w + cc
+                q = base + dc
+                if flat[q] == -1:
+                    flat[q] = lab
+                    queue[n] = q
+                    rows[n] = rr
                     n += 1
-    return queue[:n]
+                    cc = q - rr * w
+                    box[m] = (rr - 1) * (w - 2) + cc - 1
+                    full[m] = (rr - 1 + r0) * full_w + cc - 1 + c0
+                    element[m] = lab
+                    m += 1
+    return box[:m], full[:m], element[:m]

@@ -318,9 +318,10 @@ def skeletonize_mask(
 
     Only the bounding box of the mask (plus a one-pixel margin) is processed, which gives the
     same result as the whole image. After the thinning, the skeleton is a list of its P pixels
-    with a vectorised (P, 8) neighbour table; the walk is the only Python loop, once over the
-    skeleton's pixels, so everything but the thinning is O(P) (plus O(P log P) for the k-d
-    tree of the disc cut).
+    in row-major order with a (P, 8) neighbour table, found by binary search within each row
+    (no image-sized index); the neighbour table, the disc cut (over the rows each disc spans),
+    the merging of touching discs, the walk and the end ownership are numba loops over that
+    list, so everything but the thinning is O(P log P) at most.
 
     References
     ----------
@@ -371,12 +372,13 @@ def _skeletonize(
     min_spur_length: int,
     distance: NDArray[np.float32] | None = None,
 ) -> Skeleton:
+    """:func:`skeletonize_mask` on a valid mask; ``fg`` is the caller's own copy."""
     h, w = fg.shape
     full_skel = np.zeros((h, w), dtype=bool)
     full_cls = np.zeros((h, w), dtype=np.uint8)
     full_dist = np.zeros((h, w), dtype=np.float32)
-    rows = np.flatnonzero(fg.any(axis=1))
-    if rows.size == 0:
+    bx, by, bw, bh = cv2.boundingRect(fg.view(np.uint8))  # of the non-zero pixels
+    if bw == 0:
         return _freeze(fg, full_skel, full_cls, full_dist, (), (), ks)
 
     # Strategy: work on the bounding box of the mask with a one-pixel background margin, so
@@ -384,16 +386,15 @@ def _skeletonize(
     # the whole image; offsets (r0, c0) bring coordinates back. From the thinning on, the
     # skeleton is a list of P pixels with a (P, 8) table of neighbour indices, and every step
     # (classes, disc cut, walk, end ownership) works on that list, never on whole images.
-    cols = np.flatnonzero(fg.any(axis=0))
-    r0, r1 = max(rows[0] - 1, 0), min(rows[-1] + 2, h)
-    c0, c1 = max(cols[0] - 1, 0), min(cols[-1] + 2, w)
+    r0, r1 = max(by - 1, 0), min(by + bh + 1, h)
+    c0, c1 = max(bx - 1, 0), min(bx + bw + 1, w)
     sub = fg[r0:r1, c0:c1]
     skel = thin(sub)  # = skimage.morphology.skeletonize, pixel for pixel, 4× faster
     # 5×5 chamfer approximation of the Euclidean distance (relative error < 2 %), a quarter
     # of the cost of the exact transform
     if distance is None:
         dist = np.asarray(
-            cv2.distanceTransform(sub.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
+            cv2.distanceTransform(sub.view(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
         )
     else:
         dist = np.asarray(distance[r0:r1, c0:c1], dtype=np.float32)
@@ -404,14 +405,14 @@ def _skeletonize(
         if found is None
         else found.reshape(-1, 2)[:, ::-1].astype(np.intp)
     )
-    nb = _neighbours(pixels, skel.shape)
-    degree = (nb >= 0).sum(axis=1)
+    row_start = _row_starts(pixels[:, 0], skel.shape[0])
+    nb, degree = _neighbour_table(pixels, row_start)
     # Eq. 1: M_sk ⊗ K = 10 on the pixel itself + 1 per 8-neighbour on the skeleton
-    cls = np.zeros(skel.shape, dtype=np.uint8)
-    cls[pixels[:, 0], pixels[:, 1]] = ISOLATED + degree
+    full_cls[pixels[:, 0] + r0, pixels[:, 1] + c0] = ISOLATED + degree
 
     centers, radii, members, owner = _merge_intersections(
         pixels,
+        row_start,
         nb,
         degree > PATH_PIXEL - ISOLATED,
         sub,
@@ -420,15 +421,13 @@ def _skeletonize(
         merge_touching=merge_touching,
     )
     pieces = _walk_pieces(nb, owner < 0)
+    owners = _piece_end_owners(pieces, nb, owner, pixels, centers)
     offset = np.array([r0, c0], dtype=np.intp)
     paths: list[Path] = []
     by_intersection: list[list[PathEnd]] = [[] for _ in range(len(centers))]
-    for order, closed in pieces:
-        first = last = None
-        if not closed:
-            first, last = _end_owners(order, nb, owner, pixels, centers)
-            if len(order) < min_spur_length and (first is None) != (last is None):
-                continue  # a spur: a short stub from an intersection to a free end
+    for (order, closed), (first, last) in zip(pieces, owners, strict=True):
+        if not closed and len(order) < min_spur_length and (first is None) != (last is None):
+            continue  # a spur: a short stub from an intersection to a free end
         index = len(paths)
         coords = pixels[order] + offset
         coords.setflags(write=False)
@@ -457,7 +456,6 @@ def _skeletonize(
         )
 
     full_skel[r0:r1, c0:c1] = skel
-    full_cls[r0:r1, c0:c1] = cls
     full_dist[r0:r1, c0:c1] = dist
     return _freeze(fg, full_skel, full_cls, full_dist, tuple(paths), tuple(intersections), ks)
 
@@ -471,7 +469,7 @@ def _freeze(
     intersections: tuple[Intersection, ...],
     ks: int,
 ) -> Skeleton:
-    fg = fg.copy()
+    """The Skeleton, its arrays made read-only (``fg`` is :func:`skeletonize_mask`'s copy)."""
     for arr in (fg, skel, cls, dist):
         arr.setflags(write=False)
     return Skeleton(fg, skel, cls, dist, paths, intersections, ks)
@@ -479,6 +477,7 @@ def _freeze(
 
 def _merge_intersections(
     pixels: NDArray[np.intp],
+    row_start: NDArray[np.intp],
     nb: NDArray[np.intp],
     is_inter: NDArray[np.bool_],
     fg: NDArray[np.bool_],
@@ -500,44 +499,53 @@ def _merge_intersections(
     reach = max(ks - 1e-9, 1.5)
     pairs = cKDTree(points).query_pairs(reach, output_type="ndarray")
     groups = _components(n, pairs)
-    tree = cKDTree(pixels)
     while True:
         centers, radii, members = _discs(points, groups, fg, dist)
-        owner = _cut_discs(tree, pixels, centers, radii)
+        owner = _cut_discs(pixels, row_start, centers, radii)
         if not merge_touching or len(centers) < 2:
             return centers, radii, members, owner
         # two discs whose removed pixels are 8-neighbours leave no path between them: the
         # skeleton runs from one straight into the other, so they are one intersection
-        own_nb = np.where(nb >= 0, owner[np.maximum(nb, 0)], -1)
-        here = np.broadcast_to(owner[:, None], own_nb.shape)
-        touch = (here >= 0) & (own_nb >= 0) & (own_nb != here)
-        if not touch.any():
+        touch = _touching(nb, owner)
+        if len(touch) == 0:
             return centers, radii, members, owner
-        merged = _components(len(centers), np.stack([here[touch], own_nb[touch]], axis=1))
+        merged = _components(len(centers), touch)
         groups = merged[groups]
 
 
 def _components(n: int, pairs: NDArray[np.intp]) -> NDArray[np.intp]:
-    """Connected-component label (0, 1, … in order of first node) of ``n`` linked nodes.
-
-    Strategy: min-label propagation with pointer jumping, vectorised over the pairs; the
-    graphs here are small (intersection pixels, discs) and shallow, so few rounds suffice.
-    """
-    labels = np.arange(n, dtype=np.intp)
+    """Connected-component label (0, 1, … in order of first node) of ``n`` linked nodes."""
     if len(pairs) == 0:
-        return labels
-    a, b = pairs[:, 0], pairs[:, 1]
-    while True:
-        low = np.minimum(labels[a], labels[b])
-        new = labels.copy()
-        np.minimum.at(new, a, low)
-        np.minimum.at(new, b, low)
-        new = new[new]  # pointer jumping
-        if np.array_equal(new, labels):
-            break
-        labels = new
-    _, dense = np.unique(labels, return_inverse=True)
-    return dense.astype(np.intp)
+        return np.arange(n, dtype=np.intp)
+    return _union_find(n, np.ascontiguousarray(pairs, dtype=np.intp))
+
+
+@njit(cache=True, nogil=True)
+def _union_find(n: int, pairs: NDArray[np.intp]) -> NDArray[np.intp]:
+    """:func:`_components` by union–find, each set rooted at its smallest node."""
+    root = np.arange(n)
+    for k in range(len(pairs)):
+        a, b = pairs[k, 0], pairs[k, 1]
+        while root[a] != a:
+            a = root[a]
+        while root[b] != b:
+            b = root[b]
+        if a < b:
+            root[b] = a
+        elif b < a:
+            root[a] = b
+    labels = np.empty(n, dtype=np.intp)
+    count = 0
+    for i in range(n):  # a root precedes its members: labels in order of first node
+        r = i
+        while root[r] != r:
+            r = root[r]
+        if r == i:
+            labels[i] = count
+            count += 1
+        else:
+            labels[i] = labels[r]
+    return labels
 
 
 def _discs(
@@ -548,50 +556,145 @@ def _discs(
 ) -> tuple[NDArray[np.intp], NDArray[np.float64], list[NDArray[np.intp]]]:
     """Centre (rounded mean, on the mask), radius and pixels of each group."""
     order = np.argsort(groups, kind="stable")
+    sorted_points = np.ascontiguousarray(points[order])
     bounds = np.flatnonzero(np.diff(groups[order])) + 1
-    members = np.split(points[order], bounds)
-    centers = np.empty((len(members), 2), dtype=np.intp)
-    radii = np.empty(len(members), dtype=np.float64)
-    for g, px in enumerate(members):
-        c = np.rint(px.mean(axis=0)).astype(np.intp)
-        if not fg[c[0], c[1]]:
-            c = px[np.argmin(((px - px.mean(axis=0)) ** 2).sum(axis=1))]
-        spread = float(np.sqrt(((px - c) ** 2).sum(axis=1).max()))
-        centers[g] = c
-        radii[g] = max(float(dist[c[0], c[1]]), spread)
+    members = np.split(sorted_points, bounds)
+    edges = np.concatenate([[0], bounds, [len(points)]]).astype(np.intp)
+    centers, radii = _disc_kernel(sorted_points, edges, fg, dist)
     return centers, radii, members
 
 
+@njit(cache=True, nogil=True)
+def _disc_kernel(
+    points: NDArray[np.intp],
+    edges: NDArray[np.intp],
+    fg: NDArray[np.bool_],
+    dist: NDArray[np.float32],
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """:func:`_discs` of the groups ``points[edges[g]:edges[g + 1]]``.
+
+    Integer coordinate sums are exact, so each mean is the correctly rounded quotient, as
+    numpy's; the nearest pixel is the first of least squared distance, as ``argmin``.
+    """
+    g_count = len(edges) - 1
+    centers = np.empty((g_count, 2), dtype=np.intp)
+    radii = np.empty(g_count, dtype=np.float64)
+    for g in range(g_count):
+        lo, hi = edges[g], edges[g + 1]
+        sr = 0.0
+        sc = 0.0
+        for i in range(lo, hi):
+            sr += points[i, 0]
+            sc += points[i, 1]
+        mr, mc = sr / (hi - lo), sc / (hi - lo)
+        cr, cc = int(np.rint(mr)), int(np.rint(mc))
+        if not fg[cr, cc]:
+            best = np.inf
+            for i in range(lo, hi):
+                d = (points[i, 0] - mr) ** 2 + (points[i, 1] - mc) ** 2
+                if d < best:
+                    best = d
+                    cr, cc = points[i, 0], points[i, 1]
+        far = 0
+        for i in range(lo, hi):
+            far = max(far, (points[i, 0] - cr) ** 2 + (points[i, 1] - cc) ** 2)
+        centers[g, 0], centers[g, 1] = cr, cc
+        radii[g] = max(np.float64(dist[cr, cc]), np.sqrt(np.float64(far)))
+    return centers, radii
+
+
+@njit(cache=True, nogil=True)
 def _cut_discs(
-    tree: cKDTree,
     pixels: NDArray[np.intp],
+    row_start: NDArray[np.intp],
     centers: NDArray[np.intp],
     radii: NDArray[np.float64],
 ) -> NDArray[np.intp]:
     """Index of the disc that removes each skeleton pixel (nearest centre), −1 if none.
 
-    A pixel is inside a disc where its distance to the centre is at most the radius (step 4).
+    A pixel is inside a disc where its distance to the centre is at most the radius (step 4;
+    squared, with the 1e-9 of slack a k-d tree's ball query was given); a tie goes to the
+    first disc. Only the rows a disc spans are visited, through ``row_start``.
     """
+    n_rows = len(row_start) - 1
     owner = np.full(len(pixels), -1, dtype=np.intp)
     best = np.full(len(pixels), np.inf)
-    for i, hits in enumerate(tree.query_ball_point(centers, radii + 1e-9)):
-        if not hits:
-            continue
-        idx = np.asarray(hits, dtype=np.intp)
-        d2 = ((pixels[idx] - centers[i]) ** 2).sum(axis=1).astype(np.float64)
-        closer = d2 < best[idx]
-        owner[idx[closer]] = i
-        best[idx[closer]] = d2[closer]
+    for i in range(len(centers)):
+        cr, cc = centers[i, 0], centers[i, 1]
+        reach = radii[i] + 1e-9
+        reach2 = reach * reach
+        span = int(np.floor(reach))
+        for r in range(max(cr - span, 0), min(cr + span, n_rows - 1) + 1):
+            dr2 = (r - cr) ** 2
+            for j in range(row_start[r], row_start[r + 1]):
+                d2 = np.float64(dr2 + (pixels[j, 1] - cc) ** 2)
+                if d2 <= reach2 and d2 < best[j]:
+                    owner[j] = i
+                    best[j] = d2
     return owner
 
 
-def _neighbours(pixels: NDArray[np.intp], shape: tuple[int, int]) -> NDArray[np.intp]:
-    """``(P, 8)`` index of each pixel's 8-neighbours among ``pixels``, −1 where none."""
-    index = np.full((shape[0] + 2, shape[1] + 2), -1, dtype=np.int32)
-    index[pixels[:, 0] + 1, pixels[:, 1] + 1] = np.arange(len(pixels), dtype=np.int32)
-    rr = pixels[:, 0:1] + 1 + _OFFSETS[None, :, 0]
-    cc = pixels[:, 1:2] + 1 + _OFFSETS[None, :, 1]
-    return index[rr, cc].astype(np.intp)
+@njit(cache=True, nogil=True)
+def _touching(nb: NDArray[np.intp], owner: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``(K, 2)`` pairs of discs whose removed pixels are 8-neighbours."""
+    out = np.empty((nb.size, 2), dtype=np.intp)
+    k = 0
+    for p in range(nb.shape[0]):
+        here = owner[p]
+        if here < 0:
+            continue
+        for j in range(8):
+            q = nb[p, j]
+            if q >= 0 and owner[q] >= 0 and owner[q] != here:
+                out[k, 0], out[k, 1] = here, owner[q]
+                k += 1
+    return out[:k]
+
+
+def _row_starts(rows: NDArray[np.intp], n_rows: int) -> NDArray[np.intp]:
+    """``(n_rows + 1,)``: where each row's pixels begin in the row-major pixel list."""
+    return np.searchsorted(rows, np.arange(n_rows + 1)).astype(np.intp)
+
+
+@njit(cache=True, nogil=True)
+def _neighbour_table(
+    pixels: NDArray[np.intp], row_start: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``(P, 8)`` index of each pixel's 8-neighbours among ``pixels``, −1 where none, and the
+    number of neighbours.
+
+    The pixels are in row-major order, so a pixel's neighbours in a row are found by a
+    binary search of that row's columns: no image-sized index array.
+    """
+    n_rows = len(row_start) - 1
+    n = len(pixels)
+    nb = np.full((n, 8), -1, dtype=np.intp)
+    degree = np.zeros(n, dtype=np.intp)
+    for i in range(n):
+        r, c = pixels[i, 0], pixels[i, 1]
+        for dr in range(-1, 2):
+            rr = r + dr
+            if rr < 0 or rr >= n_rows:
+                continue
+            lo, hi = row_start[rr], row_start[rr + 1]
+            while lo < hi:  # first pixel of the row at column ≥ c − 1
+                mid = (lo + hi) // 2
+                if pixels[mid, 1] < c - 1:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            end = row_start[rr + 1]
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                while lo < end and pixels[lo, 1] < c + dc:
+                    lo += 1
+                if lo < end and pixels[lo, 1] == c + dc:
+                    # slot in _OFFSETS order: row by row, the centre left out
+                    slot = (dr + 1) * 3 + dc + 1
+                    nb[i, slot if slot < 4 else slot - 1] = lo
+                    degree[i] += 1
+    return nb, degree
 
 
 def _walk_pieces(
@@ -606,17 +709,37 @@ def _walk_pieces(
     """
     if not keep.any():
         return []
-    kept_nb = np.where((nb >= 0) & keep[np.maximum(nb, 0)], nb, -1)
-    kept_nb = np.sort(kept_nb, axis=1)  # valid (≥ 0) last
-    degree = (kept_nb >= 0).sum(axis=1)
+    a_arr, b_arr, degree = _kept_neighbours(nb, keep)
     if (degree[keep] > 2).any():  # cannot happen after the disc cut; guards the walk
         raise AssertionError("a pixel with more than two neighbours survived the disc cut")
-    a_arr = np.ascontiguousarray(kept_nb[:, -1])
-    b_arr = np.ascontiguousarray(kept_nb[:, -2])
     kept = np.flatnonzero(keep)
     starts = np.concatenate([kept[degree[kept] <= 1], kept]).astype(np.intp)
     order, bounds, closed = _walk(a_arr, b_arr, np.ascontiguousarray(keep), starts)
     return [(order[bounds[k] : bounds[k + 1]], bool(closed[k])) for k in range(len(bounds) - 1)]
+
+
+@njit(cache=True, nogil=True)
+def _kept_neighbours(
+    nb: NDArray[np.intp], keep: NDArray[np.bool_]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """The largest and second largest kept neighbour index of each pixel (−1 where none),
+    and the number of kept neighbours."""
+    n = nb.shape[0]
+    a_nb = np.full(n, -1, dtype=np.intp)
+    b_nb = np.full(n, -1, dtype=np.intp)
+    degree = np.zeros(n, dtype=np.intp)
+    for p in range(n):
+        for j in range(8):
+            q = nb[p, j]
+            if q < 0 or not keep[q]:
+                continue
+            degree[p] += 1
+            if q > a_nb[p]:
+                b_nb[p] = a_nb[p]
+                a_nb[p] = q
+            elif q > b_nb[p]:
+                b_nb[p] = q
+    return a_nb, b_nb, degree
 
 
 @njit(cache=True, nogil=True)
@@ -661,37 +784,74 @@ def _walk(
     return order[:m], bounds[: pieces + 1], closed[:pieces]
 
 
-def _end_owners(
-    order: NDArray[np.intp],
+def _piece_end_owners(
+    pieces: list[tuple[NDArray[np.intp], bool]],
+    nb: NDArray[np.intp],
+    owner: NDArray[np.intp],
+    pixels: NDArray[np.intp],
+    centers: NDArray[np.intp],
+) -> list[tuple[int | None, int | None]]:
+    """The intersection each end of every piece touches, ``None`` if free (step 6).
+
+    An end touches the disc that removed one of its skeleton neighbours; with several such
+    discs, the one with the nearest centre (the lowest index on a tie). A one-pixel piece
+    has at most two skeleton neighbours, all removed: each gives one of its ends (start the
+    nearer), the missing ones are free. Closed pieces have no ends: ``(None, None)``.
+    """
+    out: list[tuple[int | None, int | None]] = [(None, None)] * len(pieces)
+    long = [k for k, (order, closed) in enumerate(pieces) if not closed and len(order) > 1]
+    if long and len(centers):
+        ends = np.array([(pieces[k][0][0], pieces[k][0][-1]) for k in long], dtype=np.intp)
+        found = _nearest_discs(ends.ravel(), nb, owner, pixels, centers).reshape(-1, 2)
+        for k, (first, last) in zip(long, found.tolist(), strict=True):
+            out[k] = (None if first < 0 else first, None if last < 0 else last)
+    for k, (order, closed) in enumerate(pieces):
+        if not closed and len(order) == 1:
+            out[k] = _single_pixel_owners(int(order[0]), nb, owner, pixels, centers)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _nearest_discs(
+    ends: NDArray[np.intp],
+    nb: NDArray[np.intp],
+    owner: NDArray[np.intp],
+    pixels: NDArray[np.intp],
+    centers: NDArray[np.intp],
+) -> NDArray[np.intp]:
+    """For each end pixel, the disc with the nearest centre among those that removed one of
+    its neighbours (the lowest index on a tie), −1 if none."""
+    out = np.full(len(ends), -1, dtype=np.intp)
+    for i in range(len(ends)):
+        p = ends[i]
+        best = -1
+        best_d2 = 0
+        for j in range(8):
+            q = nb[p, j]
+            if q < 0 or owner[q] < 0:
+                continue
+            o = owner[q]
+            d2 = (centers[o, 0] - pixels[p, 0]) ** 2 + (centers[o, 1] - pixels[p, 1]) ** 2
+            if best < 0 or d2 < best_d2 or (d2 == best_d2 and o < best):
+                best, best_d2 = o, d2
+        out[i] = best
+    return out
+
+
+def _single_pixel_owners(
+    p: int,
     nb: NDArray[np.intp],
     owner: NDArray[np.intp],
     pixels: NDArray[np.intp],
     centers: NDArray[np.intp],
 ) -> tuple[int | None, int | None]:
-    """The intersection each end of an open piece touches, ``None`` if free (step 6).
-
-    An end touches the disc that removed one of its skeleton neighbours; with several such
-    discs, the one with the nearest centre. A one-pixel piece has at most two skeleton
-    neighbours, all removed: each gives one of its ends (start the nearer), the missing ones
-    are free.
-    """
-    if len(order) == 1:
-        (p,) = order
-        near = nb[p][nb[p] >= 0]
-        discs = owner[near]
-        discs = discs[discs >= 0]
-        d2 = ((centers[discs] - pixels[p]) ** 2).sum(axis=1)
-        ranked = [int(i) for i in discs[np.argsort(d2, kind="stable")]]
-        first = ranked[0] if ranked else None
-        second = ranked[1] if len(ranked) > 1 else None
-        return first, second
-    picks: list[int | None] = []
-    for end in (order[0], order[-1]):
-        cand = owner[nb[end][nb[end] >= 0]]
-        found = np.unique(cand[cand >= 0])
-        if found.size == 0:
-            picks.append(None)
-            continue
-        d2 = ((centers[found] - pixels[end]) ** 2).sum(axis=1)
-        picks.append(int(found[np.argmin(d2)]))
-    return picks[0], picks[1]
+    """:func:`_piece_end_owners` of a one-pixel piece: its removed neighbours' discs, the
+    nearest first."""
+    near = nb[p][nb[p] >= 0]
+    discs = owner[near]
+    discs = discs[discs >= 0]
+    d2 = ((centers[discs] - pixels[p]) ** 2).sum(axis=1)
+    ranked = [int(i) for i in discs[np.argsort(d2, kind="stable")]]
+    first = ranked[0] if ranked else None
+    second = ranked[1] if len(ranked) > 1 else None
+    return first, second

@@ -6,9 +6,11 @@ deciding on the image as it was when the sub-iteration began. scikit-image scans
 in every sub-iteration, about ``2 × half-width`` scans of ``H × W`` pixels; here each
 sub-iteration looks only at *candidates* — foreground pixels with a background 8-neighbour,
 since a pixel with none is never removed (its neighbourhood code is 255, class 0) — and the next
-candidates are the survivors plus the foreground neighbours of the removed pixels. The work is
-then proportional to the mask's area, not to the image's area times the cable width: 4–8× faster
-on the CVF-DLO masks.
+candidates are the survivors plus the foreground neighbours of the removed pixels; a survivor
+judged by both sub-iterations with its neighbourhood unchanged leaves the list until a neighbour
+is removed (it would be kept every time). The work is then proportional to the mask's area, not
+to the image's area times the cable width: 3–7× faster than scikit-image on the CVF-DLO masks'
+bounding boxes.
 """
 
 from __future__ import annotations
@@ -69,78 +71,90 @@ def thin(mask: NDArray[np.generic]) -> NDArray[np.bool_]:
     return padded[1:-1, 1:-1].astype(bool)
 
 
+# bits of a pixel of the working image: foreground, listed as a candidate, judged as it is
+_FG: Final = 1
+_LISTED: Final = 2
+_AGED: Final = 4
+
+
 @njit(cache=True, nogil=True)
-def _code(img: NDArray[np.uint8], r: int, c: int) -> int:
+def _code(img: NDArray[np.uint8], p: int, w: int) -> int:
+    """8-neighbourhood code of flat pixel ``p`` of an image ``w`` pixels wide."""
     return (
-        img[r - 1, c - 1]
-        + 2 * img[r - 1, c]
-        + 4 * img[r - 1, c + 1]
-        + 8 * img[r, c + 1]
-        + 16 * img[r + 1, c + 1]
-        + 32 * img[r + 1, c]
-        + 64 * img[r + 1, c - 1]
-        + 128 * img[r, c - 1]
+        (img[p - w - 1] & _FG)
+        + 2 * (img[p - w] & _FG)
+        + 4 * (img[p - w + 1] & _FG)
+        + 8 * (img[p + 1] & _FG)
+        + 16 * (img[p + w + 1] & _FG)
+        + 32 * (img[p + w] & _FG)
+        + 64 * (img[p + w - 1] & _FG)
+        + 128 * (img[p - 1] & _FG)
     )
 
 
 @njit(cache=True, nogil=True)
-def _thin(img: NDArray[np.uint8], lut: NDArray[np.uint8]) -> None:
-    """Thin ``img`` (0/1, one background pixel of margin) in place."""
-    h, w = img.shape
-    # mark: 0 = not listed, 1 = listed as a candidate
-    mark = np.zeros((h, w), dtype=np.uint8)
-    cand_r = np.empty(h * w, dtype=np.int32)
-    cand_c = np.empty(h * w, dtype=np.int32)
+def _thin(image: NDArray[np.uint8], lut: NDArray[np.uint8]) -> None:
+    """Thin ``image`` (0/1, one background pixel of margin) in place.
+
+    A candidate kept by both sub-iterations with its neighbourhood unchanged is kept by every
+    later one until a neighbour is removed, so it leaves the list then (:data:`_AGED`: judged
+    once since its neighbourhood last changed) and comes back with that neighbour's removal:
+    the same removals as judging it every time. The bookkeeping lives in the image's own
+    spare bits (no image-sized side arrays to allocate and zero), and the loops are branch
+    free where the outcome is unpredictable.
+    """
+    h, w = image.shape
+    img = image.ravel()
+    n_fg = 0
+    for p in range(img.size):
+        n_fg += img[p]
+    # + 1: the branch-free loops write one slot past the last listed pixel
+    cand = np.empty(n_fg + 1, dtype=np.int32)
     n = 0
     for r in range(1, h - 1):
+        row = r * w
         for c in range(1, w - 1):
-            if img[r, c] and _code(img, r, c) != 255:
-                cand_r[n] = r
-                cand_c[n] = c
-                mark[r, c] = 1
+            p = row + c
+            if img[p] and _code(img, p, w) != 255:
+                cand[n] = p
+                img[p] = _FG | _LISTED
                 n += 1
-    del_r = np.empty(h * w, dtype=np.int32)
-    del_c = np.empty(h * w, dtype=np.int32)
-    next_r = np.empty(h * w, dtype=np.int32)
-    next_c = np.empty(h * w, dtype=np.int32)
+    dele = np.empty(n_fg + 1, dtype=np.int32)
+    nxt = np.empty(n_fg + 1, dtype=np.int32)
     removed_any = True
     while removed_any:
         removed_any = False
-        for first in (True, False):
+        for bit in (1, 2):  # the LUT's bit of the first, then the second sub-iteration
             # decide on the image as it is now (scikit-image's "cleaned copy" semantics)
             k = 0
             for i in range(n):
-                r, c = cand_r[i], cand_c[i]
-                v = lut[_code(img, r, c)]
-                if v == 3 or (v == 1 and first) or (v == 2 and not first):
-                    del_r[k] = r
-                    del_c[k] = c
-                    k += 1
+                p = cand[i]
+                dele[k] = p
+                k += (lut[_code(img, p, w)] & bit) != 0
             if k == 0:
                 continue
             removed_any = True
             for i in range(k):
-                img[del_r[i], del_c[i]] = 0
-            # next candidates: surviving candidates, then foreground neighbours of removals
+                img[dele[i]] = 0
+            # next candidates: survivors not yet judged by both sub-iterations as they are,
+            # then the foreground neighbours of the removals (their neighbourhood changed)
             m = 0
             for i in range(n):
-                r, c = cand_r[i], cand_c[i]
-                if img[r, c]:
-                    next_r[m] = r
-                    next_c[m] = c
-                    m += 1
-                else:
-                    mark[r, c] = 0
+                p = cand[i]
+                v = img[p]  # 0 if removed, else listed
+                keep = v & ~(v >> 2) & _FG  # on the foreground and not aged
+                img[p] = (_FG | _AGED | (keep << 1)) * (v & _FG)  # kept: listed; else not
+                nxt[m] = p
+                m += keep
             for i in range(k):
-                r, c = del_r[i], del_c[i]
-                for dr in (-1, 0, 1):
-                    for dc in (-1, 0, 1):
-                        rr, cc = r + dr, c + dc
-                        if img[rr, cc] and not mark[rr, cc]:
-                            mark[rr, cc] = 1
-                            next_r[m] = rr
-                            next_c[m] = cc
-                            m += 1
-            cand_r, next_r = next_r, cand_r
-            cand_c, next_c = next_c, cand_c
+                p = dele[i]
+                for q in (p - w - 1, p - w, p - w + 1, p - 1, p + 1, p + w - 1, p + w, p + w + 1):
+                    v = img[q]
+                    on = v & _FG
+                    img[q] = (_FG | _LISTED) * on  # listed, not aged: its neighbour went
+                    nxt[m] = q
+                    m += on & ~(v >> 1)
+            cand, nxt = nxt, cand
             n = m
+    for p in range(img.size):
+        img[p] &= _FG

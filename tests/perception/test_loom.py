@@ -358,3 +358,15 @@ def test_fork_lanes_leave_unbranched_images_alone() -> None:
     assert all(
         np.array_equal(a.mask, b.mask) for a, b in zip(plain.routes, lanes.routes, strict=True)
     )
+
+
+def test_element_pixels_are_the_element_mask() -> None:
+    _, red, blue = _fork()
+    sk = skeletonize_mask((red | blue) > 0)
+    el = ElementMasks(sk, [])
+    for p in sk.paths:
+        rows, cols = np.nonzero(el.mask([p.index]))
+        px = el.pixels(p.index)
+        assert sorted(zip(rows.tolist(), cols.tolist(), strict=True)) == sorted(
+            map(tuple, px.tolist())
+        )
