@@ -457,7 +457,18 @@ def fast_end_features(
     paths = [p for p in skeleton.paths if not p.closed]
     if not paths:
         return {}
-    pixels = np.concatenate([p.pixels for p in paths])
+    # Strategy: path pixels are distinct 8-neighbours, so the first one outside the window
+    # comes within (2·window + 1)² steps; only those leading runs are looked at, and their
+    # colours are converted in one call.
+    cap = (2 * window + 1) ** 2 + 1
+    runs: list[tuple[PathEnd, NDArray[np.intp]]] = []
+    for p in paths:
+        for end in p.ends:
+            px = p.pixels[:cap] if end.side == 0 else p.pixels[: -cap - 1 : -1]
+            outside = np.abs(px - px[0]).max(axis=1) > window
+            run = int(np.argmax(outside)) if outside.any() else len(px)
+            runs.append((end, px[:run]))
+    pixels = np.concatenate([px for _, px in runs])
     bgr = np.ascontiguousarray(image[pixels[:, 0], pixels[:, 1]].reshape(-1, 1, 3))
     hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV).reshape(-1, 3).astype(np.float64)
     h = hsv[:, 0] * (np.pi / 90.0)
@@ -465,23 +476,16 @@ def fast_end_features(
     points = np.stack([v, s * np.cos(h), s * np.sin(h)], axis=1)
     out: dict[PathEnd, EndFeature] = {}
     start = 0
-    for p in paths:
-        n = len(p)
-        pts = points[start : start + n]
-        start += n
-        for end in p.ends:
-            px = p.pixels if end.side == 0 else p.pixels[::-1]
-            own = pts if end.side == 0 else pts[::-1]
-            outside = np.abs(px - px[0]).max(axis=1) > window
-            run = int(np.argmax(outside)) if outside.any() else n
-            colour = median_rows(own[:run])
-            hue = float(np.arctan2(colour[2], colour[1]) % (2 * np.pi))
-            sat = float(np.hypot(colour[1], colour[2]))
-            out[end] = EndFeature(
-                end,
-                (int(px[0, 0]), int(px[0, 1])),
-                directions[end],
-                (hue, sat, float(colour[0])),
-                (float(colour[0]), float(colour[1]), float(colour[2])),
-            )
+    for end, px in runs:
+        colour = median_rows(points[start : start + len(px)])
+        start += len(px)
+        hue = float(np.arctan2(colour[2], colour[1]) % (2 * np.pi))
+        sat = float(np.hypot(colour[1], colour[2]))
+        out[end] = EndFeature(
+            end,
+            (int(px[0, 0]), int(px[0, 1])),
+            directions[end],
+            (hue, sat, float(colour[0])),
+            (float(colour[0]), float(colour[1]), float(colour[2])),
+        )
     return out
