@@ -138,7 +138,7 @@ LOOM_OPTIONS: Final[dict[str, Any]] = {
     "select_branched": False,  # branched: per-endpoint choice by C_R, + same-end routes
     "swap_ratio": 0.6,  # branched: drop swaps between cables running together (0: keep all)
     "single_width": 1.5,  # an end this much wider than the narrowest end is a bundle
-    "fork_lanes": True,  # branched: near a fork each of two routes keeps its own side
+    "fork_lanes": True,  # branched: near a fork each route keeps its own side of the trunk
     "max_gap": 8.0,  # free ends facing each other this close are joined (0: never)
     "top_contrast": 20.0,  # unbranched: a crossing goes to the cable on top if colours differ
     "junction_gap": 1.0,  # a free end this close to a junction's disc, facing it, joins it
