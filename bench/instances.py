@@ -6,7 +6,8 @@ For each row it runs ``loom eval instances`` (the same function) with both metho
 faithful CVF-DLO pipeline and Loom's (``--method faithful|loom``), one after the other on
 the same machine, and prints DICE, PQ_dlo (the authors' evaluation), standard PQ and the
 median milliseconds per image (mask in → routes out, after one warm-up), with the paper's
-Table II PQ_dlo and the authors' code measured here (``../shared/docs/ANCHORS.md``).
+Table II PQ_dlo, the authors' code measured here and mBEST's code measured here (issue 8's
+anchors; ``../shared/docs/ANCHORS.md``).
 """
 
 from __future__ import annotations
@@ -20,16 +21,23 @@ sys.path.insert(0, str(REPO))
 
 from service.evaluate import evaluate_instances  # noqa: E402
 
-#: (set, folder, mask, paper PQ_dlo, authors' code here: PQ_dlo, PQ, ms)
+#: mBEST (minimal bending energy) code run on held-back images (issue 8): PQ_dlo, PQ, ms
+MBEST = {"sbhc": (97.55, 98.75, 24.7), "ewd": (71.8, 75.6, 13.4), "bwh": (36.1, 40.9, 26.5)}
+
+#: (set, folder, mask, paper PQ_dlo, authors' code here: PQ_dlo, PQ, ms, mBEST here)
 ROWS = [
-    ("sbhc", "SBHC", "color", 96.69, (89.62, 94.6, 32.8)),
-    ("sbhc", "SBHC", "color-authors", 96.69, (89.62, 94.6, 32.8)),
-    ("sbhc", "SBHC", "gt", None, (83.93, 88.4, 37.7)),
-    ("ewd", "EWD", "gt", 80.45, (79.88, 87.1, 13.1)),
-    ("ewd", "EWD", "r101", 65.31, None),
-    ("bwh", "BWH", "gt", 71.87, (70.20, 76.0, 34.0)),
-    ("bwh", "BWH", "r101", 59.40, None),
+    ("sbhc", "SBHC", "color", 96.69, (89.62, 94.6, 32.8), MBEST["sbhc"]),
+    ("sbhc", "SBHC", "color-authors", 96.69, (89.62, 94.6, 32.8), MBEST["sbhc"]),
+    ("sbhc", "SBHC", "gt", None, (83.93, 88.4, 37.7), None),
+    ("ewd", "EWD", "gt", 80.45, (79.88, 87.1, 13.1), MBEST["ewd"]),
+    ("ewd", "EWD", "r101", 65.31, None, None),
+    ("bwh", "BWH", "gt", 71.87, (70.20, 76.0, 34.0), MBEST["bwh"]),
+    ("bwh", "BWH", "r101", 59.40, None, None),
 ]
+
+
+def _triple(anchor: tuple[float, float, float] | None) -> str:
+    return "—" if anchor is None else f"{anchor[0]:.2f} / {anchor[1]:.1f} / {anchor[2]:.1f}"
 
 
 def main() -> None:
@@ -38,22 +46,23 @@ def main() -> None:
         f"{'set':<5} {'mask':<13} {'method':<8} {'imgs':>4} {'DICE':>6} {'PQ_dlo':>7} "
         f"{'PQ':>6} {'ms':>6}"
         f"   {'paper PQ_dlo':>12}   {'authors code here PQ_dlo/PQ/ms':>31}"
+        f"   {'mBEST here PQ_dlo/PQ/ms':>24}"
     )
     print(header)
     print("-" * len(header))
-    for name, folder, mask, paper, code in ROWS:
+    for name, folder, mask, paper, code, mbest in ROWS:
         root = data / folder
         if not root.is_dir():
             print(f"{name:<5} {mask:<13} (no data at {root})")
             continue
         anchor = "—" if paper is None else f"{paper:.2f}"
-        here = "—" if code is None else f"{code[0]:.2f} / {code[1]:.1f} / {code[2]:.1f}"
+        here, peer = _triple(code), _triple(mbest)
         for method in ("faithful", "loom"):
             r = evaluate_instances(name, root, mask=mask, method=method)
             print(
                 f"{name:<5} {mask:<13} {method:<8} {r['images']:>4} {100 * r['dice']:>6.2f} "
                 f"{100 * r['pq_dlo']:>7.2f} {100 * r['pq']:>6.2f} "
-                f"{r['ms_per_image_median']:>6.1f}   {anchor:>12}   {here:>31}",
+                f"{r['ms_per_image_median']:>6.1f}   {anchor:>12}   {here:>31}   {peer:>24}",
                 flush=True,
             )
 
