@@ -244,10 +244,11 @@ def cable_width(mask: NDArray[np.bool_]) -> float:
 
 def _box(mask: NDArray[np.generic]) -> tuple[slice, slice] | None:
     """The mask's bounding box with a one-pixel margin (clipped to the image), or None."""
-    if mask.dtype == np.bool_:
+    fg: NDArray[np.generic]
+    if mask.dtype == np.bool_ or mask.dtype == np.uint8:
         fg = mask.view(np.uint8)  # no copy: bool is one byte
     else:
-        fg = mask if mask.dtype == np.uint8 else (mask != 0).view(np.uint8)
+        fg = (mask != 0).view(np.uint8)
     x, y, bw, bh = cv2.boundingRect(np.ascontiguousarray(fg))
     if bw == 0:
         return None
