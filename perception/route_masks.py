@@ -24,6 +24,10 @@ from perception.skeleton import PathEnd, Skeleton
 
 __all__ = ["ElementMasks"]
 
+#: A cable's colour is the median of every this-many-th pixel of its paths (thousands of
+#: samples on a cable of tens of thousands of pixels; the median settles long before).
+CABLE_SAMPLE_STEP: int = 16
+
 
 class ElementMasks:
     """Nearest-element labelling of one image's foreground (see the module notes).
@@ -83,9 +87,9 @@ class ElementMasks:
         nearest to the two bridges) show its colour, and nearness to the bridges splits them
         wrongly. Each crossing is ``(bridge a, bridge b, paths of a's cable, paths of b's
         cable)`` (element numbers); a cable's colour is the median CIE Lab colour of its
-        paths' pixels. Where the two cables differ by more than ``min_contrast``, each of the
-        bridges' pixels goes to the bridge whose cable's colour is nearer to its own;
-        otherwise they stay split by nearness.
+        paths' pixels (every :data:`CABLE_SAMPLE_STEP`-th). Where the two cables differ by more
+        than ``min_contrast``, each of the bridges' pixels goes to the bridge whose cable's
+        colour is nearer to its own; otherwise they stay split by nearness.
         """
         if not crossings:
             return
@@ -96,7 +100,7 @@ class ElementMasks:
         for key in keys:
             lut = np.zeros(self.n_elements + 1, dtype=bool)
             lut[list(key)] = True
-            samples.append(_every_fourth(self.element, lut))  # every 4th pixel is plenty
+            samples.append(_every_nth(self.element, lut, CABLE_SAMPLE_STEP))
         is_bridge = np.zeros(self.n_elements + 1, dtype=bool)
         for a, b, _, _ in crossings:
             is_bridge[[a, b]] = True
@@ -150,14 +154,14 @@ class ElementMasks:
 
 
 @njit(cache=True, nogil=True)
-def _every_fourth(element: NDArray[np.int32], lut: NDArray[np.bool_]) -> NDArray[np.intp]:
-    """``np.flatnonzero(lut[element])[::4]`` in one pass."""
-    out = np.empty((len(element) + 3) // 4, dtype=np.intp)
+def _every_nth(element: NDArray[np.int32], lut: NDArray[np.bool_], step: int) -> NDArray[np.intp]:
+    """``np.flatnonzero(lut[element])[::step]`` in one pass."""
+    out = np.empty((len(element) + step - 1) // step, dtype=np.intp)
     seen = 0
     k = 0
     for i in range(len(element)):
         if lut[element[i]]:
-            if seen % 4 == 0:
+            if seen % step == 0:
                 out[k] = i
                 k += 1
             seen += 1
