@@ -5,7 +5,8 @@ Run: ``.venv/bin/python bench/instances.py`` (``LOOM_DATA``, default ``../shared
 For each row it runs ``loom eval instances`` (the same function) with both methods, the
 faithful CVF-DLO pipeline and Loom's (``--method faithful|loom``), one after the other on
 the same machine, and prints DICE, PQ_dlo (the authors' evaluation), standard PQ and the
-median milliseconds per image (mask in → routes out, after one warm-up), with the paper's
+median over images of each image's fastest of 3 runs in milliseconds (mask in → routes out,
+after one warm-up; ``--repeat 3``: other work on a shared machine only slows runs), with the paper's
 Table II PQ_dlo, the authors' code measured here and mBEST's code measured here (issue 8's
 anchors; ``../shared/docs/ANCHORS.md``).
 """
@@ -20,6 +21,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from service.evaluate import evaluate_instances  # noqa: E402
+
+#: Timings per image; the fastest is kept (``loom eval instances --repeat``).
+REPEAT = 3
 
 #: mBEST (minimal bending energy) code run on held-back images (issue 8): PQ_dlo, PQ, ms
 MBEST = {"sbhc": (97.55, 98.75, 24.7), "ewd": (71.8, 75.6, 13.4), "bwh": (36.1, 40.9, 26.5)}
@@ -58,7 +62,7 @@ def main() -> None:
         anchor = "—" if paper is None else f"{paper:.2f}"
         here, peer = _triple(code), _triple(mbest)
         for method in ("faithful", "loom"):
-            r = evaluate_instances(name, root, mask=mask, method=method)
+            r = evaluate_instances(name, root, mask=mask, method=method, repeat=REPEAT)
             print(
                 f"{name:<5} {mask:<13} {method:<8} {r['images']:>4} {100 * r['dice']:>6.2f} "
                 f"{100 * r['pq_dlo']:>7.2f} {100 * r['pq']:>6.2f} "

@@ -102,6 +102,13 @@ def _parser() -> argparse.ArgumentParser:
     inst.add_argument("--method", default="loom", choices=("loom", "faithful"))
     inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
+    inst.add_argument(
+        "--repeat",
+        type=whole_number(1),
+        default=1,
+        metavar="N",
+        help="time each image N times and keep its fastest run (default 1)",
+    )
     cli_stereo.add_eval_parser(eval_sub)
     cli_scene.add_scene_eval_parser(eval_sub)
     cli_stereo.add_parsers(commands)
@@ -258,6 +265,7 @@ def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
         method=args.method,
         overlays=args.overlays,
         progress=progress_bar(sys.stderr),
+        repeat=args.repeat,
     )
     if args.json:
         _print_json(report)

@@ -7,6 +7,7 @@ DICE (``perception/metrics.py``), means over images, per tier and per image.
 
 from __future__ import annotations
 
+import math
 import statistics
 import sys
 import time
@@ -99,12 +100,17 @@ def evaluate_instances(
     overlays: Path | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     method: str = "loom",
+    repeat: int = 1,
     **options: Any,
 ) -> dict[str, Any]:
     """Score the instance pipeline on every image of ``root``; the keys of ``--json``.
 
-    ``method`` and ``options`` go to :func:`~perception.instances.segment_instances`.
+    ``method`` and ``options`` go to :func:`~perception.instances.segment_instances`. Each
+    image is timed ``repeat`` times and its fastest run kept (``ms``), so that other work on
+    the machine, which only ever slows a run down, moves the figures less.
     """
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat!r}")
     if mask not in MASK_CHOICES:
         raise ValueError(f"mask must be one of {', '.join(MASK_CHOICES)}, got {mask!r}")
     if method not in METHODS:
@@ -123,11 +129,13 @@ def evaluate_instances(
         foreground = _mask_of(sample, mask)
         if i == 0:  # warm-up: caches, lazy imports, first allocations
             segment_instances(sample.image, foreground, branched=branched, method=chosen, **options)
-        start = time.perf_counter()
-        found = segment_instances(
-            sample.image, foreground, branched=branched, method=chosen, **options
-        )
-        ms = (time.perf_counter() - start) * 1e3
+        ms = math.inf
+        for _ in range(repeat):
+            start = time.perf_counter()
+            found = segment_instances(
+                sample.image, foreground, branched=branched, method=chosen, **options
+            )
+            ms = min(ms, (time.perf_counter() - start) * 1e3)
         routes = [r.mask for r in found.routes]
         score = score_image(
             routes,
@@ -164,6 +172,7 @@ def evaluate_instances(
         "dice": overall.dice,
         "images": overall.count,
         "ms_per_image_median": statistics.median(times),
+        "repeat": repeat,
         "per_tier": {
             tier: {"pq_dlo": m.pq_dlo, "pq": m.pq, "dice": m.dice, "images": m.count}
             for tier, m in sorted(mean_by_tier(scores).items())

@@ -109,3 +109,23 @@ def test_sbhc_with_the_authors_colour_thresholds(loom_data: Path, capsys) -> Non
     report = json.loads(capsys.readouterr().out)
     assert report["images"] >= 80
     assert report["dice"] > 0.99 and report["pq_dlo"] > 0.97 and report["pq"] > 0.98
+
+
+def test_repeat_keeps_the_fastest_run_and_is_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from service.evaluate import evaluate_instances
+
+    _bwh_copy(tmp_path / "BWH")
+    root = tmp_path / "BWH"
+    once = evaluate_instances("bwh", root, repeat=1)
+    thrice = evaluate_instances("bwh", root, repeat=3)
+    assert thrice["repeat"] == 3
+    assert [i["pq_dlo"] for i in thrice["per_image"]] == [i["pq_dlo"] for i in once["per_image"]]
+    with pytest.raises(ValueError, match="repeat"):
+        evaluate_instances("bwh", root, repeat=0)
+    argv = ["eval", "instances", "--dataset", "bwh", "--root", str(root), "--json"]
+    assert main([*argv, "--repeat", "2"]) in (0, None)
+    assert json.loads(capsys.readouterr().out)["repeat"] == 2
+    with pytest.raises(SystemExit):
+        main([*argv, "--repeat", "0"])
