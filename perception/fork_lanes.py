@@ -3,11 +3,11 @@
 Route masks give a path shared by several routes wholly to each (:mod:`perception.route_masks`):
 right where the cables lie stacked or wrapped, wrong just before a fork, where they lie side
 by side and each cable's pixels are on the side its branch leaves to. So near each junction
-end of a path shared by several routes, where some branches leave to its left and others to its
-right, each of those routes gives up the pixels well on the other side of the path's
-centreline (a route whose branch point lies exactly on the centreline keeps them all). Farther along the path nothing
-changes: there the cables may be stacked, twisted or taped, and the ground truth of the BWH
-images gives the trunk to every route through it.
+end of a path shared by several routes, where some branches leave to its left and others to
+its right, each of those routes gives up the pixels well on the other side of the path's
+centreline (a route whose branch point lies exactly on the centreline keeps them all). Farther
+along the path nothing changes: there the cables may be stacked, twisted or taped, and the
+ground truth of the BWH images gives the trunk to every route through it.
 """
 
 from __future__ import annotations
