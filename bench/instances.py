@@ -20,7 +20,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from service.evaluate import evaluate_instances  # noqa: E402
+from service.cli.eval.instances import evaluate_instances  # noqa: E402
 
 #: Timings per image; the fastest is kept (``loom eval instances --repeat``).
 REPEAT = 3

@@ -21,8 +21,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from perception.images import read_mask  # noqa: E402
-from perception.skeleton_tree import skeleton_tree  # noqa: E402
+from perception.image.io import read_mask  # noqa: E402
+from perception.stereo.tree import skeleton_tree  # noqa: E402
 
 
 def main() -> None:

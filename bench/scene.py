@@ -19,7 +19,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from service.evaluate_scene import ANCHORS, evaluate_scene  # noqa: E402
+from service.cli.eval.scene import ANCHORS, evaluate_scene  # noqa: E402
 
 SURFACES = ("ribbon", "cylinder", "none")
 

@@ -2,7 +2,7 @@
 
 A stereo sample is a folder a customer's station writes (image, background or mask, disparity,
 calibration); synthetic samples add their ground truth. These models are the two JSON files of
-that folder; the arrays are read by :mod:`perception.stereo_sample`.
+that folder; the arrays are read by :mod:`perception.stereo.sample`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Pinhole cameras and HoloLens/Unity poses (perception.camera), and LABD's designed cables
+"""Pinhole cameras and HoloLens/Unity poses (perception.scene.camera), and LABD's designed cables
 projected into every LABD-Syn view (they must land on the cable masks)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from perception.camera import (
+from perception.scene.camera import (
     GL_TO_CV,
     InvalidPose,
     PinholeCamera,
@@ -152,7 +152,7 @@ def test_broken_pose_files_name_the_problem(text: str, needle: str) -> None:
 
 @pytest.fixture(scope="module")
 def labd(loom_data: Path) -> tuple[Path, list]:
-    from perception.design_routes import read_design_dir
+    from perception.scene.design_routes import read_design_dir
 
     root = loom_data / "cvf-dlo" / "LABD_Syn"
     design = loom_data / "cvf-dlo" / "LABD_design_cables"
@@ -162,7 +162,7 @@ def labd(loom_data: Path) -> tuple[Path, list]:
 
 
 def _dense(routes: list) -> np.ndarray:
-    from perception.fusion import resample
+    from perception.scene.fusion import resample
 
     return np.concatenate([resample(np.asarray(r.polyline), 0.005) for r in routes])
 

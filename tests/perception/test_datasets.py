@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from perception import datasets
-from perception.datasets import (
+from perception.evaluation import datasets
+from perception.evaluation.datasets import (
     DATASET_NAMES,
     LayoutNotFound,
     Sample,
@@ -19,7 +19,7 @@ from perception.datasets import (
     open_dataset,
     read_soft_mask,
 )
-from perception.metrics import dice, panoptic_quality, pq_dlo
+from perception.evaluation.metrics import dice, panoptic_quality, pq_dlo
 
 H, W = 12, 16
 

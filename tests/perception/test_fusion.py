@@ -1,5 +1,5 @@
 """path3Ds: B-spline fit (Eq. 9), adjacency runs (Eq. 10), cross-view merging, the choice
-among ray hits, and triangulation without a surface (perception.fusion)."""
+among ray hits, and triangulation without a surface (perception.scene.fusion)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from perception.fusion import (
+from perception.scene.fusion import (
     STEP,
     CarriedEnd,
     Path3D,

@@ -1,4 +1,5 @@
-"""Routes and route masks of CVF-DLO §III (perception.instances) on drawn images and BWH."""
+"""Routes and route masks of CVF-DLO §III (perception.instances.pipeline) on drawn images and
+BWH."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from perception.images import InvalidImage
-from perception.instances import Instances, segment_instances
+from perception.image.io import InvalidImage
+from perception.instances.pipeline import Instances, segment_instances
 from schemas.graph import ObservedGraphSpec
 
 WIDTH = 9

@@ -9,16 +9,16 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from perception.clean_fast import clean_mask_fast
-from perception.masks import clean_mask
-from perception.route_masks import _blank_labels, _draw_segments, _grow
-from perception.skeleton import (
+from perception.dlo.skeleton import (
     _OFFSETS,
     _components,
     _cut_discs,
     _neighbour_table,
     _row_starts,
 )
+from perception.image.clean import clean_mask_fast
+from perception.image.masks import clean_mask
+from perception.instances.route_masks import _blank_labels, _draw_segments, _grow
 
 
 def _pixels(rng: np.random.Generator, shape: tuple[int, int], p: float) -> np.ndarray:

@@ -8,12 +8,12 @@ import pytest
 from numpy.typing import NDArray
 from skimage.morphology import skeletonize
 
-from perception.crossings import best_matching, simplify_skeleton
-from perception.instances import METHODS, segment_instances
-from perception.pairing import greedy_pairs
-from perception.route_masks import ElementMasks
-from perception.skeleton import skeletonize_mask
-from perception.thinning import thin
+from perception.dlo.pairing import greedy_pairs
+from perception.dlo.skeleton import skeletonize_mask
+from perception.image.thinning import thin
+from perception.instances.cleanup import best_matching, simplify_skeleton
+from perception.instances.pipeline import METHODS, segment_instances
+from perception.instances.route_masks import ElementMasks
 
 WIDTH = 9
 
@@ -245,8 +245,8 @@ def test_observed_graph_validates_unchanged(method: str) -> None:
 
 
 def test_clean_fast_equals_clean_mask() -> None:
-    from perception.clean_fast import clean_mask_fast
-    from perception.masks import clean_mask
+    from perception.image.clean import clean_mask_fast
+    from perception.image.masks import clean_mask
 
     rng = np.random.default_rng(3)
     for k in range(60):

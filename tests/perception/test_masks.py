@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from perception.images import (
+from perception.dlo.skeleton import skeletonize_mask
+from perception.image.io import (
     BINARY_LEVEL,
     SOFT_LEVEL,
     EmptyMask,
@@ -23,7 +24,7 @@ from perception.images import (
     read_image,
     read_mask,
 )
-from perception.masks import (
+from perception.image.masks import (
     MAX_HOLE_AREA,
     MIN_AREA,
     SBHC_HSV_RANGES,
@@ -34,7 +35,6 @@ from perception.masks import (
     color_mask,
     given_mask,
 )
-from perception.skeleton import skeletonize_mask
 from schemas.errors import LoomError
 
 if TYPE_CHECKING:

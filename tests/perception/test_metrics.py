@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from perception.metrics import (
+from perception.evaluation.metrics import (
     ImageScores,
     MeanScores,
     dice,

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from perception.pairing import (
+from perception.dlo.pairing import (
     EndFeature,
     Pairing,
     connection_hue_cost,
@@ -25,7 +25,7 @@ from perception.pairing import (
     pair_ends,
     pairing_cost,
 )
-from perception.skeleton import PathEnd, Skeleton, skeletonize_mask
+from perception.dlo.skeleton import PathEnd, Skeleton, skeletonize_mask
 
 WIDTH = 7  # cable width, px
 RED, BLUE, GREEN, GREY = (0, 0, 220), (220, 0, 0), (0, 200, 0), (200, 200, 200)  # BGR

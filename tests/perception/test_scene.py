@@ -1,4 +1,4 @@
-"""Many views → scene route network → designed cables identified (perception.scene).
+"""Many views → scene route network → designed cables identified (perception.scene.network).
 
 A synthetic scene stands in for a cabin: a Y harness (two cables sharing a trunk) laid on a
 flat wall 1 m in front of two cameras that each see a part of it, junction included. The
@@ -14,10 +14,10 @@ import cv2
 import numpy as np
 import pytest
 
-from perception.camera import GL_TO_CV, PinholeCamera
-from perception.fusion import resample
-from perception.pairing import Pairing
-from perception.scene import (
+from perception.dlo.pairing import Pairing
+from perception.scene.camera import GL_TO_CV, PinholeCamera
+from perception.scene.fusion import resample
+from perception.scene.network import (
     SceneView,
     build_network,
     extract_view,
@@ -27,7 +27,7 @@ from perception.scene import (
     scene_pairs,
     to_schema,
 )
-from perception.surfaces import Surfaces, plane_mesh
+from perception.scene.surfaces import Surfaces, plane_mesh
 from schemas.scene import DesignedRoute, SceneResult
 
 W, H, F = 320, 240, 400.0
@@ -186,7 +186,7 @@ def test_bad_views_are_reported_and_the_rest_is_processed() -> None:
 
 
 def test_no_usable_view_is_an_error() -> None:
-    from perception.scene import SceneError
+    from perception.scene.network import SceneError
 
     with pytest.raises(SceneError, match="broken"):
         build_network([failed_view("broken", "unreadable image")])
@@ -194,7 +194,7 @@ def test_no_usable_view_is_an_error() -> None:
 
 def test_scene_pairs_let_a_trunk_reach_every_branch() -> None:
     """LABD temp16: a trunk (end 3) and three branches; Fig. 3's rule pairs two branches."""
-    from perception.skeleton import PathEnd
+    from perception.dlo.skeleton import PathEnd
 
     ends = tuple(PathEnd(k, 1, (0, k), 0) for k in range(4))
     costs = np.array(
@@ -205,7 +205,7 @@ def test_scene_pairs_let_a_trunk_reach_every_branch() -> None:
             [0.84, 0.01, 0.73, np.inf],
         ]
     )
-    from perception.pairing import EndPair
+    from perception.dlo.pairing import EndPair
 
     greedy = (
         EndPair(ends[1], ends[3], 0.01, 0, 0, 0, 0),
@@ -301,8 +301,8 @@ def test_extract_view_checks_sizes() -> None:
 
 @pytest.fixture(scope="module")
 def labd_net(loom_data: Path):
-    from perception.design_routes import read_design_dir
-    from service.evaluate_scene import load_surfaces, read_labd_views
+    from perception.scene.design_routes import read_design_dir
+    from service.cli.eval.scene import load_surfaces, read_labd_views
 
     root = loom_data / "cvf-dlo" / "LABD_Syn"
     design = loom_data / "cvf-dlo" / "LABD_design_cables"

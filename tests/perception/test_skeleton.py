@@ -13,8 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from perception.images import read_mask
-from perception.skeleton import (
+from perception.dlo.skeleton import (
     ENDPOINT,
     ISOLATED,
     KERNEL,
@@ -24,6 +23,7 @@ from perception.skeleton import (
     merge_distance,
     skeletonize_mask,
 )
+from perception.image.io import read_mask
 
 WIDTH = 7  # cable width of the constructed shapes, px
 

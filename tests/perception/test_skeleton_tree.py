@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from perception.skeleton_tree import (
+from perception.stereo.tree import (
     NoSkeleton,
     TreeOptions,
     pixel_length,
@@ -103,7 +103,7 @@ def _gnn_masks(loom_data: Path) -> list[Path]:
 
 
 def test_real_harness_masks_give_consistent_trees(loom_data: Path) -> None:
-    from perception.images import read_mask
+    from perception.image.io import read_mask
 
     paths = _gnn_masks(loom_data)
     assert len(paths) >= 20

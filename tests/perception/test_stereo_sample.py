@@ -12,8 +12,8 @@ import pytest
 import tifffile
 
 from graphs.examples import paper_harness
-from perception.images import EmptyMask, InvalidImage
-from perception.stereo_sample import (
+from perception.image.io import EmptyMask, InvalidImage
+from perception.stereo.sample import (
     InvalidCalibration,
     InvalidSample,
     StereoSample,
@@ -27,7 +27,7 @@ from perception.stereo_sample import (
     stereo_calibration,
     write_sample,
 )
-from perception.synthetic import SynthKnobs, synthesize
+from perception.synthetic.scenes import SynthKnobs, synthesize
 from schemas.errors import LoomError
 from schemas.sample import ATTACHMENT_LABEL, SampleTruth, StereoCalibration
 from schemas.station import StationCalibration

@@ -1,5 +1,5 @@
-"""Cable-laying surfaces and ray casting (perception.surfaces), and the LABD tube-mesh reader
-that gives the designed centrelines (perception.design_routes)."""
+"""Cable-laying surfaces and ray casting (perception.scene.surfaces), and the LABD tube-mesh reader
+that gives the designed centrelines (perception.scene.design_routes)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from perception.design_routes import InvalidDesignRoute, read_labd_cable, tube_centreline
-from perception.surfaces import (
+from perception.scene.design_routes import InvalidDesignRoute, read_labd_cable, tube_centreline
+from perception.scene.surfaces import (
     LABD_CYLINDER,
     InvalidSurface,
     Mesh,
@@ -195,7 +195,7 @@ def test_labd_cable_file_reader(tmp_path: Path) -> None:
 
 
 def test_labd_design_cables(loom_data: Path) -> None:
-    from perception.design_routes import read_design_dir
+    from perception.scene.design_routes import read_design_dir
 
     folder = loom_data / "cvf-dlo" / "LABD_design_cables"
     if not folder.is_dir():

@@ -168,7 +168,7 @@ def test_asynchronous_match(client: TestClient) -> None:
 
 
 def test_large_work_goes_async(settings, tmp_path: Path) -> None:
-    from service.app import create_app
+    from service.http.app import create_app
 
     small = settings.model_copy(update={"async_threshold": 5})
     with TestClient(create_app(small)) as c:

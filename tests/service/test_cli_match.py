@@ -10,7 +10,7 @@ import pytest
 
 from graphs.examples import observe, paper_harness
 from graphs.topology import build_topology
-from service.cli import main
+from service.cli.main import main
 
 RESULT_KEYS = {
     "assignment",

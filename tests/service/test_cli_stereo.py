@@ -9,7 +9,7 @@ import cv2
 import pytest
 
 from schemas.graph import ObservedGraphSpec
-from service.cli import main
+from service.cli.main import main
 from tests.factories import paper_harness
 
 

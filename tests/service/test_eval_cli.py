@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from service.cli import main
+from service.cli.main import main
 
 
 def _bwh_copy(root: Path) -> None:
@@ -114,7 +114,7 @@ def test_sbhc_with_the_authors_colour_thresholds(loom_data: Path, capsys) -> Non
 def test_repeat_keeps_the_fastest_run_and_is_checked(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from service.evaluate import evaluate_instances
+    from service.cli.eval.instances import evaluate_instances
 
     _bwh_copy(tmp_path / "BWH")
     root = tmp_path / "BWH"

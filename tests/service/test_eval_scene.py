@@ -1,4 +1,4 @@
-"""``loom eval scene`` on LABD-Syn (service.evaluate_scene, service.cli_scene): the keys, the
+"""``loom eval scene`` on LABD-Syn (service.cli.eval.scene, service.cli.scene): the keys, the
 issue's targets with design ribbons, the cylinder stand-in, bad input per view."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from service.cli_scene import add_scene_eval_parser, run_eval_scene
-from service.evaluate_scene import evaluate_scene, print_scene_report
+from service.cli.eval.scene import evaluate_scene, print_scene_report
+from service.cli.scene import add_scene_eval_parser, run_eval_scene
 
 KEYS = {
     "views",
@@ -119,7 +119,7 @@ def test_a_mesh_file_surface_gives_what_the_same_primitive_gives(
 ) -> None:
     import open3d as o3d
 
-    from perception.surfaces import labd_cylinder
+    from perception.scene.surfaces import labd_cylinder
 
     cylinder = labd_cylinder()
     mesh = o3d.geometry.TriangleMesh(

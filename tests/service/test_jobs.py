@@ -8,9 +8,9 @@ from collections import Counter
 
 import pytest
 
-from service import storage
-from service.db import make_engine, make_sessionmaker
-from service.migrate import upgrade
+from service.store import storage
+from service.store.db import make_engine, make_sessionmaker
+from service.store.migrate import upgrade
 
 
 @pytest.fixture()
@@ -116,7 +116,7 @@ def test_concurrent_workers_claim_each_job_once(sessions, database_url: str) -> 
 def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
     sessions, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from service.jobs import WORKS, WorkerPool
+    from service.jobs.pool import WORKS, WorkerPool
 
     seen: list[dict[str, bytes]] = []
 

@@ -19,7 +19,7 @@ from schemathesis.specs.openapi.checks import (
 )
 
 from graphs.examples import paper_harness
-from service.app import create_app
+from service.http.app import create_app
 from service.settings import Settings
 
 _FOLDER = Path(tempfile.mkdtemp(prefix="loom-fuzz-"))

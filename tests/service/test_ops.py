@@ -13,9 +13,9 @@ from fastapi.testclient import TestClient
 
 from graphs.examples import observe, paper_harness
 from graphs.topology import build_topology
-from service.app import create_app
-from service.observability import JsonFormatter
-from service.tenants import KeyRing, parse_api_keys
+from service.http.app import create_app
+from service.http.middleware.observability import JsonFormatter
+from service.http.middleware.tenants import KeyRing, parse_api_keys
 
 KEY_A, KEY_B = "key-aaaa-1111", "key-bbbb-2222"
 A, B = {"X-API-Key": KEY_A}, {"X-API-Key": KEY_B}

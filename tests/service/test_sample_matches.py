@@ -12,8 +12,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from graphs.topology import build_topology
-from perception.stereo_sample import write_sample
-from perception.synthetic import SynthKnobs, synthesize
+from perception.stereo.sample import write_sample
+from perception.synthetic.scenes import SynthKnobs, synthesize
 from service.settings import Settings
 from tests.factories import paper_harness
 

@@ -1,5 +1,5 @@
 """POST /v1/scenes: posed views (+ surfaces, + designed routes) → a job whose result is the
-scene route network and the identification (service.api.scenes, service.scene_work)."""
+scene route network and the identification (service.http.api.scenes, service.jobs.kinds.scene)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from service.api import scenes
-from service.jobs import WORKS
-from service.scene_work import run_scene
+from service.http.api import scenes
+from service.jobs.kinds.scene import run_scene
+from service.jobs.pool import WORKS
 from tests.perception.test_scene import camera, pose_file, render, y_harness
 
 OBJ_WALL = "v -2 -2 1\nv 2 -2 1\nv -2 2 1\nv 2 2 1\nf 1 2 3\nf 2 4 3\n"

@@ -1,0 +1,1 @@
+"""Public data sets and the metrics their papers report (DICE, PQ_dlo, PQ)."""

@@ -1,0 +1,512 @@
+"""A stereo sample → the observed graph in metres: the topology-matching paper's §III.
+
+Mask (background subtraction, Eq. 2, or a given mask) → skeleton tree (the paper's MST,
+:mod:`perception.stereo.tree`) → 3D points of the tree's pixels from the disparity map
+and the calibration → leaves pruned to the design's count → segment lengths along the
+tree in 3D → :class:`schemas.graph.ObservedGraphSpec` (``units="m"``, ``frame="camera"``)
+for :func:`graphs.optimal.match`.
+
+Why each step is as it is:
+
+* **Disparity at a skeleton pixel** is the median of the valid disparities of the cable's
+  pixels in a window of half a cable width: the skeleton runs along the top of the tube,
+  and the median ignores the invalid pixels and the outliers of stereo matching.
+* **Invalid disparity is bridged along the tree**, never placed at infinity: a gap in a
+  segment is interpolated linearly in arc length between its valid neighbours; a segment
+  with no valid pixel at all takes the disparities of its end nodes; the whole harness
+  invalid is an error.
+* **Lengths** are chords over every 8th point of the path smoothed along the tree
+  (disparity at σ = ``smooth_px``, pixel coordinates at σ = 2 px): raw pixel steps
+  overestimate a digital curve by up to 8 % (its staircase) and raw depth noise of
+  σ = 0.25 px would add ~1 mm of zig-zag per pixel. A leaf segment gets back, at its free
+  end, the stretch from where thinning stops (about half a width short) to where the
+  mask ends along the cable's direction.
+* The paper's estimate — farthest point sampling of 10 points per segment, chords between
+  them — is kept beside it (``features.length_fps_m``) for comparison: it cuts corners of
+  bent segments, so it underestimates (its Fig. 7 shows the spread).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import gaussian_filter1d
+
+from perception.image.io import InvalidImage, binarize
+from perception.image.masks import background_mask, clean_mask
+from perception.stereo.sample import StereoSample, backproject
+from perception.stereo.tree import (
+    SkeletonTree,
+    TreeOptions,
+    TreeSegment,
+    drop_leaf,
+    fit_leaves,
+    merge_to_branches,
+    polyline_length,
+    skeleton_tree,
+)
+from schemas.errors import LoomError
+from schemas.graph import ObservedGraphSpec
+from schemas.sample import StereoCalibration
+
+__all__ = [
+    "InvalidDisparity",
+    "StereoGraph",
+    "StereoOptions",
+    "farthest_point_length",
+    "polyline_length",
+    "sample_mask",
+    "stereo_graph",
+]
+
+
+class InvalidDisparity(LoomError):
+    """No usable depth where the harness is."""
+
+    status = 422
+    title = "Invalid disparity"
+
+
+@dataclass(frozen=True, slots=True)
+class StereoOptions:
+    """Parameters of the stereo graph; few, and the same for every sample.
+
+    Attributes
+    ----------
+    tree : TreeOptions
+        Skeleton tree (gap bridging, junction merge, spur removal), in cable widths.
+    min_leaf_m : float
+        Leaf segments shorter than this (3D) are dropped (clips and connectors make such
+        leaves; real harness leaves are longer).
+    smooth_px : float
+        σ (px along the tree) of the disparity smoothing.
+    background_threshold : float
+        ΔE*ab of the background subtraction (:func:`perception.image.masks.background_mask`).
+    """
+
+    tree: TreeOptions = field(default_factory=TreeOptions)
+    min_leaf_m: float = 0.025
+    smooth_px: float = 4.0
+    background_threshold: float = 25.0
+
+
+@dataclass(frozen=True)
+class StereoGraph:
+    """What :func:`stereo_graph` saw: the graph for the matcher and how it was made."""
+
+    spec: ObservedGraphSpec
+    tree: SkeletonTree
+    mask: NDArray[np.bool_]
+    polylines_m: dict[str, NDArray[np.float64]]
+    pixels: dict[str, NDArray[np.intp]]
+    warnings: tuple[str, ...]
+    timings_ms: dict[str, float]
+
+
+def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.bool_]:
+    """The sample's harness mask: its given ``mask``, else background subtraction."""
+    if sample.mask is not None:
+        return clean_mask(binarize(sample.mask, field="mask"))
+    if sample.background is None:
+        raise InvalidImage(
+            "the sample has neither a mask nor a background image to subtract",
+            field="background",
+        )
+    return background_mask(sample.image, sample.background, threshold=threshold)
+
+
+def stereo_graph(
+    sample: StereoSample,
+    *,
+    expected_leaves: int | None = None,
+    options: StereoOptions | None = None,
+    mask: NDArray[np.bool_] | None = None,
+    min_leaf_m: float | None = None,
+    expected_branches: int | None = None,
+) -> StereoGraph:
+    """The observed 3D graph of a stereo sample (see the module notes).
+
+    Parameters
+    ----------
+    sample : StereoSample
+    expected_leaves : int, optional
+        The design's leaf count: the shortest leaf segments are pruned down to it. Fewer
+        leaves seen than expected is reported in ``warnings`` (the matcher then treats
+        the view as partial).
+    expected_branches : int, optional
+        The design's branch-node count: surplus branch nodes (a node where many cables meet,
+        split by thinning) are merged along their shortest segments, up to ``min_leaf_m``
+        long (:func:`perception.stereo.tree.merge_to_branches`).
+    min_leaf_m : float, optional
+        Leaf segments shorter than this (3D), not at the image border, are dropped first;
+        default ``options.min_leaf_m``. With a design, :func:`perception.stereo.match.match_sample`
+        bounds it by half the design's shortest leaf segment.
+    options : StereoOptions, optional
+    mask : (H, W) ndarray of bool, optional
+        A mask computed elsewhere (overrides the sample's mask source).
+
+    Raises
+    ------
+    InvalidDisparity
+        No valid disparity anywhere on the harness.
+    NoSkeleton, EmptyMask
+        Nothing harness-like in the mask.
+    """
+    opts = options or StereoOptions()
+    clock = time.perf_counter()
+    timings: dict[str, float] = {}
+    fg = sample_mask(sample, threshold=opts.background_threshold) if mask is None else mask
+    timings["mask"] = _lap(clock)
+    disparity = sample.disparity
+    calib = sample.calibration
+    if disparity.shape != fg.shape:
+        raise InvalidDisparity(
+            f"disparity is {disparity.shape[0]}×{disparity.shape[1]} but the image is "
+            f"{fg.shape[0]}×{fg.shape[1]}",
+            field="disparity",
+        )
+    valid_fg = fg & np.isfinite(disparity) & (disparity > 0)
+    if not valid_fg.any():
+        raise InvalidDisparity(
+            "no pixel of the harness has a valid disparity (all 0 or NaN)", field="disparity"
+        )
+    clock = time.perf_counter()
+    tree = skeleton_tree(fg, options=opts.tree)
+    timings["skeleton"] = _lap(clock)
+    clock = time.perf_counter()
+    depth = _TreeDepth(tree, fg, disparity, calib, smooth_px=opts.smooth_px)
+    warnings: list[str] = []
+    if tree.dropped_pieces:
+        warnings.append(
+            f"{tree.dropped_pieces} piece(s) of the mask apart from the harness were ignored"
+        )
+    # clips and connectors make short leaves: drop them first, whatever the count, so a
+    # view with design leaves out of frame does not keep them in their place
+    tree = _prune_short_leaves(tree, depth, opts.min_leaf_m if min_leaf_m is None else min_leaf_m)
+    if expected_leaves is not None:
+        tree, warning = fit_leaves(tree, expected_leaves, length_of=depth.length)
+        warnings.extend([warning] if warning else [])
+    if expected_branches is not None and len(tree.branch_nodes) > expected_branches:
+        cap = opts.min_leaf_m if min_leaf_m is None else min_leaf_m
+        tree = merge_to_branches(tree, expected_branches, cap=cap, length_of=depth.length)
+    timings["graph"] = _lap(clock)
+    spec, polylines, pixels = _spec(tree, depth, fg)
+    return StereoGraph(
+        spec=spec,
+        tree=tree,
+        mask=fg,
+        polylines_m=polylines,
+        pixels=pixels,
+        warnings=tuple(warnings),
+        timings_ms=timings,
+    )
+
+
+def farthest_point_length(points: NDArray[np.float64], *, samples: int = 10) -> float:
+    """The paper's length estimate: ``samples`` farthest points, chords in path order."""
+    n = len(points)
+    if n < 2:
+        return 0.0
+    chosen = [0, n - 1]
+    dist = np.minimum(
+        np.linalg.norm(points - points[0], axis=1), np.linalg.norm(points - points[-1], axis=1)
+    )
+    while len(chosen) < min(samples, n):
+        i = int(np.argmax(dist))
+        chosen.append(i)
+        dist = np.minimum(dist, np.linalg.norm(points - points[i], axis=1))
+    ordered = points[np.sort(chosen)]
+    return float(np.linalg.norm(np.diff(ordered, axis=0), axis=1).sum())
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _lap(start: float) -> float:
+    return round((time.perf_counter() - start) * 1000.0, 2)
+
+
+class _TreeDepth:
+    """Disparity of the tree's pixels, bridged and smoothed; 3D points and lengths."""
+
+    def __init__(
+        self,
+        tree: SkeletonTree,
+        fg: NDArray[np.bool_],
+        disparity: NDArray[np.float32],
+        calib: StereoCalibration,
+        *,
+        smooth_px: float,
+    ) -> None:
+        self.calib = calib
+        self.smooth_px = smooth_px
+        self.dist = np.asarray(
+            cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
+        )
+        valid = fg & np.isfinite(disparity) & (disparity > 0)
+        self._disp = np.where(valid, disparity, np.nan).astype(np.float32)
+        self._half = max(1, round(tree.width_px / 4))
+        self._global = float(np.median(disparity[valid]))
+        self._cache: dict[bytes, NDArray[np.float64]] = {}
+        self._median: NDArray[np.float64] | None = None
+        self._known: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
+        self._node_disp = self._nodes(tree)
+
+    def _window_median(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+        """The median valid disparity in each pixel's window (NaN where none), computed once
+        per pixel: later paths (pruned, joined, extended) reuse the same pixels."""
+        if self._median is None:
+            self._median = np.full(self._disp.shape, np.nan, dtype=np.float64)
+            self._known = np.zeros(self._disp.shape, dtype=bool)
+        todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
+        if len(todo):
+            todo = np.unique(todo, axis=0)
+            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
+            self._known[todo[:, 0], todo[:, 1]] = True
+        return self._median[rc[:, 0], rc[:, 1]]
+
+    def _nodes(self, tree: SkeletonTree) -> dict[tuple[int, int], float]:
+        """Each node's disparity: its window, else the nearest valid along its segments."""
+        values: dict[tuple[int, int], list[float]] = {}
+        for seg in tree.segments:
+            d = self._window_median(seg.pixels)
+            for end, seq in ((tuple(seg.pixels[0]), d), (tuple(seg.pixels[-1]), d[::-1])):
+                finite = np.flatnonzero(np.isfinite(seq))
+                if finite.size:
+                    values.setdefault(end, []).append(float(seq[finite[0]]))
+        return {k: float(np.median(v)) for k, v in values.items()}
+
+    def disparity_along(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Bridged, smoothed disparity of an ordered path (ends pinned to the nodes')."""
+        d = self._window_median(rc)
+        ends = [self._node_disp.get(tuple(rc[0])), self._node_disp.get(tuple(rc[-1]))]
+        finite = np.isfinite(d)
+        if not finite.any():  # a segment wholly invalid: between its nodes, else the harness
+            a = ends[0] if ends[0] is not None else self._global
+            b = ends[1] if ends[1] is not None else self._global
+            return np.linspace(a, b, len(rc))
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rc, axis=0), axis=1))]
+        d = np.asarray(np.interp(s, s[finite], d[finite]), dtype=np.float64)
+        if len(d) >= 3 and self.smooth_px > 0:
+            d = gaussian_filter1d(d, self.smooth_px, mode="nearest")
+        for i, e in ((0, ends[0]), (-1, ends[1])):
+            if e is not None:
+                d[i] = e
+        return d
+
+    def points(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+        """3D points (m, OpenCV camera frame) of an ordered path, smoothed."""
+        key = rc.tobytes()
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        d = self.disparity_along(rc)
+        xy = rc.astype(np.float64)
+        if len(xy) >= 3:
+            inner = gaussian_filter1d(xy, 2.0, axis=0, mode="nearest")
+            xy = np.vstack([xy[:1], inner[1:-1], xy[-1:]])
+        pts = backproject(xy[:, 0], xy[:, 1], d, self.calib)
+        self._cache[key] = pts
+        return pts
+
+    def tip_m(self, rc: NDArray[np.intp], z: float) -> float:
+        """From the path's last pixel to where the cable ends, along its end direction (m).
+
+        The direction is the mean over the last cable width of the path; the tip is where
+        that ray leaves the mask, capped at twice the local radius (a ray that runs along
+        the cable at a bend would otherwise overshoot).
+        """
+        end = rc[-1].astype(np.float64)
+        radius = float(self.dist[rc[-1][0], rc[-1][1]])
+        back = rc[max(0, len(rc) - 1 - max(3, round(2 * radius)))].astype(np.float64)
+        u = end - back
+        norm = float(np.hypot(u[0], u[1]))
+        if norm == 0:
+            return radius * z / self.calib.fx
+        u /= norm
+        h, w = self.dist.shape
+        t = 0.0
+        while t < 2 * radius + 1:
+            r, c = np.rint(end + (t + 0.5) * u).astype(int)
+            if not (0 <= r < h and 0 <= c < w) or self.dist[r, c] <= 0:
+                break
+            t += 0.5
+        return min(t, 2 * radius) * z / self.calib.fx
+
+    def length(self, rc: NDArray[np.intp]) -> float:
+        return polyline_length(self.points(rc))
+
+    def node_disparity(self, pixel: NDArray[np.intp]) -> float:
+        """A node's disparity: as found for it, else its window's, else the harness's."""
+        key = (int(pixel[0]), int(pixel[1]))
+        if key in self._node_disp:
+            return self._node_disp[key]
+        value = float(self._window_median(np.asarray([key], dtype=np.intp))[0])
+        return value if np.isfinite(value) else self._global
+
+
+def _nan_median_windows(
+    values: NDArray[np.float32], rc: NDArray[np.intp], half: int
+) -> NDArray[np.float64]:
+    """Median of the finite values in the (2·half + 1)² window of each pixel; NaN if none.
+
+    Sorting puts NaN last, so the median of the k finite values of a row is the mean of its
+    ⌊(k − 1)/2⌋-th and ⌊k/2⌋-th sorted values (faster than ``np.nanmedian``).
+    """
+    h, w = values.shape
+    off = np.arange(-half, half + 1)
+    rr = np.clip(rc[:, 0, None, None] + off[None, :, None], 0, h - 1)
+    cc = np.clip(rc[:, 1, None, None] + off[None, None, :], 0, w - 1)
+    patch = np.sort(values[rr, cc].reshape(len(rc), -1), axis=1)
+    k = np.isfinite(patch).sum(axis=1)
+    rows = np.arange(len(rc))
+    last = patch.shape[1] - 1
+    lo = patch[rows, np.clip((k - 1) // 2, 0, last)].astype(np.float64)
+    hi = patch[rows, np.clip(k // 2, 0, last)].astype(np.float64)
+    out = 0.5 * (lo + hi)
+    out[k == 0] = np.nan
+    return out
+
+
+def _prune_short_leaves(tree: SkeletonTree, depth: _TreeDepth, min_leaf_m: float) -> SkeletonTree:
+    """Drop leaf segments shorter than ``min_leaf_m``, shortest first, one at a time (a
+    node left with two segments joins them, which may make a new, longer leaf segment).
+    Segments at the image border are kept: their length is only a lower bound."""
+    while len(tree.leaves) > 2:
+        deg = tree.degree()
+        short = [
+            (depth.length(s.pixels), i)
+            for i, s in enumerate(tree.segments)
+            if (deg[s.a] == 1) != (deg[s.b] == 1) and not s.truncated
+        ]
+        short = [x for x in short if x[0] < min_leaf_m]
+        if not short:
+            break
+        tree = drop_leaf(tree, min(short)[1])
+    return tree
+
+
+def _spec(
+    tree: SkeletonTree, depth: _TreeDepth, fg: NDArray[np.bool_]
+) -> tuple[ObservedGraphSpec, dict[str, NDArray[np.float64]], dict[str, NDArray[np.intp]]]:
+    deg = tree.degree()
+    centres = _junction_centres(tree, depth.dist)
+    node_xyz: dict[int, list[float]] = {}
+    segments = []
+    polylines: dict[str, NDArray[np.float64]] = {}
+    pixels: dict[str, NDArray[np.intp]] = {}
+    for i, seg in enumerate(tree.segments):
+        sid = f"o{i}"
+        pts = depth.points(seg.pixels)
+        length = polyline_length(pts)
+        fps = farthest_point_length(pts)
+        for node, end in ((seg.a, 0), (seg.b, -1)):
+            away = seg.pixels if end == 0 else seg.pixels[::-1]  # from this node outwards
+            z = float(pts[end][2])
+            if deg[node] == 1 and len(pts) > 1:  # thinning stops short of the tip
+                r = depth.tip_m(away[::-1], z)
+                length += r
+                fps += r
+            elif node in centres:
+                fix = _to_centre(away, centres[node]) * z / depth.calib.fx
+                length += fix
+                fps += fix
+            if node not in node_xyz:
+                at = centres[node][0] if node in centres else away[0].astype(np.float64)
+                xyz = backproject([at[0]], [at[1]], [depth.node_disparity(away[0])], depth.calib)
+                node_xyz[node] = [round(float(v), 5) for v in xyz[0]]
+        width_m = _width_m(seg, depth, pts)
+        polylines[sid] = pts
+        pixels[sid] = seg.pixels
+        step = max(1, len(pts) // 64)
+        segments.append(
+            {
+                "id": sid,
+                "from": f"n{seg.a}",
+                "to": f"n{seg.b}",
+                "length": round(length, 5),
+                "polyline": [[round(float(v), 5) for v in p] for p in pts[::step]],
+                "diameter": width_m,
+                "truncated": seg.truncated,
+                "features": {"length_fps_m": round(fps, 5), "pixels": len(seg.pixels)},
+            }
+        )
+    nodes = [{"id": f"n{k}", "position": node_xyz[k]} for k in sorted(node_xyz)]
+    spec = ObservedGraphSpec.model_validate(
+        {"units": "m", "frame": "camera", "nodes": nodes, "segments": segments}
+    )
+    return spec, polylines, pixels
+
+
+def _junction_centres(
+    tree: SkeletonTree, dist: NDArray[np.float32]
+) -> dict[int, tuple[NDArray[np.float64], float]]:
+    """Branch node → (where its cables' centrelines meet (row, col), the junction radius).
+
+    Thinning puts a branch point somewhere in the blob where cables meet, several pixels
+    from where their centrelines cross when many cables meet; each segment's length would
+    be off by that, with opposite signs on opposite sides. The centre is the point nearest,
+    in least squares, to the lines of the incident segments fitted just outside the blob
+    (radius ``R`` = the blob's inscribed radius, at least a cable width). It is used only
+    where the fit is well posed and lands within ``R`` of the branch point.
+    """
+    centres: dict[int, tuple[NDArray[np.float64], float]] = {}
+    ends: dict[int, list[NDArray[np.intp]]] = {}
+    for seg in tree.segments:
+        ends.setdefault(seg.a, []).append(seg.pixels)
+        ends.setdefault(seg.b, []).append(seg.pixels[::-1])
+    for node, paths in ends.items():
+        if len(paths) < 3:
+            continue
+        origin = np.asarray(tree.nodes[node], dtype=np.float64)
+        radius = max(float(dist[tree.nodes[node]]), tree.width_px)
+        a = np.zeros((2, 2))
+        b = np.zeros(2)
+        for path in paths:
+            d = np.linalg.norm(path - origin, axis=1)
+            far = path[(d >= radius) & (d <= radius + 2 * tree.width_px)].astype(np.float64)
+            if len(far) < 3:
+                continue
+            mean = far.mean(axis=0)
+            _, _, vt = np.linalg.svd(far - mean)
+            u = vt[0]
+            proj = np.eye(2) - np.outer(u, u)
+            a += proj
+            b += proj @ mean
+        if np.linalg.cond(a) > 1e3:
+            continue
+        centre = np.asarray(np.linalg.solve(a, b), dtype=np.float64)
+        if np.linalg.norm(centre - origin) <= radius:
+            centres[node] = (centre, radius)
+    return centres
+
+
+def _to_centre(away: NDArray[np.intp], centre: tuple[NDArray[np.float64], float]) -> float:
+    """Length change (px) of a segment whose end moves from the branch point to the centre:
+    the straight run from the centre to the path's first pixel outside the junction, minus
+    the path's own run from the branch point to it."""
+    point, radius = centre
+    d = np.linalg.norm(away - point, axis=1)
+    outside = np.flatnonzero(d >= radius)
+    if outside.size == 0:
+        return 0.0
+    k = int(outside[0])
+    run = float(np.linalg.norm(np.diff(away[: k + 1].astype(np.float64), axis=0), axis=1).sum())
+    return float(d[k]) - run
+
+
+def _width_m(seg: TreeSegment, depth: _TreeDepth, pts: NDArray[np.float64]) -> float | None:
+    """Median cable width (m) along the segment's middle (ends touch nodes and tips)."""
+    n = len(seg.pixels)
+    inner = slice(n // 4, max(n // 4 + 1, 3 * n // 4))
+    rc = seg.pixels[inner]
+    z = pts[inner, 2]
+    if not len(rc):
+        return None
+    w = 2.0 * depth.dist[rc[:, 0], rc[:, 1]] * z / depth.calib.fx
+    value = float(np.median(w))
+    return round(value, 5) if value > 0 else None

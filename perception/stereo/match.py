@@ -1,0 +1,231 @@
+"""A stereo sample and a design → which observed segment is which design segment.
+
+The whole chain of the topology-matching paper: :func:`perception.stereo.graph.stereo_graph`
+(pruned to the design's leaf count) and :func:`graphs.optimal.match`. For synthetic samples,
+:func:`judge` says whether the correspondence is right against the sample's ground truth.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from graphs.cost import CostWeights
+from graphs.observed import build_observed
+from graphs.optimal import MatchResult, match
+from graphs.topology import NodeKind, Topology
+from perception.stereo.graph import StereoGraph, StereoOptions, stereo_graph
+from perception.stereo.overlay import draw_graph
+from perception.stereo.sample import StereoSample
+from schemas.sample import ATTACHMENT_LABEL
+
+__all__ = [
+    "EXCHANGE_TOLERANCE_M",
+    "StereoMatch",
+    "Verdict",
+    "graph_overlay",
+    "judge",
+    "match_overlay",
+    "match_sample",
+    "true_segments",
+]
+
+#: Design segments whose lengths differ by less than this (and whose diameters are equal)
+#: may be exchanged: no camera can tell them apart (ζ_feature at 5 mm).
+EXCHANGE_TOLERANCE_M = 0.005
+
+
+@dataclass(frozen=True)
+class StereoMatch:
+    """The observed graph of a sample and its match against the design."""
+
+    graph: StereoGraph
+    result: MatchResult
+    timings_ms: dict[str, float]
+
+
+def leaf_count(topology: Topology) -> int:
+    return sum(1 for kind in topology.kind.values() if kind == NodeKind.LEAF)
+
+
+def branch_count(topology: Topology) -> int:
+    return sum(1 for kind in topology.kind.values() if kind == NodeKind.BRANCH)
+
+
+def min_leaf_length(topology: Topology, options: StereoOptions | None = None) -> float:
+    """Shorter observed leaves are clutter: the default threshold, bounded by half the
+    design's shortest leaf segment (a design may have leaves shorter than a clip)."""
+    threshold = (options or StereoOptions()).min_leaf_m
+    leaf_lengths = [
+        s.length
+        for s in topology.segments
+        if s.length is not None
+        and (topology.kind[s.parent] == NodeKind.LEAF or topology.kind[s.child] == NodeKind.LEAF)
+    ]
+    return min([threshold, *(0.5 * x for x in leaf_lengths)])
+
+
+def match_sample(
+    topology: Topology,
+    sample: StereoSample,
+    *,
+    k: int = 3,
+    partial: bool | None = None,
+    max_hidden: int = 2,
+    options: StereoOptions | None = None,
+    weights: CostWeights | None = None,
+    mask: NDArray[np.bool_] | None = None,
+) -> StereoMatch:
+    """Perceive ``sample`` (leaves pruned to the design's) and match it to ``topology``.
+
+    ``mask``: a harness mask made elsewhere (a colour rule, a model) instead of the
+    sample's own mask or background subtraction.
+    """
+    clock = time.perf_counter()
+    graph = stereo_graph(
+        sample,
+        expected_leaves=leaf_count(topology),
+        options=options,
+        mask=mask,
+        min_leaf_m=min_leaf_length(topology, options),
+        expected_branches=branch_count(topology),
+    )
+    perceived = time.perf_counter()
+    result = match(
+        topology,
+        build_observed(graph.spec),
+        k=k,
+        partial=partial,
+        max_hidden=max_hidden,
+        weights=weights or CostWeights(),
+    )
+    done = time.perf_counter()
+    timings = {
+        **graph.timings_ms,
+        "perception": round(1e3 * (perceived - clock), 2),
+        "matching": round(1e3 * (done - perceived), 2),
+    }
+    return StereoMatch(graph=graph, result=result, timings_ms=timings)
+
+
+def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.uint8]:
+    """Each observed segment in its own colour; leaves ringed, branch nodes with degree."""
+    leaves, branches = _nodes(graph)
+    return draw_graph(
+        image, graph.pixels, leaves=leaves, branches=branches, thickness=_thickness(graph)
+    )
+
+
+def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.uint8]:
+    """Each observed segment in the colour (and with the name) of its design segment."""
+    labels: dict[str, str | None] = dict.fromkeys(found.graph.pixels)
+    for item in found.result.best.assignment:
+        for observed in item.observed:
+            labels[observed] = item.segment
+    leaves, branches = _nodes(found.graph)
+    return draw_graph(
+        image,
+        found.graph.pixels,
+        labels=labels,
+        leaves=leaves,
+        branches=branches,
+        thickness=_thickness(found.graph),
+    )
+
+
+def _thickness(graph: StereoGraph) -> int:
+    return int(np.clip(round(graph.tree.width_px * 0.5), 2, 8))
+
+
+def _nodes(
+    graph: StereoGraph,
+) -> tuple[list[tuple[int, int]], list[tuple[tuple[int, int], int]]]:
+    deg = graph.tree.degree()
+    leaves = [graph.tree.nodes[n] for n, d in deg.items() if d == 1]
+    branches = [(graph.tree.nodes[n], d) for n, d in deg.items() if d >= 3]
+    return leaves, branches
+
+
+# ---------------------------------------------------------------------------------------------
+# ground truth
+
+
+def true_segments(
+    graph: StereoGraph, segments: NDArray[np.integer], truth_ids: list[str], *, share: float = 0.1
+) -> dict[str, frozenset[str]]:
+    """Observed segment → the design segments its skeleton pixels truly lie on.
+
+    ``segments`` is the sample's per-pixel label map (``k + 1`` = ``truth_ids[k]``); pixels
+    on attachments or background do not vote. A design segment counts when it holds at
+    least ``share`` of the voting pixels: an observed segment through a degree-2 design node
+    (an inliner, which no camera sees) lies on both design segments of the chain. Empty when
+    none of its pixels is on a cable.
+    """
+    out: dict[str, frozenset[str]] = {}
+    for sid, rc in graph.pixels.items():
+        values = segments[rc[:, 0], rc[:, 1]]
+        votes = Counter(int(v) for v in values if 0 < v < ATTACHMENT_LABEL)
+        total = sum(votes.values())
+        out[sid] = frozenset(
+            truth_ids[label - 1] for label, n in votes.items() if n >= share * total
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """How right a match is against the truth."""
+
+    right: bool
+    segments_right: int
+    segments: int
+    wrong: tuple[str, ...]
+
+
+def judge(
+    topology: Topology,
+    found: StereoMatch,
+    observed_truth: Mapping[str, frozenset[str]],
+    *,
+    visible: set[str] | None = None,
+    tolerance_m: float = EXCHANGE_TOLERANCE_M,
+) -> Verdict:
+    """Is every design segment assigned its true observed segment(s)?
+
+    A design segment counts right when each observed segment assigned to it truly lies on
+    it — or on a design segment it cannot be told from: lengths within ``tolerance_m`` and
+    equal diameters (see :func:`true_segments`). ``visible``: the design segments that can
+    be judged (those in view); default all. A design segment left unassigned while in view is wrong.
+    """
+    judged = set(visible) if visible is not None else {s.id for s in topology.segments}
+    by_design: dict[str, tuple[str, ...]] = {
+        a.segment: a.observed for a in found.result.best.assignment
+    }
+    wrong = []
+    for seg_id in sorted(judged):
+        observed = by_design.get(seg_id, ())
+        if not observed or not all(
+            any(_alike(topology, seg_id, t, tolerance_m) for t in observed_truth.get(o, ()))
+            for o in observed
+        ):
+            wrong.append(seg_id)
+    return Verdict(
+        right=not wrong,
+        segments_right=len(judged) - len(wrong),
+        segments=len(judged),
+        wrong=tuple(wrong),
+    )
+
+
+def _alike(topology: Topology, a: str, b: str, tolerance_m: float) -> bool:
+    if a == b:
+        return True
+    sa, sb = topology.by_id[a], topology.by_id[b]
+    if sa.length is None or sb.length is None:
+        return False
+    return abs(sa.length - sb.length) < tolerance_m and sa.diameter == sb.diameter

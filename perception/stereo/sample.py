@@ -1,0 +1,601 @@
+"""The stereo sample contract: a folder (or multipart upload) → checked arrays, and back.
+
+A stereo sample is what a customer's station produces for one harness on its work surface
+(paper 001, §II-C and §III: a Nerian Scarlet 3D, 1216×1024):
+
+==================== ========================================================================
+``image.png``        the left camera's RGB image (read as ``(H, W, 3) uint8`` BGR)
+``background.png``   the same station without the harness, **or** ``mask.png`` (cable =
+                     white), or both
+``disparity.tiff``   float32 disparity in pixels, 0 or NaN = invalid; **or** ``disparity.png``,
+                     16-bit, ``d = value · disparity_scale`` (default 1/16, Nerian's format),
+                     0 = invalid
+``calibration.json`` :class:`schemas.sample.StereoCalibration`
+``truth.json``       synthetic samples only: :class:`schemas.sample.SampleTruth`
+``segments.png``     synthetic samples only: 16-bit per-pixel label, 0 = not harness,
+                     ``k + 1`` = ``truth.segments[k]``, 65535 = an attached component
+==================== ========================================================================
+
+In memory a :class:`StereoSample` holds NaN wherever the disparity is invalid (zeros, negative
+values and infinities are made NaN on reading), so downstream code has one test for validity.
+Every check names its input in ``field`` (``"disparity"``, ``"calibration.fx"``, ...).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final, Literal, TypeVar
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ValidationError
+
+from perception.image.io import EmptyMask, InvalidImage, read_image, read_mask
+from schemas.errors import LoomError
+from schemas.sample import (
+    ATTACHMENT_LABEL,
+    DEFAULT_DISPARITY_SCALE,
+    SampleTruth,
+    StereoCalibration,
+)
+from schemas.station import StationCalibration
+from schemas.validation import format_location
+
+__all__ = [
+    "FILE_NAMES",
+    "PARTS",
+    "InvalidCalibration",
+    "InvalidSample",
+    "StereoSample",
+    "backproject",
+    "clean_disparity",
+    "decode_disparity",
+    "disparity_to_depth",
+    "encode_disparity",
+    "read_sample",
+    "read_sample_files",
+    "stereo_calibration",
+    "write_sample",
+]
+
+#: The parts of a sample, as named in multipart uploads (file names without extension).
+PARTS: Final = ("image", "background", "mask", "disparity", "calibration", "truth", "segments")
+#: File names of each part in a sample folder (the first one is what :func:`write_sample` uses).
+FILE_NAMES: Final[Mapping[str, tuple[str, ...]]] = {
+    "image": ("image.png",),
+    "background": ("background.png",),
+    "mask": ("mask.png",),
+    "disparity": ("disparity.tiff", "disparity.png"),
+    "calibration": ("calibration.json",),
+    "truth": ("truth.json",),
+    "segments": ("segments.png",),
+}
+
+_TIFF_MAGIC: Final = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+_PNG_MAGIC: Final = b"\x89PNG\r\n\x1a\n"
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class InvalidSample(LoomError):
+    """A stereo sample with a missing, undecodable or inconsistent part."""
+
+    status = 422
+    title = "Invalid stereo sample"
+
+
+class InvalidCalibration(InvalidSample):
+    """A camera calibration that breaks the pinhole contract (e.g. a non-positive focal length)."""
+
+    title = "Invalid calibration"
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class StereoSample:
+    """One stereo sample in memory, checked on construction.
+
+    Attributes
+    ----------
+    image : (H, W, 3) ndarray of uint8
+        BGR.
+    disparity : (H, W) ndarray of float32
+        Pixels; NaN = invalid, every other value finite and > 0.
+    calibration : StereoCalibration
+        ``width`` = W and ``height`` = H.
+    background : (H, W, 3) ndarray of uint8, optional
+        The station without the harness (BGR). A sample has a background, a mask or both.
+    mask : (H, W) ndarray of bool, optional
+        True on the harness; at least one pixel.
+    truth : SampleTruth, optional
+        Ground truth of a synthetic sample.
+    segments : (H, W) ndarray of int32, optional
+        Per-pixel label (0, ``k + 1`` for ``truth.segments[k]``, :data:`ATTACHMENT_LABEL`);
+        needs ``truth``. The true harness mask is ``segments > 0``.
+
+    Raises
+    ------
+    InvalidImage, EmptyMask, InvalidSample
+        On any shape, dtype or value that breaks the contract, naming the part.
+    """
+
+    image: NDArray[np.uint8]
+    disparity: NDArray[np.float32]
+    calibration: StereoCalibration
+    background: NDArray[np.uint8] | None = None
+    mask: NDArray[np.bool_] | None = None
+    truth: SampleTruth | None = None
+    segments: NDArray[np.int32] | None = None
+
+    def __post_init__(self) -> None:
+        _check_sample(self)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of every array of the sample."""
+        return (self.calibration.height, self.calibration.width)
+
+
+def read_sample(folder: str | Path) -> StereoSample:
+    """Read a sample folder (layout in the module notes; other files are ignored).
+
+    Raises
+    ------
+    InvalidSample
+        No such folder, a missing part, or both ``disparity.tiff`` and ``disparity.png``.
+    InvalidImage, EmptyMask, InvalidCalibration
+        As :func:`read_sample_files`.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise InvalidSample(f"no such sample folder: {root}", field="sample")
+    files: dict[str, bytes] = {}
+    for part, names in FILE_NAMES.items():
+        present = [name for name in names if (root / name).is_file()]
+        if len(present) > 1:
+            raise InvalidSample(f"{root} holds both {' and '.join(present)}; keep one", field=part)
+        if present:
+            try:
+                files[part] = (root / present[0]).read_bytes()
+            except OSError as exc:
+                raise InvalidSample(
+                    f"cannot read {root / present[0]}: {exc.strerror or exc}", field=part
+                ) from exc
+    return read_sample_files(files)
+
+
+def read_sample_files(
+    files: Mapping[str, bytes],
+    *,
+    calibration: StereoCalibration | None = None,
+    background: bytes | None = None,
+) -> StereoSample:
+    """Decode and check a sample given as bytes per part (multipart field names = :data:`PARTS`).
+
+    Parameters
+    ----------
+    files : mapping of str to bytes
+        ``image`` and ``disparity`` are required; ``calibration`` (JSON) unless given as an
+        argument; ``background`` or ``mask`` (or both); ``truth`` (JSON) and ``segments``
+        for synthetic samples.
+    calibration : StereoCalibration, optional
+        E.g. a stored station's; an uploaded ``calibration`` part takes precedence.
+    background : bytes, optional
+        E.g. a stored station's background image; an uploaded ``background`` takes precedence.
+
+    Raises
+    ------
+    InvalidSample
+        An unknown or missing part (neither background nor mask: ``field="background"``), an
+        undecodable or all-invalid disparity, bad truth.
+    InvalidCalibration
+        Calibration JSON that breaks the contract, e.g. ``field="calibration.fx"`` for fx ≤ 0.
+    InvalidImage
+        An undecodable image, or arrays whose size differs from the calibration's.
+    EmptyMask
+        A mask without a harness pixel.
+    """
+    unknown = sorted(set(files) - set(PARTS))
+    if unknown:
+        raise InvalidSample(
+            f"unknown sample part {unknown[0]!r}; expected some of {', '.join(PARTS)}",
+            field=unknown[0],
+        )
+    calib = _calibration(files, calibration)
+    for part in ("image", "disparity"):
+        if part not in files:
+            raise InvalidSample(f"the sample has no {part}", field=part)
+    image = read_image(files["image"], field="image")
+    disparity = decode_disparity(files["disparity"], scale=calib.disparity_scale)
+    bg_bytes = files.get("background", background)
+    bg = None if bg_bytes is None else read_image(bg_bytes, field="background")
+    mask = None if "mask" not in files else read_mask(files["mask"], field="mask")
+    truth = None if "truth" not in files else _parse(SampleTruth, files["truth"], "truth")
+    segments = None if "segments" not in files else _decode_segments(files["segments"])
+    return StereoSample(
+        image=image,
+        disparity=disparity,
+        calibration=calib,
+        background=bg,
+        mask=mask,
+        truth=truth,
+        segments=segments,
+    )
+
+
+def write_sample(
+    folder: str | Path,
+    sample: StereoSample,
+    *,
+    disparity_format: Literal["tiff", "png"] = "tiff",
+) -> Path:
+    """Write ``sample`` as a sample folder; return the folder.
+
+    The folder ends up holding exactly the sample's parts: a contract file the sample lacks
+    (e.g. ``disparity.png`` when writing ``disparity.tiff``, or an old ``mask.png``) is
+    removed, so reading it back gives the same sample; other files are left alone.
+    ``disparity_format="png"`` writes 16-bit fixed point at ``calibration.disparity_scale``.
+    """
+    if disparity_format not in ("tiff", "png"):
+        raise ValueError(f"disparity_format must be 'tiff' or 'png', got {disparity_format!r}")
+    root = Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    scale = sample.calibration.disparity_scale
+    parts: dict[str, tuple[str, bytes]] = {
+        "image": ("image.png", _png(sample.image)),
+        "disparity": (
+            f"disparity.{disparity_format}",
+            encode_disparity(sample.disparity, format=disparity_format, scale=scale),
+        ),
+        "calibration": (
+            "calibration.json",
+            _json(sample.calibration.model_dump(exclude_defaults=True)),
+        ),
+    }
+    if sample.background is not None:
+        parts["background"] = ("background.png", _png(sample.background))
+    if sample.mask is not None:
+        parts["mask"] = ("mask.png", _png(sample.mask.astype(np.uint8) * 255))
+    if sample.truth is not None:
+        truth = sample.truth.model_dump(mode="json", by_alias=True)
+        truth["topology"] = sample.truth.topology.to_json_dict()
+        parts["truth"] = ("truth.json", _json(truth))
+    if sample.segments is not None:
+        parts["segments"] = ("segments.png", _png(sample.segments.astype(np.uint16)))
+    written = {name for name, _ in parts.values()}
+    for names in FILE_NAMES.values():
+        for name in names:
+            if name not in written and (root / name).is_file():
+                (root / name).unlink()
+    for name, data in parts.values():
+        (root / name).write_bytes(data)
+    return root
+
+
+def stereo_calibration(station: StationCalibration) -> StereoCalibration:
+    """A stored station's calibration as a stereo sample's.
+
+    Raises
+    ------
+    InvalidCalibration
+        The station has no baseline (an RGB-only station cannot take stereo samples),
+        ``field="calibration.baseline_m"``.
+    """
+    if station.baseline_m is None:
+        raise InvalidCalibration(
+            "the station has no stereo baseline; stereo samples need baseline_m",
+            field="calibration.baseline_m",
+        )
+    return StereoCalibration.model_validate(station.model_dump())
+
+
+def decode_disparity(data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE) -> NDArray[np.float32]:
+    """Decode a float TIFF or a 16-bit PNG disparity map into float32 pixels, NaN = invalid.
+
+    The format is told from the content: a TIFF must hold floats (its values are pixels); a
+    PNG must be 16-bit single channel, ``d = value · scale``. Zero, negative and non-finite
+    values become NaN (:func:`clean_disparity`).
+
+    Raises
+    ------
+    InvalidSample
+        Neither format, undecodable, or not a single-channel map (``field="disparity"``).
+    """
+    raw = bytes(data)
+    if not raw:
+        raise InvalidSample("the disparity file is empty", field="disparity")
+    if raw[:4] in _TIFF_MAGIC:
+        values = _decode_tiff(raw)
+    elif raw.startswith(_PNG_MAGIC):
+        decoded = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)
+        if decoded is None:
+            raise InvalidSample("cannot decode the disparity PNG", field="disparity")
+        if decoded.dtype != np.uint16 or decoded.ndim != 2:
+            raise InvalidSample(
+                "a PNG disparity must be 16-bit single channel (value × disparity_scale = px), "
+                f"got {decoded.dtype} with shape {decoded.shape}",
+                field="disparity",
+            )
+        values = decoded.astype(np.float32) * np.float32(scale)
+        values[decoded == 0] = np.nan
+    else:
+        raise InvalidSample(
+            "the disparity must be a float32 TIFF or a 16-bit PNG", field="disparity"
+        )
+    return clean_disparity(values)
+
+
+def encode_disparity(
+    disparity: ArrayLike,
+    *,
+    format: Literal["tiff", "png"] = "tiff",
+    scale: float = DEFAULT_DISPARITY_SCALE,
+) -> bytes:
+    """The bytes of ``disparity.tiff`` (float32, NaN kept) or ``disparity.png`` (16-bit).
+
+    PNG values are ``round(d / scale)``, invalid pixels 0; a valid disparity below half a
+    unit is written as 1 so it stays valid.
+
+    Raises
+    ------
+    InvalidSample
+        A disparity beyond the 16-bit range at ``scale`` (65535 · scale px).
+    """
+    values = clean_disparity(disparity)
+    if format == "tiff":
+        import tifffile
+
+        buffer = io.BytesIO()
+        tifffile.imwrite(buffer, values, photometric="minisblack")
+        return buffer.getvalue()
+    if format != "png":
+        raise ValueError(f"format must be 'tiff' or 'png', got {format!r}")
+    valid = np.isfinite(values)
+    units = np.zeros(values.shape, np.float64)
+    units[valid] = np.rint(values[valid] / scale)
+    if valid.any() and units.max() > 65535:
+        raise InvalidSample(
+            f"disparity {float(np.nanmax(values)):.1f} px exceeds the 16-bit PNG range "
+            f"{65535 * scale:.1f} px at disparity_scale {scale}",
+            field="disparity",
+        )
+    units[valid] = np.maximum(units[valid], 1)
+    return _png(units.astype(np.uint16))
+
+
+def clean_disparity(disparity: ArrayLike) -> NDArray[np.float32]:
+    """A float32 copy with every invalid value (0, negative, ±inf, NaN) as NaN.
+
+    Stereo matchers mark invalid pixels with 0 (Nerian), −1 or ``minDisparity − 1``
+    (OpenCV's SGBM) or NaN; downstream code tests ``np.isfinite`` only.
+    """
+    values = np.array(disparity, dtype=np.float32, copy=True)
+    with np.errstate(invalid="ignore"):
+        values[~(np.isfinite(values) & (values > 0))] = np.nan
+    return values
+
+
+def disparity_to_depth(disparity: ArrayLike, calibration: StereoCalibration) -> NDArray[np.float32]:
+    """Depth ``z = fx · baseline / d`` in metres (rectified pinhole); NaN where ``d`` is invalid.
+
+    Parameters
+    ----------
+    disparity : ndarray of float
+        Any shape, pixels.
+    calibration : StereoCalibration
+
+    Returns
+    -------
+    z : ndarray of float32
+        Same shape.
+
+    Examples
+    --------
+    >>> cal = StereoCalibration(width=4, height=2, fx=1400.0, fy=1400.0, cx=1.5, cy=0.5,
+    ...                         baseline_m=0.25)
+    >>> disparity_to_depth(np.array([350.0, 0.0]), cal)
+    array([ 1., nan], dtype=float32)
+    """
+    d = clean_disparity(disparity)
+    return np.asarray(np.float32(calibration.fx * calibration.baseline_m) / d, dtype=np.float32)
+
+
+def backproject(
+    rows: ArrayLike,
+    cols: ArrayLike,
+    disparity: ArrayLike,
+    calibration: StereoCalibration,
+) -> NDArray[np.float64]:
+    """3D points (metres, OpenCV camera frame: x right, y down, z forward) of pixels.
+
+    Parameters
+    ----------
+    rows, cols : (N,) array_like
+        Pixel coordinates (row = v, col = u); may be fractional when ``disparity`` is given
+        per point.
+    disparity : (H, W) or (N,) array_like
+        The disparity map, sampled at ``(rows, cols)`` (integers, in bounds), or one
+        disparity per point.
+    calibration : StereoCalibration
+
+    Returns
+    -------
+    points : (N, 3) ndarray of float64
+        ``x = (u − cx)·z/fx``, ``y = (v − cy)·z/fy``, ``z = fx·B/d``; rows of NaN where the
+        disparity is invalid.
+
+    Raises
+    ------
+    ValueError
+        Mismatched lengths, or map coordinates that are not integers inside the map.
+    """
+    r = np.asarray(rows).ravel()
+    c = np.asarray(cols).ravel()
+    if r.shape != c.shape:
+        raise ValueError(f"rows and cols differ in length: {r.size} and {c.size}")
+    d = np.asarray(disparity)
+    if d.ndim == 2:
+        if r.size and not (
+            np.issubdtype(r.dtype, np.integer) and np.issubdtype(c.dtype, np.integer)
+        ):
+            raise ValueError("rows and cols must be integers to sample a disparity map")
+        if r.size and (
+            r.min() < 0 or c.min() < 0 or r.max() >= d.shape[0] or c.max() >= d.shape[1]
+        ):
+            raise ValueError(f"pixel coordinates outside the {d.shape} disparity map")
+        d = d[r, c]
+    elif d.shape != r.shape:
+        raise ValueError(f"{r.size} pixels but {d.size} disparities")
+    z = disparity_to_depth(d, calibration).astype(np.float64)
+    x = (c.astype(np.float64) - calibration.cx) * z / calibration.fx
+    y = (r.astype(np.float64) - calibration.cy) * z / calibration.fy
+    return np.stack([x, y, z], axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# private helpers
+
+
+def _check_sample(sample: StereoSample) -> None:
+    """Every rule of the in-memory contract, naming the part that breaks it."""
+    cal = sample.calibration
+    if not isinstance(cal, StereoCalibration):
+        raise TypeError(f"calibration must be a StereoCalibration, got {type(cal).__name__}")
+    h, w = cal.height, cal.width
+    _check_array(sample.image, "image", (h, w, 3), np.uint8)
+    _check_array(sample.disparity, "disparity", (h, w), np.float32)
+    d = sample.disparity
+    finite = np.isfinite(d)
+    if np.isinf(d).any() or (d[finite] <= 0).any():
+        raise InvalidSample(
+            "in memory, invalid disparities must be NaN and valid ones finite and > 0 "
+            "(see clean_disparity)",
+            field="disparity",
+        )
+    if not finite.any():
+        raise InvalidSample("every disparity is invalid (0 or NaN)", field="disparity")
+    if sample.background is None and sample.mask is None:
+        raise InvalidSample(
+            "a sample needs a background (background.png) or a mask (mask.png)",
+            field="background",
+        )
+    if sample.background is not None:
+        _check_array(sample.background, "background", (h, w, 3), np.uint8)
+    if sample.mask is not None:
+        _check_array(sample.mask, "mask", (h, w), np.bool_)
+        if not sample.mask.any():
+            raise EmptyMask("the mask has no harness pixel", field="mask")
+    if sample.segments is not None:
+        _check_array(sample.segments, "segments", (h, w), np.int32)
+        if sample.truth is None:
+            raise InvalidSample(
+                "segments.png needs truth.json to say what it labels", field="truth"
+            )
+        labels = np.unique(sample.segments)
+        k = len(sample.truth.segments)
+        bad = labels[(labels < 0) | ((labels > k) & (labels != ATTACHMENT_LABEL))]
+        if bad.size:
+            raise InvalidSample(
+                f"label {int(bad[0])} is neither 0, a segment label 1..{k} nor "
+                f"{ATTACHMENT_LABEL} (attachment)",
+                field="segments",
+            )
+
+
+def _check_array(values: Any, field: str, shape: tuple[int, ...], dtype: type[np.generic]) -> None:
+    error = InvalidImage if field in ("image", "background", "mask") else InvalidSample
+    if not isinstance(values, np.ndarray):
+        raise error(f"{field} must be a NumPy array, got {type(values).__name__}", field=field)
+    if values.shape != shape:
+        raise error(
+            f"{field} is {_size(values.shape)} but the calibration says {_size(shape)}",
+            field=field,
+        )
+    if values.dtype != dtype:
+        raise error(f"{field} must be {np.dtype(dtype)}, got {values.dtype}", field=field)
+
+
+def _size(shape: tuple[int, ...]) -> str:
+    """``(1024, 1216, 3)`` → ``"1216×1024 px × 3"`` (width × height, as cameras say)."""
+    if len(shape) < 2:
+        return f"shape {shape}"
+    text = f"{shape[1]}×{shape[0]} px"
+    return text + (f" × {shape[2]}" if len(shape) > 2 else "")
+
+
+def _calibration(files: Mapping[str, bytes], given: StereoCalibration | None) -> StereoCalibration:
+    if "calibration" in files:
+        return _parse(StereoCalibration, files["calibration"], "calibration")
+    if given is None:
+        raise InvalidCalibration(
+            "the sample has no calibration (calibration.json or a station's)", field="calibration"
+        )
+    if not isinstance(given, StereoCalibration):
+        raise TypeError(f"calibration must be a StereoCalibration, got {type(given).__name__}")
+    return given
+
+
+def _parse(model: type[M], data: bytes, part: str) -> M:
+    """Validate JSON bytes as ``model``; errors name ``part.field`` (``calibration.fx``)."""
+    error = InvalidCalibration if part == "calibration" else InvalidSample
+    raw = bytes(data)
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    try:
+        return model.model_validate_json(raw)
+    except ValidationError as exc:
+        problems = []
+        for e in exc.errors():
+            loc = format_location(tuple(e["loc"]))
+            msg = f"unknown field {e['loc'][-1]!r}" if e["type"] == "extra_forbidden" else e["msg"]
+            problems.append((f"{part}.{loc}" if loc else part, str(msg)))
+        first_field, first_message = problems[0]
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise error(first_message + more, field=first_field, problems=problems) from None
+
+
+def _decode_tiff(raw: bytes) -> NDArray[np.float32]:
+    import tifffile
+
+    try:
+        values = np.asarray(tifffile.imread(io.BytesIO(raw)))
+    except Exception as exc:  # tifffile raises many kinds on broken files
+        raise InvalidSample(f"cannot decode the disparity TIFF: {exc}", field="disparity") from None
+    if values.ndim == 3 and values.shape[-1] == 1:
+        values = values[..., 0]
+    if values.ndim != 2:
+        raise InvalidSample(
+            f"a disparity TIFF must hold one (H, W) page, got shape {values.shape}",
+            field="disparity",
+        )
+    if not np.issubdtype(values.dtype, np.floating):
+        raise InvalidSample(
+            f"a disparity TIFF must be float32 pixels, got {values.dtype} "
+            "(16-bit fixed point belongs in disparity.png)",
+            field="disparity",
+        )
+    return values.astype(np.float32, copy=False)
+
+
+def _decode_segments(raw: bytes) -> NDArray[np.int32]:
+    decoded = cv2.imdecode(np.frombuffer(bytes(raw), np.uint8), cv2.IMREAD_UNCHANGED)
+    if decoded is None or decoded.ndim != 2 or decoded.dtype not in (np.uint8, np.uint16):
+        raise InvalidSample(
+            "segments.png must be a single-channel 8- or 16-bit PNG", field="segments"
+        )
+    return decoded.astype(np.int32)
+
+
+def _png(array: NDArray[Any]) -> bytes:
+    ok, encoded = cv2.imencode(".png", array)
+    if not ok:  # pragma: no cover - OpenCV encodes every uint8/uint16 array
+        raise RuntimeError("OpenCV could not encode a PNG")
+    return encoded.tobytes()
+
+
+def _json(doc: Any) -> bytes:
+    return (json.dumps(doc, indent=2) + "\n").encode("utf-8")

@@ -1,0 +1,576 @@
+"""Mask → the skeleton *tree* of a harness: the topology-matching paper's MST graph.
+
+The stereo paper (seed ``001``, §III) thins the mask and joins the skeleton pixels by a
+minimum spanning tree: leaves are pixels with one tree edge, branch nodes pixels with
+three or more, and the segments are the tree paths between them. The MST is what makes
+the result a tree even where the mask is not: a pinhole that thinning turns into a small
+loop is cut open, and a skeleton broken by a thin crack or an occluding strip is bridged
+(the paper: "helps to connect the occluded image parts").
+
+Here the MST is built from a sparse neighbour graph, never from all pairs: skeleton
+pixels are joined to their 8-neighbours, and the free ends of each piece to the nearest
+pixels of *other* pieces within ``gap`` cable widths. Where the spanning forest still has
+several trees, the one with most pixels is the harness (the rest is clutter, counted).
+
+Then three steps make the tree look like the harness rather than its thinning:
+
+1. branch nodes joined by a segment shorter than ``junction_merge`` cable widths merge
+   into one node of the true degree (thinning splits a node of degree 4–7 into several
+   degree-3 nodes close together);
+2. leaf segments shorter than ``spur`` cable widths are dropped (thinning grows stubs
+   towards bumps of the outline), and so are nodes left with two segments;
+3. optionally, the shortest leaf segments go until the leaf count is the design's
+   (:func:`prune_to_leaves`): attachments, clips and connectors make short extra leaves.
+
+Everything is in pixels, ``(row, col)``; :mod:`perception.stereo.graph` lifts it to 3D.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from perception.image.thinning import thin
+from schemas.errors import LoomError
+
+__all__ = [
+    "NoSkeleton",
+    "SkeletonTree",
+    "TreeOptions",
+    "TreeSegment",
+    "drop_leaf",
+    "fit_leaves",
+    "merge_to_branches",
+    "pixel_length",
+    "polyline_length",
+    "prune_to_leaves",
+    "skeleton_tree",
+]
+
+#: A function giving the length of a segment from its ordered pixels.
+LengthOf = Callable[[NDArray[np.intp]], float]
+
+
+class NoSkeleton(LoomError):
+    """The mask thins to nothing a tree can be made of (empty, or a single dot)."""
+
+    status = 422
+    title = "No harness in the mask"
+
+
+@dataclass(frozen=True, slots=True)
+class TreeOptions:
+    """How the skeleton tree is built; distances in cable widths (the median width).
+
+    Attributes
+    ----------
+    gap : float
+        Free skeleton ends are bridged to other pieces this close (cracks, occlusions).
+    junction_merge : float
+        Branch nodes closer than this along the tree are one node; in cable widths or, where
+        it is wider, in widths of the junction itself (twice its distance to the background).
+    spur : float
+        Leaf segments shorter than this are thinning artefacts.
+    border_px : int
+        A segment with a pixel this close to the image border (plus half a cable width:
+        thinning stops that short of it) is ``truncated``.
+    """
+
+    gap: float = 3.0
+    junction_merge: float = 1.5
+    spur: float = 0.75
+    border_px: int = 2
+
+
+@dataclass(frozen=True, slots=True)
+class TreeSegment:
+    """A tree path between two nodes, ``pixels`` ordered from node ``a`` to node ``b``."""
+
+    a: int
+    b: int
+    pixels: NDArray[np.intp]
+    truncated: bool = False
+
+
+@dataclass(frozen=True)
+class SkeletonTree:
+    """The harness as a tree of pixel paths.
+
+    Attributes
+    ----------
+    shape : (int, int)
+        Image height and width.
+    nodes : dict of int to (int, int)
+        Node id → pixel ``(row, col)``.
+    segments : tuple of TreeSegment
+    width_px : float
+        Median cable width along the skeleton (2 × the distance to the background).
+    skeleton_pixels : int
+        Pixels of the thinned mask (all pieces, before pruning).
+    tree_pixels : int
+        Pixels of the harness's spanning tree (its piece, before pruning).
+    dropped_pieces : int
+        Spanning trees other than the harness's (clutter, specks).
+    cut_pixels : frozenset of (int, int)
+        Leaves the MST made by opening a loop of the skeleton (where cables overlap in the
+        image, the skeleton has cycles; a tree must cut each somewhere). They are not
+        cable ends: :attr:`loose_ends` lists them.
+    """
+
+    shape: tuple[int, int]
+    nodes: dict[int, tuple[int, int]]
+    segments: tuple[TreeSegment, ...]
+    width_px: float
+    skeleton_pixels: int
+    tree_pixels: int = 0
+    dropped_pieces: int = 0
+    border_px: int = 2
+    cut_pixels: frozenset[tuple[int, int]] = frozenset()
+
+    def degree(self) -> dict[int, int]:
+        """Node id → number of segments at it."""
+        deg = dict.fromkeys(self.nodes, 0)
+        for s in self.segments:
+            deg[s.a] += 1
+            deg[s.b] += 1
+        return deg
+
+    @property
+    def leaves(self) -> list[int]:
+        return [n for n, d in self.degree().items() if d == 1]
+
+    @property
+    def loose_ends(self) -> list[int]:
+        """Leaves that are cuts of a skeleton loop, not ends of a cable."""
+        return [n for n in self.leaves if self.nodes[n] in self.cut_pixels]
+
+    @property
+    def branch_nodes(self) -> list[int]:
+        return [n for n, d in self.degree().items() if d >= 3]
+
+    def covered_pixels(self) -> int:
+        """Distinct skeleton pixels on the tree's segments."""
+        if not self.segments:
+            return 0
+        rc = np.concatenate([s.pixels for s in self.segments])
+        return int(np.unique(rc[:, 0] * self.shape[1] + rc[:, 1]).size)
+
+
+def pixel_length(pixels: NDArray[np.intp]) -> float:
+    """Length (px) of an 8-connected pixel path, corrected for its staircase.
+
+    A digital straight line at 22.5° alternates unit and diagonal steps and the raw sum
+    overestimates its length by up to 8 %; chords over every 4th pixel of the path smoothed
+    at σ = 1 px come within 1 % for the gentle bends of a cable.
+    """
+    return polyline_length(_smooth(pixels.astype(np.float64), 1.0), step=4)
+
+
+def polyline_length(points: NDArray[np.float64], *, step: int = 8) -> float:
+    """Chord length over every ``step``-th point (and the last) of a dense polyline."""
+    if len(points) < 2:
+        return 0.0
+    idx = np.unique(np.r_[np.arange(0, len(points), step), len(points) - 1])
+    return float(np.linalg.norm(np.diff(points[idx], axis=0), axis=1).sum())
+
+
+def skeleton_tree(
+    mask: NDArray[np.generic],
+    *,
+    options: TreeOptions | None = None,
+    length_of: LengthOf | None = None,
+) -> SkeletonTree:
+    """The skeleton tree of a harness mask (see the module notes).
+
+    Parameters
+    ----------
+    mask : (H, W) array_like of bool
+    options : TreeOptions, optional
+    length_of : callable, optional
+        Segment length from its pixels for the merge and spur thresholds; default
+        :func:`pixel_length`. The thresholds are always in pixels (cable widths).
+
+    Raises
+    ------
+    NoSkeleton
+        The mask has no skeleton of two pixels or more.
+    """
+    opts = options or TreeOptions()
+    fg = np.asarray(mask).astype(bool)
+    if fg.ndim != 2:
+        raise ValueError(f"mask must be 2-D, got shape {fg.shape}")
+    h, w = fg.shape
+    # Zhang's thinning (as scikit-image's skeletonize, pixel for pixel) on the mask's
+    # bounding box: pixels beyond the border count as background either way
+    rows = np.flatnonzero(fg.any(axis=1))
+    cols = np.flatnonzero(fg.any(axis=0))
+    if rows.size == 0:
+        raise NoSkeleton("the mask is empty: nothing cable-like was seen", field="mask")
+    r0, c0 = int(rows[0]), int(cols[0])
+    offset = np.array([r0, c0], dtype=np.intp)
+    pixels = np.argwhere(thin(fg[r0 : rows[-1] + 1, c0 : cols[-1] + 1])) + offset
+    if len(pixels) < 2:
+        raise NoSkeleton("the mask has no skeleton: nothing cable-like was seen", field="mask")
+    import cv2  # local: the distance transform only
+
+    dist = cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5)
+    width = float(2.0 * np.median(dist[pixels[:, 0], pixels[:, 1]]))
+    width = max(width, 1.0)
+
+    edges, weights, skeleton_degree = _neighbour_graph(pixels, gap=opts.gap * width)
+    n = len(pixels)
+    graph = coo_matrix((weights, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+    tree = minimum_spanning_tree(graph)
+    tree = (tree + tree.T).tocsr()
+    count, labels = connected_components(tree, directed=False)
+    keep = int(np.argmax(np.bincount(labels)))
+    in_tree = labels == keep
+    nodes, segments = _walk(tree, in_tree)
+    tree_degree = np.diff(tree.indptr)
+    cut = np.flatnonzero(in_tree & (tree_degree == 1) & (skeleton_degree >= 2))
+    if not segments:
+        raise NoSkeleton("the mask's skeleton is a single dot", field="mask")
+    length = length_of or pixel_length
+    work = _Tree(
+        {i: (int(pixels[i, 0]), int(pixels[i, 1])) for i in nodes},
+        [(a, b, pixels[np.asarray(path)]) for a, b, path in segments],
+    )
+
+    def merge_limit(a: tuple[int, int], b: tuple[int, int]) -> float:
+        # the wider of the cable and the junction's own blob (where many cables meet, the
+        # thinning's branch points spread over the blob, not over one cable width)
+        local = 2.0 * max(float(dist[a]), float(dist[b]))
+        return opts.junction_merge * max(width, local)
+
+    work.merge_junctions(length, merge_limit)
+    work.drop_spurs(length, opts.spur * width)
+    # thinning stops about a radius short of where the mask meets the border
+    border = opts.border_px + int(np.ceil(width / 2))
+    out_nodes, out_segments = work.freeze((h, w), border)
+    return SkeletonTree(
+        shape=(h, w),
+        nodes=out_nodes,
+        segments=out_segments,
+        width_px=width,
+        skeleton_pixels=n,
+        tree_pixels=int(in_tree.sum()),
+        dropped_pieces=count - 1,
+        border_px=border,
+        cut_pixels=frozenset((int(pixels[i, 0]), int(pixels[i, 1])) for i in cut),
+    )
+
+
+def drop_leaf(tree: SkeletonTree, index: int) -> SkeletonTree:
+    """The tree without its leaf segment ``tree.segments[index]`` (a node left with two
+    segments joins them into one)."""
+    work = _Tree.from_frozen(tree)
+    work.remove_leaf(index)
+    nodes, segments = work.freeze(tree.shape, tree.border_px)
+    return replace(tree, nodes=nodes, segments=segments)
+
+
+def merge_to_branches(
+    tree: SkeletonTree, branches: int, *, cap: float, length_of: LengthOf | None = None
+) -> SkeletonTree:
+    """Contract the shortest segments between branch nodes until ``branches`` remain.
+
+    Thinning can split a node where many cables meet into branch points further apart than
+    the fixed merge radius; where the design says how many branch nodes there are, the
+    surplus is merged, shortest first, as long as the segment is shorter than ``cap`` (a
+    real segment between two branch nodes is longer).
+    """
+    length = length_of or pixel_length
+    work = _Tree.from_frozen(tree)
+    while True:
+        deg = work.degrees()
+        if sum(1 for d in deg.values() if d >= 3) <= branches:
+            break
+        inner = [
+            (length(p), k)
+            for k, (a, b, p) in work.segs.items()
+            if a != b and deg[a] >= 3 and deg[b] >= 3
+        ]
+        if not inner or min(inner)[0] >= cap:
+            break
+        work.contract(min(inner)[1])
+    nodes, segments = work.freeze(tree.shape, tree.border_px)
+    return replace(tree, nodes=nodes, segments=segments)
+
+
+def fit_leaves(
+    tree: SkeletonTree, leaves: int, *, length_of: LengthOf | None = None
+) -> tuple[SkeletonTree, str | None]:
+    """The tree pruned to a design's ``leaves`` (:func:`prune_to_leaves`), and a warning
+    when fewer were seen: then part of the harness is hidden, and the match is partial."""
+    seen = len(tree.leaves)
+    if seen > leaves:
+        return prune_to_leaves(tree, leaves, length_of=length_of), None
+    if seen < leaves:
+        return tree, (
+            f"{seen} leaves seen, the design has {leaves}: part of the harness is hidden or "
+            "outside the image"
+        )
+    return tree, None
+
+
+def prune_to_leaves(
+    tree: SkeletonTree, leaves: int, *, length_of: LengthOf | None = None
+) -> SkeletonTree:
+    """Drop the shortest leaf segments until ``leaves`` remain (no-op when fewer).
+
+    A leaf segment is dropped whole; a node left with two segments joins them into one.
+    The paper prunes so, by length, before matching; lengths are ``length_of`` (3D in
+    :mod:`perception.stereo.graph`).
+    """
+    if leaves < 2:
+        raise ValueError(f"a tree has at least 2 leaves, asked for {leaves}")
+    length = length_of or pixel_length
+    work = _Tree.from_frozen(tree)
+    while True:
+        deg = work.degrees()
+        leaf_segs = [k for k, (a, b, _) in work.segs.items() if deg[a] == 1 or deg[b] == 1]
+        if sum(1 for d in deg.values() if d == 1) <= leaves or len(work.segs) <= 1:
+            break
+        shortest = min(leaf_segs, key=lambda k: length(work.segs[k][2]))
+        work.remove_leaf(shortest)
+    nodes, segments = work.freeze(tree.shape, tree.border_px)
+    return replace(tree, nodes=nodes, segments=segments)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _neighbour_graph(
+    pixels: NDArray[np.intp], *, gap: float
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.intp]]:
+    """8-adjacency of skeleton pixels, plus bridges from piece ends across gaps ≤ ``gap``;
+    and each pixel's count of 8-neighbours on the skeleton."""
+    kd = cKDTree(pixels)
+    pairs = kd.query_pairs(r=1.5, output_type="ndarray")
+    n = len(pixels)
+    if len(pairs):
+        d = np.linalg.norm(pixels[pairs[:, 0]] - pixels[pairs[:, 1]], axis=1)
+    else:
+        d = np.zeros(0)
+    count, labels = connected_components(
+        coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        if len(pairs)
+        else coo_matrix((n, n)),
+        directed=False,
+    )
+    extra_e: list[NDArray[np.intp]] = []
+    extra_w: list[NDArray[np.float64]] = []
+    if count > 1 and gap > 1.5:
+        adjacent = np.bincount(pairs.ravel(), minlength=n) if len(pairs) else np.zeros(n, int)
+        ends = np.flatnonzero(adjacent <= 1)
+        k = min(32, n)
+        dd, ii = kd.query(pixels[ends], k=k, distance_upper_bound=gap)
+        dd = np.atleast_2d(dd)
+        ii = np.atleast_2d(ii)
+        for row, end in enumerate(ends):
+            ok = np.isfinite(dd[row]) & (ii[row] < n)
+            cand = ii[row][ok]
+            other = cand[labels[cand] != labels[end]]
+            if other.size:
+                j = other[0]  # the query is sorted by distance
+                extra_e.append(np.array([[end, j]]))
+                extra_w.append(np.array([float(np.linalg.norm(pixels[end] - pixels[j]))]))
+    edges = np.concatenate([pairs.reshape(-1, 2), *extra_e]) if extra_e else pairs.reshape(-1, 2)
+    weights = np.concatenate([d, *extra_w]) if extra_w else d
+    # a zero weight would be read as "no edge" by the sparse matrix
+    degree = np.bincount(pairs.ravel(), minlength=n) if len(pairs) else np.zeros(n, np.intp)
+    return edges.astype(np.intp), np.maximum(weights, 1e-6), degree
+
+
+def _walk(
+    tree: csr_matrix, keep: NDArray[np.bool_]
+) -> tuple[list[int], list[tuple[int, int, list[int]]]]:
+    """Nodes (pixel indices of degree ≠ 2) and the pixel paths between them."""
+    indptr, indices = tree.indptr, tree.indices
+    degree = np.diff(indptr)
+    nodes = [int(i) for i in np.flatnonzero(keep & (degree != 2))]
+    node_set = set(nodes)
+    seen_edges: set[tuple[int, int]] = set()
+    segments: list[tuple[int, int, list[int]]] = []
+    for start in nodes:
+        for nxt in indices[indptr[start] : indptr[start + 1]]:
+            nxt = int(nxt)
+            if (start, nxt) in seen_edges:
+                continue
+            path = [start, nxt]
+            prev, cur = start, nxt
+            while cur not in node_set:
+                a, b = indices[indptr[cur] : indptr[cur + 1]]
+                prev, cur = cur, int(b if a == prev else a)
+                path.append(cur)
+            seen_edges.add((path[-1], path[-2]))
+            seen_edges.add((start, nxt))
+            segments.append((start, cur, path))
+    return nodes, segments
+
+
+def _smooth(points: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
+    from scipy.ndimage import gaussian_filter1d
+
+    if len(points) < 3 or sigma <= 0:
+        return points
+    out = gaussian_filter1d(points, sigma, axis=0, mode="nearest")
+    out[0], out[-1] = points[0], points[-1]  # the ends are nodes: keep them
+    return out
+
+
+def _without_detours(path: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The path with every excursion that comes back to a pixel it left cut out.
+
+    Extending a segment along a contracted junction path can make it run out and back
+    over the same pixels (where the segment left the junction on the far side); lengths
+    would count that twice.
+    """
+    keys = path[:, 0].astype(np.int64) * 1_000_003 + path[:, 1]
+    out: list[int] = []
+    seen: dict[int, int] = {}
+    for i, key in enumerate(keys.tolist()):
+        j = seen.get(key)
+        if j is not None:
+            for dropped in out[j + 1 :]:
+                seen.pop(int(keys[dropped]), None)
+            del out[j + 1 :]
+            continue
+        seen[key] = len(out)
+        out.append(i)
+    return path[out]
+
+
+class _Tree:
+    """A mutable tree of pixel paths for the merge and prune steps."""
+
+    def __init__(
+        self,
+        nodes: dict[int, tuple[int, int]],
+        segs: list[tuple[int, int, NDArray[np.intp]]],
+    ) -> None:
+        self.nodes = {k: (int(v[0]), int(v[1])) for k, v in nodes.items()}
+        self.segs: dict[int, tuple[int, int, NDArray[np.intp]]] = dict(enumerate(segs))
+        self._next = len(segs)
+
+    @classmethod
+    def from_frozen(cls, tree: SkeletonTree) -> _Tree:
+        return cls(dict(tree.nodes), [(s.a, s.b, s.pixels) for s in tree.segments])
+
+    def degrees(self) -> dict[int, int]:
+        deg = dict.fromkeys(self.nodes, 0)
+        for a, b, _ in self.segs.values():
+            deg[a] += 1
+            deg[b] += 1
+        return deg
+
+    def merge_junctions(
+        self, length: LengthOf, limit: Callable[[tuple[int, int], tuple[int, int]], float]
+    ) -> None:
+        """Contract short segments between two branch nodes (one node of true degree)."""
+        while True:
+            deg = self.degrees()
+            short = [
+                (length(p), k)
+                for k, (a, b, p) in self.segs.items()
+                if a != b
+                and deg[a] >= 3
+                and deg[b] >= 3
+                and length(p) < limit(self.nodes[a], self.nodes[b])
+            ]
+            if not short:
+                return
+            self.contract(min(short)[1])
+
+    def contract(self, k: int) -> None:
+        """Merge the two ends of segment ``k`` into one node, in the segment's middle."""
+        a, b, rc = self.segs.pop(k)  # rc runs a → b
+        # the merged node sits at the middle of the contracted path; every segment of
+        # a and of b is extended to it along that path (not one side by all of it)
+        mid = len(rc) // 2
+        to_a, to_b = rc[: mid + 1][::-1], rc[mid:]  # from the middle to a, to b
+        for key, (x, y, q) in list(self.segs.items()):
+            for node, lead in ((a, to_a), (b, to_b)):
+                if x == node:
+                    q = _without_detours(np.concatenate([lead, q[1:]]))
+                    x = -1
+                if y == node:
+                    q = _without_detours(np.concatenate([q, lead[::-1][1:]]))
+                    y = -1
+            self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
+        self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
+        del self.nodes[b]
+
+    def drop_spurs(self, length: LengthOf, limit: float) -> None:
+        """Remove leaf segments shorter than ``limit`` at branch nodes, shortest first.
+
+        One at a time: where thinning forks at a blunt tip, dropping the shorter prong
+        dissolves the fork and the longer one becomes the cable's end, as it should.
+        """
+        while True:
+            deg = self.degrees()
+            spurs = [
+                (length(p), k)
+                for k, (a, b, p) in self.segs.items()
+                if (deg[a] == 1) != (deg[b] == 1) and max(deg[a], deg[b]) >= 3
+            ]
+            spurs = [sk for sk in spurs if sk[0] < limit]
+            if not spurs:
+                return
+            self.remove_leaf(min(spurs)[1])
+
+    def remove_leaf(self, key: int) -> None:
+        a, b, _ = self.segs.pop(key)
+        deg = self.degrees()
+        for node in (a, b):
+            if deg.get(node, 0) == 0:
+                self.nodes.pop(node, None)
+        for node in (a, b):
+            if deg.get(node, 0) == 2:
+                self._dissolve(node)
+
+    def _dissolve(self, node: int) -> None:
+        """Join the two segments at a node of degree 2 into one."""
+        (k1, (a1, b1, p1)), (k2, (a2, b2, p2)) = [
+            (k, v) for k, v in self.segs.items() if node in (v[0], v[1])
+        ]
+        if k1 == k2:
+            return
+        p1, p2 = self._as_rc(p1), self._as_rc(p2)
+        if b1 != node:  # make the first end at node
+            a1, b1, p1 = b1, a1, p1[::-1]
+        if a2 != node:  # make the second start at node
+            a2, b2, p2 = b2, a2, p2[::-1]
+        del self.segs[k1], self.segs[k2]
+        self.segs[self._next] = (a1, b2, np.concatenate([p1, p2[1:]]))
+        self._next += 1
+        del self.nodes[node]
+
+    @staticmethod
+    def _as_rc(path: NDArray[np.intp]) -> NDArray[np.intp]:
+        return path
+
+    def freeze(
+        self, shape: tuple[int, int], border_px: int
+    ) -> tuple[dict[int, tuple[int, int]], tuple[TreeSegment, ...]]:
+        h, w = shape
+        renumber = {old: new for new, old in enumerate(sorted(self.nodes))}
+        segments = []
+        for a, b, p in self.segs.values():
+            rc = np.array(p, dtype=np.intp)
+            cut = bool(
+                (rc[:, 0] < border_px).any()
+                or (rc[:, 1] < border_px).any()
+                or (rc[:, 0] >= h - border_px).any()
+                or (rc[:, 1] >= w - border_px).any()
+            )
+            rc.setflags(write=False)
+            segments.append(TreeSegment(renumber[a], renumber[b], rc, cut))
+        nodes = {renumber[k]: v for k, v in self.nodes.items()}
+        return nodes, tuple(segments)

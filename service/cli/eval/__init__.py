@@ -1,0 +1,1 @@
+"""``loom eval instances|stereo|scene``: the pipelines on public and synthetic data."""

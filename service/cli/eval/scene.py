@@ -1,0 +1,247 @@
+"""``loom eval scene``: many views → scene route network → designed cables, on LABD-Syn.
+
+The run of CVF-DLO §IV-D: every view of ``--root`` (``imgs/``, ``masks/``, ``json/``
+poses) is projected onto the chosen laying surface, the path3Ds are fused across views, the
+route search gives the candidate routes, and each designed cable of ``--design``
+(``W0x_y.json``) is assigned one candidate (:func:`perception.scene.network.identify`).
+
+Keys (``--json``): ``views``, ``candidate_routes``, ``cables_designed``,
+``cables_identified`` (the assigned route lies within 30 mm of ≥ 80 % of the designed
+centreline, and no other cable has it), ``route_error_median_m`` / ``route_error_p90_m``
+(200 points spread along each identified route, distance to the nearest point of its
+designed centreline, pooled over the cables, as the paper's Fig. 8), ``per_cable``,
+``seconds`` (the whole run, reading and imports done inside included), plus ``surface``,
+``principal_point`` and ``problems`` (one line per view that was left out or stands alone).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from schemas.errors import LoomError
+
+__all__ = [
+    "SURFACE_CHOICES",
+    "MissingScene",
+    "evaluate_scene",
+    "load_surfaces",
+    "print_scene_report",
+    "read_labd_views",
+]
+
+#: ``--surface`` choices besides a mesh file.
+SURFACE_CHOICES = ("ribbon", "cylinder", "none")
+#: The paper's LABD figures (§IV-D).
+ANCHORS = {"candidate_routes": 84, "cables": 14, "error": "mostly < 20 mm (Fig. 8)"}
+
+
+class MissingScene(LoomError):
+    """A scene folder without views, or a design folder without cables."""
+
+    status = 422
+    title = "Scene not found"
+
+
+def read_labd_views(
+    root: Path,
+    *,
+    principal_point: str = "center",
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[Any]:
+    """LABD's views: ``imgs/{stem}.png``, ``masks/{stem}.png``, ``json/{stem}.json``.
+
+    A view whose files are missing or broken, or whose pose is not rigid, comes back as a
+    failed view (:func:`perception.scene.network.failed_view`) with the reason; the others as
+    :class:`perception.scene.network.SceneView`, in natural order of their stems.
+    """
+    from perception.image.io import read_image, read_mask
+    from perception.scene.camera import read_holo_pose
+    from perception.scene.network import SceneView, failed_view
+
+    poses = sorted((root / "json").glob("*.json"), key=lambda p: _natural(p.stem))
+    if not poses:
+        raise MissingScene(f"no pose files under {root / 'json'}", field="root", location="query")
+    out: list[Any] = []
+    for i, pose in enumerate(poses):
+        stem = pose.stem
+        try:
+            image_path = _first(root / "imgs", stem)
+            mask_path = _first(root / "masks", stem)
+            if image_path is None or mask_path is None:
+                missing = "image" if image_path is None else "mask"
+                out.append(failed_view(stem, f"no {missing} file for view {stem}"))
+                continue
+            image = read_image(image_path, field=f"{stem}.image")
+            mask = read_mask(mask_path, field=f"{stem}.mask")
+            camera = read_holo_pose(
+                pose.read_bytes(),
+                width=image.shape[1],
+                height=image.shape[0],
+                principal_point=principal_point,  # type: ignore[arg-type]
+                field=f"{stem}.pose",
+            )
+            if mask.shape != image.shape[:2]:
+                out.append(
+                    failed_view(stem, f"mask {mask.shape} and image {image.shape[:2]} differ")
+                )
+                continue
+            out.append(SceneView(stem, image, mask, camera))
+        except LoomError as exc:
+            out.append(failed_view(stem, str(exc)))
+        if progress is not None:
+            progress(i + 1, len(poses), stem)
+    return out
+
+
+def load_surfaces(
+    surface: str,
+    *,
+    designed: Sequence[Any] = (),
+    orientation: str = "wall",
+) -> Any:
+    """The laying surfaces a ``--surface`` choice names (``None`` for ``none``).
+
+    Raises
+    ------
+    InvalidSurface
+        ``ribbon`` without designed routes, or a mesh file that fails to load.
+    """
+    from perception.scene.surfaces import (
+        InvalidSurface,
+        Surfaces,
+        labd_cylinder,
+        read_mesh,
+        ribbons,
+    )
+
+    if surface == "none":
+        return None
+    if surface == "cylinder":
+        return Surfaces((labd_cylinder(),), label="cylinder")
+    if surface == "ribbon":
+        if not designed:
+            raise InvalidSurface("ribbons need designed routes (--design)", field="surface")
+        meshes = ribbons(
+            [(d.id, d.polyline) for d in designed],
+            orientation=orientation,  # type: ignore[arg-type]
+        )
+        return Surfaces(tuple(meshes), label="ribbon", opaque=False)
+    return Surfaces((read_mesh(surface),), label=Path(surface).name)
+
+
+def evaluate_scene(
+    root: Path,
+    design: Path,
+    *,
+    surface: str = "ribbon",
+    principal_point: str = "center",
+    orientation: str = "wall",
+    refine: bool = True,
+    plot: Path | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict[str, Any]:
+    """Run the scene pipeline on a LABD-style folder and score it; the keys of ``--json``."""
+    start = time.perf_counter()
+    from perception.scene.design_routes import read_design_dir
+    from perception.scene.network import route_error, run_scene, view_reports
+    from perception.scene.plot import scene_png
+
+    if not Path(design).is_dir():
+        raise MissingScene(f"no such design folder: {design}", field="design", location="query")
+    designed = read_design_dir(design)
+    views = read_labd_views(Path(root), principal_point=principal_point, progress=progress)
+    surfaces = load_surfaces(surface, designed=designed, orientation=orientation)
+    net, found = run_scene(views, surfaces, designed=designed, refine=refine)
+    assert found is not None
+    by_route = {r.id: r for r in net.routes}
+    design_line = {d.id: np.asarray(d.polyline, float) for d in designed}
+    pooled = []
+    per_cable = []
+    for c in found:
+        errors = None
+        if c.route is not None:
+            errors = route_error(by_route[c.route].polyline, design_line[c.cable])
+            if c.identified:
+                pooled.append(errors)
+        per_cable.append(
+            {
+                "cable": c.cable,
+                "route": c.route,
+                "identified": c.identified,
+                "coverage": round(c.coverage, 4),
+                "terminal_distance_m": [round(x, 4) for x in c.terminal_distance],
+                "error_median_m": None if errors is None else float(np.median(errors)),
+                "error_p90_m": None if errors is None else float(np.percentile(errors, 90)),
+                "excursions": [[round(a, 3), round(b, 3), round(m, 4)] for a, b, m in c.excursions],
+            }
+        )
+    errors_all = np.concatenate(pooled) if pooled else np.empty(0)
+    reports = view_reports(net)
+    problems = [f"{v.name}: {v.problem}" for v in reports if v.problem]
+    seconds = time.perf_counter() - start
+    if plot is not None:  # drawing is output, not part of the timed run
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        plot.write_bytes(scene_png(net, found, designed))
+    return {
+        "views": len(views),
+        "surface": surface,
+        "principal_point": principal_point,
+        "candidate_routes": len(net.routes),
+        "cables_designed": len(designed),
+        "cables_identified": sum(c.identified for c in found),
+        "route_error_median_m": float(np.median(errors_all)) if len(errors_all) else None,
+        "route_error_p90_m": float(np.percentile(errors_all, 90)) if len(errors_all) else None,
+        "per_cable": per_cable,
+        "problems": problems,
+        "seconds": seconds,
+    }
+
+
+def print_scene_report(report: dict[str, Any], stream: TextIO = sys.stdout) -> None:
+    """The human table of :func:`evaluate_scene`'s report."""
+
+    def mm(x: float | None) -> str:
+        return "—" if x is None else f"{1000 * x:.1f}"
+
+    w = stream.write
+    w(
+        f"LABD scene ({report['surface']} surface): {report['views']} views, "
+        f"{report['candidate_routes']} candidate routes (paper: {ANCHORS['candidate_routes']}), "
+        f"{report['cables_identified']}/{report['cables_designed']} cables identified, "
+        f"{report['seconds']:.2f} s\n"
+    )
+    w(
+        f"route error: median {mm(report['route_error_median_m'])} mm, "
+        f"p90 {mm(report['route_error_p90_m'])} mm (paper: {ANCHORS['error']})\n"
+    )
+    widths = [("cable", "<8"), ("route", ">6"), ("ok", ">3"), ("cover", ">6")]
+    widths += [("med mm", ">7"), ("p90 mm", ">7"), ("ends mm", ">13")]
+    w(" ".join(format(name, spec) for name, spec in widths) + "\n")
+    for c in report["per_cable"]:
+        ends = "/".join(f"{1000 * x:.0f}" for x in c["terminal_distance_m"]) or "—"
+        w(
+            f"{c['cable']:<8} {c['route'] or '—':>6} {'yes' if c['identified'] else 'no':>3} "
+            f"{100 * c['coverage']:>5.1f}% {mm(c['error_median_m']):>7} "
+            f"{mm(c['error_p90_m']):>7} {ends:>13}\n"
+        )
+    for line in report["problems"]:
+        w(f"  note: {line}\n")
+
+
+def _first(folder: Path, stem: str) -> Path | None:
+    for suffix in (".png", ".jpg", ".jpeg"):
+        path = folder / f"{stem}{suffix}"
+        if path.is_file():
+            return path
+    return None
+
+
+def _natural(text: str) -> tuple[Any, ...]:
+    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", text))

@@ -1,0 +1,330 @@
+"""The ``loom`` command line.
+
+``loom serve`` runs the service; ``loom topology show|uniqueness|convert``
+reads a design (our JSON, KBL, VEC or trackDLO, detected by content);
+``loom match`` says which observed segment is which design segment (from an observed
+graph, or from a stereo sample); ``loom synth`` makes stereo samples of a design and
+``loom graph`` the observed graph of one; ``loom eval`` measures a pipeline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from schemas.errors import LoomError
+from service.cli import scene as cli_scene
+from service.cli import stereo as cli_stereo
+from service.cli.args import require_folder, tolerance, whole_number
+from service.cli.eval.instances import MASK_CHOICES
+from service.settings import Settings, get_settings
+from service.version import VERSION
+
+__all__ = ["main"]
+
+
+_tolerance = tolerance
+_count = whole_number(0)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="loom", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"loom {VERSION}")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    serve = commands.add_parser("serve", help="run the HTTP service (OpenAPI at /docs)")
+    serve.add_argument("--host", help="interface to bind (LOOM_HOST, default 127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port (LOOM_PORT, default 8000)")
+    serve.add_argument("--database-url", help="SQLAlchemy URL (LOOM_DATABASE_URL)")
+    serve.add_argument("--data-dir", type=Path, help="embedded database folder (LOOM_DATA_DIR)")
+
+    topology = commands.add_parser("topology", help="read and score harness designs")
+    sub = topology.add_subparsers(dest="action", required=True)
+    xsd_help = "folder of KBL/VEC XSDs to validate against (LOOM_XSD_DIR)"
+
+    show = sub.add_parser("show", help="counts of a design")
+    show.add_argument("file", type=Path)
+    show.add_argument("--json", action="store_true", help="print JSON")
+    show.add_argument("--xsd-dir", type=Path, help=xsd_help)
+
+    uniq = sub.add_parser("uniqueness", help="topological (and feature-aware) uniqueness")
+    uniq.add_argument("file", type=Path)
+    uniq.add_argument("--length-tol", type=_tolerance, metavar="M", help="absolute, metres")
+    uniq.add_argument("--length-rel-tol", type=_tolerance, metavar="R", help="relative, fraction")
+    uniq.add_argument("--diameter-tol", type=_tolerance, metavar="M", help="absolute, metres")
+    uniq.add_argument("--json", action="store_true", help="print JSON")
+    uniq.add_argument("--xsd-dir", type=Path, help=xsd_help)
+
+    match = commands.add_parser("match", help="which observed segment is which design segment")
+    match.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
+    observed = match.add_mutually_exclusive_group(required=True)
+    observed.add_argument("--graph", type=Path, help="observed graph JSON")
+    observed.add_argument("--sample", type=Path, metavar="DIR", help="a stereo sample folder")
+    match.add_argument(
+        "--overlay", type=Path, metavar="OUT.png", help="with --sample: segments by design segment"
+    )
+    match.add_argument("--k", type=_count, default=3, help="alternatives to rank (default 3)")
+    match.add_argument(
+        "--enumerate", action="store_true", help="also list every solution (Algorithms 1-2)"
+    )
+    match.add_argument(
+        "--limit", type=_count, default=100_000, help="most solutions --enumerate lists"
+    )
+    match.add_argument(
+        "--view",
+        choices=("auto", "full", "partial"),
+        default="auto",
+        help="auto: full view if the graph is the design as seen, else partial",
+    )
+    match.add_argument(
+        "--max-hidden",
+        type=_count,
+        default=2,
+        help="partial views: unseen-branch nodes one observed chain may pass (default 2)",
+    )
+    match.add_argument("--json", action="store_true", help="print JSON")
+    match.add_argument("--xsd-dir", type=Path, help=xsd_help)
+
+    evaluate = commands.add_parser("eval", help="evaluate a pipeline on a public data set")
+    eval_sub = evaluate.add_subparsers(dest="action", required=True)
+    inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
+    inst.add_argument("--dataset", required=True, choices=("bwh", "ewd", "sbhc", "labd"))
+    inst.add_argument("--root", required=True, type=Path, help="the data-set folder, e.g. …/BWH")
+    inst.add_argument(
+        "--mask",
+        default="gt",
+        choices=MASK_CHOICES,
+        help="color: Loom's colour rule; color-authors: the CVF-DLO authors' SBHC thresholds",
+    )
+    inst.add_argument("--method", default="loom", choices=("loom", "faithful"))
+    inst.add_argument("--json", action="store_true", help="print JSON")
+    inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
+    inst.add_argument(
+        "--repeat",
+        type=whole_number(1),
+        default=1,
+        metavar="N",
+        help="time each image N times and keep its fastest run (default 1)",
+    )
+    cli_stereo.add_eval_parser(eval_sub)
+    cli_scene.add_scene_eval_parser(eval_sub)
+    cli_stereo.add_parsers(commands)
+
+    convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
+    convert.add_argument("file", type=Path)
+    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
+    convert.add_argument("--xsd-dir", type=Path, help=xsd_help)
+    return parser
+
+
+def _settings(args: argparse.Namespace) -> Settings:
+    settings = get_settings()
+    updates = {
+        key: value
+        for key, value in (
+            ("host", getattr(args, "host", None)),
+            ("port", getattr(args, "port", None)),
+            ("database_url", getattr(args, "database_url", None)),
+            ("data_dir", getattr(args, "data_dir", None)),
+            ("xsd_dir", getattr(args, "xsd_dir", None)),
+        )
+        if value is not None
+    }
+    return Settings.model_validate({**settings.model_dump(), **updates}) if updates else settings
+
+
+def _read(args: argparse.Namespace, settings: Settings) -> Any:
+    from service.cli.files import read_topology_file
+
+    return read_topology_file(args.file, settings=settings)
+
+
+def _print_json(data: Any) -> None:
+    print(json.dumps(data, indent=2))
+
+
+def _show(args: argparse.Namespace, settings: Settings) -> None:
+    from service.reports import summary_report
+
+    report = summary_report(_read(args, settings))
+    if args.json:
+        _print_json(report.model_dump())
+        return
+    total = "unknown" if report.total_length_m is None else f"{report.total_length_m:.3f} m"
+    print(f"{report.name} ({report.format})")
+    print(
+        f"  nodes     {report.nodes}  (leaves {report.leaves}, branches {report.branches}, "
+        f"inliners {report.inliners})"
+    )
+    print(f"  segments  {report.segments}, total length {total}, cycles {report.cycles}")
+    for warning in report.warnings:
+        print(f"  warning: {warning}")
+
+
+def _uniqueness(args: argparse.Namespace, settings: Settings) -> None:
+    from graphs.uniqueness import Tolerances
+    from service.reports import uniqueness_report
+
+    tolerances = Tolerances(
+        length_abs=args.length_tol, length_rel=args.length_rel_tol, diameter=args.diameter_tol
+    )
+    report = uniqueness_report(_read(args, settings), tolerances=tolerances)
+    if args.json:
+        _print_json(report.model_dump(exclude_none=True))
+        return
+    n = sum(len(o) for o in report.orbits)
+    print(f"zeta           {report.zeta:.4f}  ({round(report.zeta * n)} of {n} segments unique)")
+    print(f"automorphisms  {report.automorphisms}")
+    for orbit in report.orbits:
+        if len(orbit) > 1:
+            print(f"  alike by topology: {', '.join(orbit)}")
+    if report.zeta_feature is not None:
+        print(f"zeta_feature   {report.zeta_feature:.4f}")
+        for group in report.ambiguous or []:
+            print(f"  alike within tolerance: {', '.join(group)}")
+
+
+def _convert(args: argparse.Namespace, settings: Settings) -> None:
+    imported = _read(args, settings)
+    args.output.write_text(json.dumps(imported.topology.to_json_dict(), indent=2) + "\n")
+    for warning in imported.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"wrote {args.output} ({len(imported.topology.segments)} segments)")
+
+
+def _match(args: argparse.Namespace, settings: Settings) -> None:
+    from graphs.cost import CostWeights
+    from graphs.enumerate import iter_solutions
+    from graphs.optimal import match
+    from graphs.topology import build_topology
+    from service.cli.files import read_graph_file, read_topology_file
+    from service.reports import match_report, solution_cost
+
+    if args.sample is not None:
+        report, extras = cli_stereo.run_match(args, settings)
+        if args.json:
+            _print_json({**report.model_dump(), **extras})
+            return
+        _print_match(report)
+        for warning in extras["perception"]["warnings"]:
+            print(f"  warning: {warning}")
+        return
+    imported = read_topology_file(args.topology, settings=settings, field="topology")
+    topology = build_topology(imported.topology)
+    graph = read_graph_file(args.graph, settings=settings)
+    view = {"auto": None, "full": False, "partial": True}[args.view]
+    weights = CostWeights()
+    result = match(
+        topology, graph, k=args.k, partial=view, max_hidden=args.max_hidden, weights=weights
+    )
+    solutions = None
+    if args.enumerate:
+        scale = result.scale or 1.0
+        solutions = [
+            (s.pairs, solution_cost(topology, graph, s.pairs, scale=scale, weights=weights))
+            for s in iter_solutions(topology, graph, limit=args.limit)
+        ]
+    report = match_report(result, solutions=solutions)
+    if args.json:
+        _print_json(report.model_dump())
+        return
+    _print_match(report)
+
+
+def _print_match(report: Any) -> None:
+    view_text = "partial view" if report.partial else "full view"
+    print(
+        f"cost {report.cost:.4f}  ({view_text}; {report.solution_count} solutions; "
+        f"margin {'none' if report.margin is None else f'{report.margin:.4f}'})"
+    )
+    if report.scale is not None:
+        print(f"scale {report.scale:.2f} px/m")
+    for item in report.assignment:
+        observed = item.observed if isinstance(item.observed, str) else " + ".join(item.observed)
+        print(f"  {item.segment:>12} -> {observed}{' (reversed)' if item.reversed else ''}")
+    if report.unmatched_segments:
+        print(f"  not seen: {', '.join(report.unmatched_segments)}")
+    for i, alt in enumerate(report.alternatives, 1):
+        print(f"alternative {i}: cost {alt.cost:.4f}")
+    for i, sol in enumerate(report.solutions or [], 1):
+        pairs = ", ".join(f"{a.segment}->{a.observed}" for a in sol.assignment)
+        print(f"solution {i}: cost {sol.cost:.4f}: {pairs}")
+
+
+def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
+    from service.cli.eval.instances import evaluate_instances, progress_bar
+
+    require_folder(args.root, "root")
+    report = evaluate_instances(
+        args.dataset,
+        args.root,
+        mask=args.mask,
+        method=args.method,
+        overlays=args.overlays,
+        progress=progress_bar(sys.stderr),
+        repeat=args.repeat,
+    )
+    if args.json:
+        _print_json(report)
+        return
+    print(
+        f"{args.dataset} ({args.mask} mask): {report['images']} images, "
+        f"{report['ms_per_image_median']:.1f} ms per image (median)"
+    )
+    print(f"{'tier':<8} {'images':>6} {'PQ_dlo':>8} {'PQ':>8} {'DICE':>8}")
+    rows = [*report["per_tier"].items(), ("all", report)]
+    for tier, m in rows:
+        print(
+            f"{tier:<8} {m['images']:>6} {100 * m['pq_dlo']:>8.2f} {100 * m['pq']:>8.2f} "
+            f"{100 * m['dice']:>8.2f}"
+        )
+
+
+def _serve(args: argparse.Namespace, settings: Settings) -> None:
+    import uvicorn
+
+    from service.http.app import create_app
+
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        timeout_graceful_shutdown=int(settings.request_timeout_s),
+        access_log=False,  # Loom writes its own JSON access log, with request ids
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the process exit status (1 for a Loom error)."""
+    args = _parser().parse_args(argv)
+    settings = _settings(args)
+    handlers = {"show": _show, "uniqueness": _uniqueness, "convert": _convert}
+    try:
+        if args.command == "serve":
+            _serve(args, settings)
+        elif args.command == "match":
+            _match(args, settings)
+        elif args.command == "eval" and args.action == "scene":
+            cli_scene.run_eval_scene(args, settings)
+        elif args.command == "eval" and args.action == "stereo":
+            cli_stereo.run_eval(args, settings)
+        elif args.command == "eval":
+            _eval_instances(args, settings)
+        elif args.command == "synth":
+            cli_stereo.run_synth(args, settings)
+        elif args.command == "graph":
+            cli_stereo.run_graph(args, settings)
+        else:
+            handlers[args.action](args, settings)
+    except LoomError as exc:
+        print(f"loom: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

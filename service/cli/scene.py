@@ -1,0 +1,79 @@
+"""``loom eval scene``: the argparse part (hooked into :mod:`service.cli.main` by the lead).
+
+``loom eval scene --root DIR --design DIR [--surface ribbon|cylinder|none|MESHFILE]
+[--principal-point file|center] [--no-refine] [--plot OUT.png] [--json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_scene_eval_parser", "run_eval_scene"]
+
+
+def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``scene`` to the ``loom eval`` sub-commands; returns its parser."""
+    scene = eval_subparsers.add_parser(
+        "scene", help="many views -> scene route network -> designed cables (CVF-DLO, LABD)"
+    )
+    scene.add_argument("--root", required=True, type=Path, help="e.g. …/cvf-dlo/LABD_Syn")
+    scene.add_argument(
+        "--design", required=True, type=Path, help="folder of W0x_y.json designed cables"
+    )
+    scene.add_argument(
+        "--surface",
+        default="ribbon",
+        metavar="ribbon|cylinder|none|MESHFILE",
+        help="laying surface: design ribbons (default), the README's cabin cylinder, none "
+        "(triangulate across views) or a mesh file (OBJ, PLY, STL, GLB, FBX)",
+    )
+    scene.add_argument(
+        "--principal-point",
+        default="center",
+        choices=("file", "center"),
+        help="from the pose file, or the image centre (LABD-Syn renders: center, default)",
+    )
+    scene.add_argument(
+        "--ribbon-orientation",
+        default="wall",
+        choices=("wall", "radial"),
+        help="design ribbons lie on the wall (default) or stand radially (docs/SCENES.md)",
+    )
+    scene.add_argument(
+        "--no-refine",
+        dest="refine",
+        action="store_false",
+        help="project onto a cylinder or mesh alone, without refining by triangulation",
+    )
+    scene.add_argument("--plot", type=Path, metavar="OUT.png", help="draw the routes in 3-D")
+    scene.add_argument("--json", action="store_true", help="print JSON")
+    return scene
+
+
+def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
+    """Run the evaluation; print the table (or JSON with ``--json``)."""
+    from service.cli.args import require_folder
+    from service.cli.eval.instances import progress_bar
+    from service.cli.eval.scene import evaluate_scene, print_scene_report
+
+    del settings  # nothing configurable beyond the arguments
+    for name in ("root", "design"):
+        require_folder(getattr(args, name), name)
+    report = evaluate_scene(
+        args.root,
+        args.design,
+        surface=args.surface,
+        principal_point=args.principal_point,
+        orientation=args.ribbon_orientation,
+        refine=args.refine,
+        plot=args.plot,
+        progress=progress_bar(sys.stderr),
+    )
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    print_scene_report(report, sys.stdout)

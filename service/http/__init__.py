@@ -1,0 +1,1 @@
+"""The HTTP service: the FastAPI app, its dependencies, problem bodies, routes and middlewares."""

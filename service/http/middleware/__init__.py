@@ -1,0 +1,1 @@
+"""ASGI middlewares: body limits, API keys and tenants, request ids, logs and metrics."""

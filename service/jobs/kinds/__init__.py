@@ -1,0 +1,1 @@
+"""The work of each job kind: ``(design document, request, files) → (content, overlay PNG)``."""

@@ -1,0 +1,211 @@
+"""Matching from what a station sends: a stereo sample, or one RGB image.
+
+The same function runs inside the request or in a job worker (``WORKS["sample_match"]``):
+its input is the design document, the stored request (options, and the station's
+calibration and mask source when a station was named) and the uploaded files (kept with
+the job until it ends, so a worker in another process can run or re-run it).
+
+* **Stereo** (``disparity`` sent): :func:`perception.stereo.match.match_sample`, in metres.
+* **Image only**: the skeleton tree of the mask in pixels (pruned to the design's leaves),
+  matched with one fitted scale (px per metre) — the same tree, without depth.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+
+from graphs.cost import CostWeights
+from graphs.observed import build_observed
+from graphs.optimal import match
+from graphs.topology import build_topology
+from perception.image.io import read_image
+from perception.image.masks import background_mask, color_mask, given_mask
+from perception.stereo.match import leaf_count, match_overlay, match_sample
+from perception.stereo.overlay import draw_graph
+from perception.stereo.sample import read_sample_files, stereo_calibration
+from perception.stereo.tree import fit_leaves, pixel_length, skeleton_tree
+from schemas.errors import InvalidTopology, LoomError
+from schemas.graph import ObservedGraphSpec
+from schemas.sample import StereoCalibration
+from schemas.station import StationCalibration
+from schemas.topology import HarnessTopology
+from schemas.validation import validate_as
+from service.jobs.kinds.match import MATCH_VIEWS
+from service.reports import match_report
+
+__all__ = ["MissingPart", "run_sample_match"]
+
+#: Upload parts a sample match takes (the stereo sample contract's names).
+PARTS = ("image", "disparity", "background", "mask", "calibration")
+
+
+class MissingPart(LoomError):
+    """A part the chosen input or mask source needs is absent."""
+
+    status = 422
+    title = "Missing input"
+
+
+def run_sample_match(
+    document: dict[str, Any], request: dict[str, Any], files: dict[str, bytes]
+) -> tuple[dict[str, Any], bytes | None]:
+    """Perceive the uploaded sample, match it to the design; content and overlay PNG.
+
+    Errors name the form part (``disparity``, ``calibration.fx``), not a body path.
+    """
+    topology = build_topology(validate_as(HarnessTopology, document, InvalidTopology))
+    try:
+        return _run(topology, request, files)
+    except LoomError as exc:
+        if exc.location == "body":
+            exc.location = "form"
+        raise
+
+
+def _run(
+    topology: Any, request: dict[str, Any], files: dict[str, bytes]
+) -> tuple[dict[str, Any], bytes | None]:
+    if "image" not in files:
+        raise MissingPart("send the photo as the part 'image'", field="image", location="form")
+    source = request.get("mask_source") or ("given" if "mask" in files else "background")
+    options = {
+        "k": request.get("k", 3),
+        "partial": MATCH_VIEWS[request.get("view", "auto")],
+        "max_hidden": request.get("max_hidden", 2),
+    }
+    if "disparity" in files:
+        return _stereo(topology, request, files, source, options)
+    return _image(topology, files, source, options)
+
+
+def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray:
+    if source == "given":
+        if "mask" not in files:
+            raise MissingPart(
+                "mask_source 'given' needs the part 'mask'", field="mask", location="form"
+            )
+        return given_mask(files["mask"], shape=image.shape[:2], field="mask")
+    if source == "background":
+        if "background" not in files:
+            raise MissingPart(
+                "mask_source 'background' needs the part 'background' (or a station with one)",
+                field="background",
+                location="form",
+            )
+        return background_mask(image, read_image(files["background"], field="background"))
+    if source == "color":
+        return color_mask(image)
+    raise MissingPart(
+        f"mask_source {source!r} cannot be used for matching here; use given, background or color",
+        field="mask_source",
+        location="form",
+    )
+
+
+def _calibration(request: dict[str, Any], files: dict[str, bytes]) -> StereoCalibration | None:
+    if "calibration" in files:
+        return None  # the uploaded part is read (and checked) with the sample
+    station = request.get("calibration")
+    if station is None:
+        raise MissingPart(
+            "a stereo sample needs its calibration: the part 'calibration' or a station_id",
+            field="calibration",
+            location="form",
+        )
+    return stereo_calibration(StationCalibration.model_validate(station))
+
+
+def _stereo(
+    topology: Any,
+    request: dict[str, Any],
+    files: dict[str, bytes],
+    source: str,
+    options: dict[str, Any],
+) -> tuple[dict[str, Any], bytes]:
+    calibration = _calibration(request, files)
+    needed = {"given": "mask", "background": "background"}.get(source)
+    if needed is not None and needed not in files:
+        raise MissingPart(
+            f"mask_source {source!r} needs the part {needed!r}"
+            + (" (or a station with a background)" if needed == "background" else ""),
+            field=needed,
+            location="form",
+        )
+    sample = read_sample_files(
+        {k: v for k, v in files.items() if k in PARTS}, calibration=calibration
+    )
+    # "given" is the sample's own mask (stereo_graph uses it); the others are made here
+    mask = None if source == "given" else _mask(sample.image, files, source)
+    found = match_sample(topology, sample, mask=mask, **options)
+    content = _content(found.result, found.graph.spec, "stereo", source, found.graph.warnings)
+    content["timings_ms"] = {**content["timings_ms"], **found.timings_ms}
+    return content, _png(match_overlay(sample.image, found))
+
+
+def _image(
+    topology: Any, files: dict[str, bytes], source: str, options: dict[str, Any]
+) -> tuple[dict[str, Any], bytes]:
+    image = read_image(files["image"], field="image")
+    mask = _mask(image, files, source)
+    tree = skeleton_tree(mask)
+    tree, warning = fit_leaves(tree, leaf_count(topology))
+    warnings = [warning] if warning else []
+    deg = tree.degree()
+    spec = ObservedGraphSpec.model_validate(
+        {
+            "units": "px",
+            "frame": "image",
+            "nodes": [
+                {"id": f"n{k}", "position": [float(tree.nodes[k][1]), float(tree.nodes[k][0])]}
+                for k in sorted(tree.nodes)
+            ],
+            "segments": [
+                {
+                    "id": f"o{i}",
+                    "from": f"n{s.a}",
+                    "to": f"n{s.b}",
+                    "length": round(
+                        max(pixel_length(s.pixels), 1.0)
+                        + 0.5 * tree.width_px * ((deg[s.a] == 1) + (deg[s.b] == 1)),
+                        2,
+                    ),
+                    "truncated": s.truncated,
+                }
+                for i, s in enumerate(tree.segments)
+            ],
+        }
+    )
+    result = match(topology, build_observed(spec), weights=CostWeights(), **options)
+    labels: dict[str, str | None] = {f"o{i}": None for i in range(len(tree.segments))}
+    for item in result.best.assignment:
+        for observed in item.observed:
+            labels[observed] = item.segment
+    overlay = draw_graph(
+        image,
+        {f"o{i}": s.pixels for i, s in enumerate(tree.segments)},
+        labels=labels,
+        leaves=[tree.nodes[n] for n, d in deg.items() if d == 1],
+        branches=[(tree.nodes[n], d) for n, d in deg.items() if d >= 3],
+    )
+    return _content(result, spec, "image", source, tuple(warnings)), _png(overlay)
+
+
+def _content(
+    result: Any, spec: ObservedGraphSpec, kind: str, source: str, warnings: tuple[str, ...]
+) -> dict[str, Any]:
+    report = match_report(result).model_dump(exclude={"solutions"})
+    report["input"] = kind
+    report["mask_source"] = source
+    report["observed_graph"] = spec.model_dump(by_alias=True, exclude_none=True)
+    report["warnings"] = list(warnings)
+    return report
+
+
+def _png(image: np.ndarray) -> bytes:
+    ok, png = cv2.imencode(".png", image)
+    if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
+        raise RuntimeError("PNG encoding failed")
+    return png.tobytes()

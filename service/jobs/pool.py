@@ -1,0 +1,185 @@
+"""In-process job workers: claim from the store under a lease, run, store the result.
+
+Each worker thread claims one job at a time (``FOR UPDATE SKIP LOCKED`` on
+PostgreSQL, so replicas sharing a database never run a job twice at once),
+renews its lease while the job runs, and completes the job only if it still
+holds the lease. A job whose worker died (lease expired) is claimed again, once;
+then it is aborted with the reason (see :func:`service.store.storage.claim_job`).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from typing import Any
+
+from sqlalchemy.orm import sessionmaker
+
+from schemas.errors import LoomError
+from service.jobs.kinds.match import run_match
+from service.jobs.kinds.sample_match import run_sample_match
+from service.jobs.kinds.scene import run_scene
+from service.store import storage
+from service.store.db import Job, utcnow
+
+__all__ = ["WORKS", "Work", "WorkerPool", "problem_of"]
+
+log = logging.getLogger("loom.jobs")
+
+#: What a job kind's work gets and gives: (design document or {}, stored request,
+#: input files by name) → (result content, overlay PNG or None).
+Work = Callable[
+    [dict[str, Any], dict[str, Any], dict[str, bytes]], tuple[dict[str, Any], bytes | None]
+]
+
+#: Job kind → the function that does it. A kind absent here runs only inside its
+#: request (see :mod:`service.jobs.inline`); a worker that finds one fails it clearly.
+WORKS: dict[str, Work] = {
+    "match": run_match,
+    "sample_match": run_sample_match,
+    "scene": run_scene,
+}
+
+
+def problem_of(exc: Exception) -> dict[str, Any]:
+    """The problem+json body a failed job keeps."""
+    if isinstance(exc, LoomError):
+        return {
+            "type": "about:blank",
+            "title": exc.title,
+            "status": exc.status,
+            "detail": str(exc),
+            "errors": [{"pointer": f, "message": m} for f, m in exc.problems],
+        }
+    return {
+        "type": "about:blank",
+        "title": "Internal error",
+        "status": 500,
+        "detail": f"{type(exc).__name__}: {exc}",
+    }
+
+
+class _NotRerunnable(LoomError):
+    """A job whose input only its request had."""
+
+    status = 410
+    title = "Job cannot be re-run"
+
+
+class WorkerPool:
+    """``n`` worker threads sharing one store; woken on submit, polling otherwise."""
+
+    def __init__(
+        self,
+        sessions: sessionmaker,
+        *,
+        workers: int,
+        lease_s: float,
+        documents: Callable[[Job], dict[str, Any]],
+        poll_s: float = 0.5,
+        observe: Callable[[str, float, dict[str, Any]], None] | None = None,
+    ) -> None:
+        self.sessions = sessions
+        self.lease_s = lease_s
+        self.documents = documents
+        self.poll_s = poll_s
+        self.observe = observe
+        self.owner_prefix = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._threads = [
+            threading.Thread(target=self._loop, args=(i,), name=f"loom-worker-{i}", daemon=True)
+            for i in range(workers)
+        ]
+
+    def start(self) -> None:
+        for thread in self._threads:
+            thread.start()
+
+    def stop(self, timeout: float = 10.0) -> None:
+        self._stop.set()
+        self._wake.set()
+        for thread in self._threads:
+            thread.join(timeout)
+
+    def notify(self) -> None:
+        """A job was committed: wake a worker now rather than at the next poll."""
+        self._wake.set()
+
+    def _loop(self, index: int) -> None:
+        owner = f"{self.owner_prefix}:{index}"
+        while not self._stop.is_set():
+            try:
+                ran = self._run_one(owner)
+            except Exception:  # the store is unreachable: wait and retry, never die
+                log.exception("worker %s could not claim a job", owner)
+                ran = False
+            if not ran:
+                self._wake.wait(self.poll_s)
+                self._wake.clear()
+
+    def _run_one(self, owner: str) -> bool:
+        with self.sessions() as session:
+            job = storage.claim_job(session=session, owner=owner, lease_s=self.lease_s)
+        if job is None:
+            return False
+        stop_renewing = threading.Event()
+        renewer = threading.Thread(
+            target=self._renew, args=(job.id, owner, stop_renewing), daemon=True
+        )
+        renewer.start()
+        try:
+            started = utcnow()
+            clock = time.perf_counter()
+            work = WORKS.get(job.kind)
+            if work is None:  # a request's own job (its images were not kept): cannot re-run
+                raise _NotRerunnable(
+                    f"the request that ran this {job.kind} job stopped before it finished, and "
+                    "its input was not kept; send it again"
+                )
+            with self.sessions() as session:
+                files = storage.job_files(session=session, job_id=job.id)
+            content, overlay = work(self.documents(job), job.request, files)
+            if self.observe is not None:
+                self.observe(job.kind, time.perf_counter() - clock, content)
+            with self.sessions() as session:
+                storage.store_completed(
+                    session=session,
+                    job=job,
+                    owner=owner,
+                    content=content,
+                    started_at=job.started_at or started,
+                    finished_at=utcnow(),
+                    overlay_png=overlay,
+                )
+        except Exception as exc:
+            if not isinstance(exc, LoomError):
+                log.exception("job %s failed", job.id)
+            with self.sessions() as session:
+                storage.finish_job(
+                    session=session,
+                    job_id=job.id,
+                    owner=owner,
+                    state="failed",
+                    error=problem_of(exc),
+                )
+        finally:
+            stop_renewing.set()
+            renewer.join()
+        return True
+
+    def _renew(self, job_id: str, owner: str, stop: threading.Event) -> None:
+        while not stop.wait(self.lease_s / 3):
+            try:
+                with self.sessions() as session:
+                    if not storage.renew_lease(
+                        session=session, job_id=job_id, owner=owner, lease_s=self.lease_s
+                    ):
+                        return
+            except Exception:
+                log.exception("could not renew the lease of job %s", job_id)

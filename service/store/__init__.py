@@ -1,0 +1,1 @@
+"""Persistence: the database, its migrations, the store of designs, jobs and results, caches."""
