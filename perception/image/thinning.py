@@ -59,8 +59,11 @@ def thin(mask: NDArray[np.generic]) -> NDArray[np.bool_]:
     Examples
     --------
     >>> m = np.zeros((7, 12), bool); m[2:5, 1:11] = True
-    >>> thin(m).sum()
-    np.int64(8)
+    >>> int(thin(m).sum())
+    9
+    >>> from skimage.morphology import skeletonize
+    >>> bool((thin(m) == skeletonize(m)).all())
+    True
     """
     fg = np.asarray(mask)
     if fg.ndim != 2:
