@@ -3,7 +3,7 @@
 Run: ``.venv/bin/python bench/stereo.py [--samples N] [--seed S]``.
 
 For the paper's harness (9 segments) and the Volkswagen ``movo`` harness (30 segments),
-``N`` samples are synthesized per row (:mod:`perception.synthetic.scenes`): the defaults, then
+``N`` samples are synthesized per row (:mod:`perception.synthetic`): the defaults, then
 one knob worsened at a time — disparity noise, invalid disparity, attached components
 (clutter: short spurious leaves), mask jitter, partial views. Each row prints the
 issue's figures: the share of samples whose correspondence is right, the share of
@@ -29,7 +29,7 @@ sys.path.insert(0, str(REPO))
 from graphs.examples import paper_harness  # noqa: E402
 from graphs.formats import read_topology  # noqa: E402
 from graphs.topology import Topology, build_topology  # noqa: E402
-from perception.synthetic.scenes import SynthKnobs  # noqa: E402
+from perception.synthetic import SynthKnobs  # noqa: E402
 from service.cli.eval.stereo import evaluate_stereo  # noqa: E402
 
 MOVO = (

@@ -20,6 +20,11 @@ lower bound) costs only when it is longer than its design partner.
 
 Pixel graphs: lengths are divided by a scale (px per metre) fitted by
 :func:`fit_scale`, so every cost is in metres.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -78,6 +83,13 @@ class Block:
 
     @property
     def cost(self) -> float:
+        """The block's share of f(X) (Eq. 4 of [Topo23]_ with features).
+
+        Returns
+        -------
+        float
+            ``length + diameter + color``, in metres of cost.
+        """
         return self.length + self.diameter + self.color
 
 
@@ -108,7 +120,28 @@ def block_cost(
     scale: float,
     weights: CostWeights,
 ) -> tuple[float, float, float]:
-    """Length, diameter and colour cost of one block (metres; ``scale`` px per metre)."""
+    """Length, diameter and colour cost of one block: its terms of Eq. 4 of [Topo23]_.
+
+    Parameters
+    ----------
+    design : sequence of Segment
+        The design side of the block (one segment, or several consecutive ones).
+    observed : sequence of ObservedEdge
+        The observed side (one segment, or several consecutive ones); lengths and
+        diameters in graph units.
+    truncated : bool
+        The observation leaves the view: its length is a lower bound, so it costs
+        only where it is longer than the design.
+    scale : float
+        Graph units per metre (1 for a metric graph, px per metre for pixels).
+    weights : CostWeights
+        The weights Q.
+
+    Returns
+    -------
+    tuple of float
+        ``(length, diameter, color)`` costs, each already weighted, in metres of cost.
+    """
     observed_length = sum(o.length for o in observed) / scale
     design_length = _sum_lengths(design)
     if design_length is None:
@@ -149,10 +182,28 @@ def align_chain(
     Both sequences are walked in the same direction; each element comes with
     whether it is written forward along that walk. A block is one design
     segment with k ≥ 1 observed segments, or m ≥ 1 design segments with one
-    observed segment. ``truncated_end``: the last observed segment leaves the
-    view, so the last block costs only when the observation is longer.
+    observed segment. A dynamic programme over prefixes, O(m·n·(m + n)).
 
-    Returns the minimum total cost and its blocks. O(m·n·(m + n)).
+    Parameters
+    ----------
+    design : sequence of (Segment, bool)
+        The m design segments of the path, each with "written forward along the walk".
+    observed : sequence of (ObservedEdge, bool)
+        The n observed segments of the chain, likewise.
+    truncated_end : bool
+        The last observed segment leaves the view, so the last block costs only
+        when the observation is longer.
+    scale : float
+        Graph units per metre (see :func:`block_cost`).
+    weights : CostWeights
+        The weights Q.
+
+    Returns
+    -------
+    cost : float
+        The minimum total cost (``inf`` if either side is empty).
+    blocks : tuple of Block
+        The blocks of that split, in walk order.
     """
     m, n = len(design), len(observed)
     if m == 0 or n == 0:
@@ -245,7 +296,20 @@ def _make_block(
 
 
 def weighted_median(values: Sequence[float], weights: Sequence[float]) -> float:
-    """The value at which the cumulative weight first reaches half the total."""
+    """The value at which the cumulative weight first reaches half the total.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The values, in any order.
+    weights : sequence of float
+        One non-negative weight per value.
+
+    Returns
+    -------
+    float
+        The weighted (lower) median.
+    """
     order = np.argsort(values)
     v = np.asarray(values, dtype=float)[order]
     w = np.asarray(weights, dtype=float)[order]
@@ -259,7 +323,19 @@ def fit_scale(blocks: Sequence[Block], *, scale: float) -> float:
     Each block with a known design length and an untruncated observation gives
     the ratio observed px / design m, weighted by the design length (long
     segments are measured more reliably). ``scale`` is returned unchanged when
-    no block qualifies. The lengths in ``blocks`` are in pixels (scale 1 costs).
+    no block qualifies.
+
+    Parameters
+    ----------
+    blocks : sequence of Block
+        Matched blocks whose observed lengths are in pixels (costs at scale 1).
+    scale : float
+        The current px per metre, returned when no block qualifies.
+
+    Returns
+    -------
+    float
+        The refitted px per metre.
     """
     ratios, weights = [], []
     for b in blocks:

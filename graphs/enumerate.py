@@ -38,8 +38,8 @@ Strategy
 
 References
 ----------
-.. [Topo23] Topology Matching of Branched Deformable Linear Objects,
-   Section II, Algorithms 1 and 2, Table I.
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -80,7 +80,13 @@ class Correspondence:
     pairs: tuple[tuple[str, str, bool], ...]
 
     def as_dict(self) -> dict[str, tuple[str, bool]]:
-        """``{design segment id: (observed segment id, reversed)}``."""
+        """The correspondence as a mapping.
+
+        Returns
+        -------
+        dict of str to (str, bool)
+            ``{design segment id: (observed segment id, reversed)}``.
+        """
         return {design: (observed, rev) for design, observed, rev in self.pairs}
 
 
@@ -160,6 +166,18 @@ def find_solution(topology: Topology, graph: ObservedGraph) -> Correspondence | 
     The same solution :func:`iter_solutions` yields first, found without
     enumerating the space or checking its size: O(n log n) in practice.
 
+    Parameters
+    ----------
+    topology : Topology
+        The directed design tree T, rooted at a leaf.
+    graph : ObservedGraph
+        The undirected observed tree G.
+
+    Returns
+    -------
+    Correspondence or None
+        The first correspondence, or ``None`` when G does not match T.
+
     Raises
     ------
     InvalidGraph
@@ -173,6 +191,18 @@ def has_solution(topology: Topology, graph: ObservedGraph) -> bool:
 
     True exactly when G is isomorphic to T as an undirected tree. O(n log n)
     in practice.
+
+    Parameters
+    ----------
+    topology : Topology
+        The directed design tree T, rooted at a leaf.
+    graph : ObservedGraph
+        The undirected observed tree G.
+
+    Returns
+    -------
+    bool
+        Whether at least one correspondence exists.
 
     Raises
     ------
@@ -191,6 +221,18 @@ def count_solutions(topology: Topology, graph: ObservedGraph) -> int:
     siblings (see the module Strategy). Exact for astronomically large spaces
     (a star of 500 identical leaves has 500! solutions). O(n log n) in
     practice, as for :func:`iter_solutions`.
+
+    Parameters
+    ----------
+    topology : Topology
+        The directed design tree T, rooted at a leaf.
+    graph : ObservedGraph
+        The undirected observed tree G.
+
+    Returns
+    -------
+    int
+        |𝒳|, the number of correspondences (0 when G does not match T).
 
     Raises
     ------

@@ -1,4 +1,14 @@
-"""Reference designs: the paper's harness and random trees (tests, benchmarks, demos)."""
+"""Reference designs: the harness of [Topo23]_ and random trees (tests, benchmarks, demos).
+
+Tests, benchmarks and docstring examples need the same few designs and a way to
+observe them as a camera would (relabelled, shuffled, noisy, partly seen); they
+live here so that every caller draws them the same way.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+"""
 
 from __future__ import annotations
 
@@ -35,12 +45,18 @@ PAPER_EDGES: list[tuple[str, str]] = [
     ("n4", "n8"),
     ("n4", "n9"),
 ]
-#: Lengths l0..l8 in metres, from the paper's Fig. 7.
+#: Lengths l0..l8 in metres, from Fig. 7 of [Topo23]_.
 PAPER_LENGTHS: list[float] = [0.345, 0.07, 0.155, 0.43, 0.07, 0.445, 0.17, 0.225, 0.1]
 
 
 def paper_harness() -> HarnessTopology:
-    """The paper's harness (Fig. 2, Table I), rooted at n0, lengths from Fig. 7."""
+    """The harness of [Topo23]_ (Fig. 2, Table I), rooted at n0, lengths from Fig. 7.
+
+    Returns
+    -------
+    HarnessTopology
+        The design document ``paper-fig2``: 10 nodes, 9 segments, in metres.
+    """
     return HarnessTopology.model_validate(
         {
             "name": "paper-fig2",
@@ -56,7 +72,20 @@ def paper_harness() -> HarnessTopology:
 
 
 def random_tree_edges(n_segments: int, rng: random.Random) -> list[tuple[str, str]]:
-    """A random recursive tree: node ``v{i}`` attaches to a uniformly chosen earlier node."""
+    """A random recursive tree: node ``v{i}`` attaches to a uniformly chosen earlier node.
+
+    Parameters
+    ----------
+    n_segments : int
+        Number of edges; the nodes are ``v0`` … ``v{n_segments}``.
+    rng : random.Random
+        The source of randomness.
+
+    Returns
+    -------
+    list of (str, str)
+        ``(parent, child)`` node ids, child ``v{i}`` for i = 1 … n_segments.
+    """
     return [(f"v{rng.randrange(i)}", f"v{i}") for i in range(1, n_segments + 1)]
 
 
@@ -86,6 +115,30 @@ def observe(
     breaks those design segments by a kink into two observed segments (40/60);
     ``truncate`` maps leaf segments to the share of their length that is seen
     (flagged ``truncated``); ``units``/``scale`` write lengths as, e.g., pixels.
+
+    Parameters
+    ----------
+    topo : Topology
+        The design to observe.
+    rng : random.Random
+        Source of the shuffles, node names, directions and noise.
+    noise : float, optional
+        Relative length noise: each length is multiplied by 1 + U(−noise, noise).
+    units : str, optional
+        Units written in the observed graph (``"m"`` or ``"px"``).
+    scale : float, optional
+        Graph units per metre (e.g. px per metre with ``units="px"``).
+    keep : set of str, optional
+        Design segment ids to observe (default: all).
+    split : set of str, optional
+        Design segment ids observed as two segments with a kink node ``k_<id>``.
+    truncate : dict of str to float, optional
+        Leaf segment id → seen share of its length.
+
+    Returns
+    -------
+    Observation
+        The observed graph, the true segment correspondence and the node names.
     """
     segments = [s for s in topo.segments if keep is None or s.id in keep]
     nodes = sorted({n for s in segments for n in (s.parent, s.child)})

@@ -1,4 +1,9 @@
-"""Decode uploaded JSON bytes with errors that say where the syntax broke."""
+"""Decode uploaded JSON bytes with errors that say where the syntax broke.
+
+Designs and observed graphs arrive as bytes in any UTF encoding; the customer
+needs the line and column of a syntax error, and each caller its own exception
+type (a broken design is not a broken graph).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +16,20 @@ __all__ = ["decode_json"]
 
 
 def decode_json(content: bytes, *, error: type[LoomError]) -> Any:
-    """``json.loads`` for UTF-8/16/32 bytes (BOM allowed), raising ``error`` at ``$``."""
+    """``json.loads`` for UTF-8/16/32 bytes (BOM allowed), raising ``error`` at ``$``.
+
+    Parameters
+    ----------
+    content : bytes
+        The whole document.
+    error : type of LoomError
+        The exception raised for undecodable bytes, broken syntax or too deep nesting.
+
+    Returns
+    -------
+    object
+        The decoded JSON value.
+    """
     try:
         text = content.decode(json.detect_encoding(content))
     except UnicodeDecodeError as exc:

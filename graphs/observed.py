@@ -4,6 +4,11 @@ Lengths of ``m`` and ``mm`` graphs are converted to metres; ``px`` graphs keep
 pixels (the matcher fits one scale factor, px per metre). The matcher needs a
 tree: a cycle in what the camera saw (a crossing that was not resolved) is an
 error naming the graph, not a silent wrong answer.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -36,6 +41,18 @@ class ObservedEdge:
     features: Mapping[str, Any] = field(default_factory=dict)
 
     def other(self, node: str) -> str:
+        """The other end of the segment.
+
+        Parameters
+        ----------
+        node : str
+            One end, ``a`` or ``b``.
+
+        Returns
+        -------
+        str
+            The end that is not ``node``.
+        """
         return self.b if node == self.a else self.a
 
 
@@ -50,18 +67,59 @@ class ObservedGraph:
     by_id: Mapping[str, ObservedEdge]
 
     def degree(self, node: str) -> int:
+        """Number of segments at a node.
+
+        Parameters
+        ----------
+        node : str
+            A node id of the graph.
+
+        Returns
+        -------
+        int
+            The node's degree.
+        """
         return len(self.incident[node])
 
     def edge(self, segment_id: str) -> ObservedEdge:
+        """The segment with this id.
+
+        Parameters
+        ----------
+        segment_id : str
+            An observed segment id.
+
+        Returns
+        -------
+        ObservedEdge
+            The segment (``KeyError`` for an unknown id).
+        """
         return self.by_id[segment_id]
 
     @property
     def leaves(self) -> tuple[str, ...]:
+        """The ends of the graph.
+
+        Returns
+        -------
+        tuple of str
+            The nodes of degree 1, in node order.
+        """
         return tuple(n for n in self.nodes if len(self.incident[n]) == 1)
 
 
 def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
     """Check an observed graph and convert it to matcher units.
+
+    Parameters
+    ----------
+    spec : ObservedGraphSpec
+        The validated wire document (units ``m``, ``mm`` or ``px``).
+
+    Returns
+    -------
+    ObservedGraph
+        G, with lengths and diameters in metres (``m``, ``mm``) or pixels (``px``).
 
     Raises
     ------
@@ -115,6 +173,22 @@ def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
 
 
 def parse_observed(content: bytes) -> ObservedGraph:
-    """Read an observed graph from uploaded JSON bytes (see :mod:`schemas.graph`)."""
+    """Read an observed graph from uploaded JSON bytes (see :mod:`schemas.graph`).
+
+    Parameters
+    ----------
+    content : bytes
+        An :class:`schemas.graph.ObservedGraphSpec` document as JSON.
+
+    Returns
+    -------
+    ObservedGraph
+        As :func:`build_observed` makes it.
+
+    Raises
+    ------
+    InvalidGraph
+        Broken JSON, a document that breaks the contract, or a structural error.
+    """
     spec = validate_as(ObservedGraphSpec, decode_json(content, error=MalformedGraph), InvalidGraph)
     return build_observed(spec)

@@ -17,7 +17,13 @@ _lock = threading.Lock()
 
 
 def ensure_recursion_limit(depth: int) -> None:
-    """Make sure at least ``depth`` nested Python calls are allowed."""
+    """Make sure at least ``depth`` nested Python calls are allowed.
+
+    Parameters
+    ----------
+    depth : int
+        The recursion limit needed; the limit is raised to it if lower, never lowered.
+    """
     with _lock:
         if sys.getrecursionlimit() < depth:
             sys.setrecursionlimit(depth)

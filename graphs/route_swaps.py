@@ -1,8 +1,8 @@
 """Candidate routes that swap between cables running together, and how to drop them.
 
-Where two cables run side by side for a while and part again, Algorithm 1 of [CVF-DLO]_ finds
+Where two cables run side by side for a while and part again, [CVF-DLO]_ Algorithm 1 finds
 the two real routes (``a → c`` and ``b → d``) and also the two that swap cables in the shared
-stretch (``a → d`` and ``b → c``): the paths alone cannot tell them apart. The paper keeps every
+stretch (``a → d`` and ``b → c``): the paths alone cannot tell them apart. [CVF-DLO]_ keeps every
 candidate in branched images, and each swap costs panoptic quality as a false positive. A
 harness trunk is different: there every combination can be real (each arm a bundle of several
 cables), and a rule that keeps one route per end drops real routes.
@@ -13,7 +13,11 @@ colours neither pairing stands out. Width: a swap needs ends that carry one cabl
 end wider than ``single`` times the narrowest end (a bundle) never takes part. Nothing is
 dropped that would leave a path on no kept route.
 
-.. [CVF-DLO] See :mod:`graphs.routes`.
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations

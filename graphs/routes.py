@@ -1,9 +1,9 @@
-"""DLO route search over a restricted undirected graph (Algorithm 1 of [CVF-DLO]_).
+"""DLO route search over a restricted undirected graph ([CVF-DLO]_ §III-C, Algorithm 1).
 
 The graph is abstract: its nodes are *path ends* (any hashable ids), each DLO
 path is a "solid" edge between its two ends, and each *End Pair* found at an
 intersection is a "dashed" connection edge between two ends. Ends that lie at
-no intersection are *free* (the paper's isolated endpoints, red in its Fig. 5a):
+no intersection are *free* (the isolated endpoints of [CVF-DLO]_, red in Fig. 5a):
 routes start and stop there. A path with no ends (a closed loop) is its own
 route.
 
@@ -14,9 +14,9 @@ loop-back), but each connection at most once (Algorithm 1 keeps the End Pairs
 of the current branch in ``traversed`` and removes them on backtracking).
 Every route is found twice, once from each end; only one direction is kept.
 
-For unbranched images the paper then scores each route by colour consistency,
-C_R = 100·C_H,ends + C_H,avg (Eq. 11), and keeps the most consistent route of
-each starting endpoint, the longer of two equal C_R (:func:`select_routes`).
+For unbranched images [CVF-DLO]_ then scores each route by colour consistency,
+C_R = 100·C_H,ends + C_H,avg (Eq. 11, with C_H of Eqs. 2–4), and keeps the most
+consistent route of each starting endpoint, the longer of two equal C_R (:func:`select_routes`).
 For branched harnesses it keeps every candidate route, since routes share
 trunks: use :func:`iter_routes` alone.
 
@@ -24,26 +24,41 @@ Nothing here reads images: colours, lengths and costs come in as numbers.
 
 References
 ----------
-.. [CVF-DLO] CVF-DLO: Cross-Visual-Field Branched Deformable Linear Objects
-   Route Estimation, Section III-C, Algorithm 1, Eqs. 2–4 and 11, Table I.
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any
 
+from graphs.route_graph import (
+    DEFAULT_LIMIT,
+    DEFAULT_MAX_STEPS,
+    HSV,
+    Connection,
+    Route,
+    RouteCost,
+    RouteGraph,
+    Rule,
+    Unpaired,
+)
 from schemas.errors import InvalidGraph, SolutionSpaceTooLarge
 
 __all__ = [
     "DEFAULT_LIMIT",
     "DEFAULT_MAX_STEPS",
+    "HSV",
     "Connection",
     "Route",
     "RouteCost",
     "RouteGraph",
+    "Rule",
+    "Unpaired",
     "consistency_cost",
     "count_routes",
     "hsv_cost",
@@ -51,113 +66,6 @@ __all__ = [
     "route_consistency",
     "select_routes",
 ]
-
-#: Default for ``iter_routes(limit=...)``: the most routes returned.
-DEFAULT_LIMIT = 10_000
-#: Default for ``iter_routes(max_steps=...)``: the most search steps taken.
-DEFAULT_MAX_STEPS = 1_000_000
-
-#: An HSV colour ``(hue, sat, val)``: hue in radians, saturation and value in [0, 1].
-HSV = tuple[float, float, float]
-
-Unpaired = Literal["dead", "free", "error"]
-Rule = Literal["per_endpoint", "exclusive"]
-
-
-@dataclass(frozen=True, slots=True)
-class Connection:
-    """One End Pair: a dashed edge between two ends at an intersection.
-
-    ``cost`` is the pairing cost C_P (Eq. 7) that chose the pair; it is carried
-    along for the caller and plays no part in the search or in Eq. 11.
-    """
-
-    a: Hashable
-    b: Hashable
-    cost: float = 0.0
-
-
-@dataclass(frozen=True, slots=True)
-class RouteGraph:
-    """The restricted undirected graph of Algorithm 1 of [CVF-DLO]_.
-
-    Parameters
-    ----------
-    paths : Mapping[path id, (end, end)]
-        Every open path and its two ends. An end belongs to exactly one path.
-    connections : sequence of Connection or (end, end) or (end, end, cost)
-        The End Pairs. An end may be in several (a bifurcation pairs the trunk
-        end with each branch end); a free end is in none.
-    free_ends : iterable of end
-        The isolated endpoints, where routes start and stop.
-    closed_paths : iterable of path id
-        Paths with no ends (closed loops); each is a route of its own.
-
-    Raises
-    ------
-    InvalidGraph
-        Naming the offending element (``paths[P]``, ``connections[i]``,
-        ``free_ends``, ``closed_paths``) when an end is on two paths or both
-        ends of a path coincide, a connection names an unknown end, joins an
-        end to itself, repeats an earlier one or touches a free end, a free end
-        is on no path, or a closed path is also an open one.
-    """
-
-    paths: Mapping[Any, tuple[Hashable, Hashable]]
-    connections: tuple[Connection, ...] = ()
-    free_ends: frozenset[Hashable] = field(default_factory=frozenset)
-    closed_paths: tuple[Hashable, ...] = ()
-
-    def __post_init__(self) -> None:
-        paths = dict(self.paths)
-        conns = tuple(_connection(c, i) for i, c in enumerate(self.connections))
-        free = frozenset(self.free_ends)
-        closed = tuple(dict.fromkeys(self.closed_paths))
-        object.__setattr__(self, "paths", paths)
-        object.__setattr__(self, "connections", conns)
-        object.__setattr__(self, "free_ends", free)
-        object.__setattr__(self, "closed_paths", closed)
-        _validate(self)
-
-
-@dataclass(frozen=True, slots=True)
-class Route:
-    """One route of Algorithm 1 of [CVF-DLO]_.
-
-    ``ends`` is the sequence of ends visited, as the paper writes routes in
-    Table I: ``ends[0]`` and ``ends[-1]`` are free ends, ``ends[2k]`` →
-    ``ends[2k+1]`` walks ``paths[k]`` and ``ends[2k+1]`` → ``ends[2k+2]``
-    crosses ``graph.connections[connections[k]]``. A closed loop has no ends,
-    one path and no connections.
-    """
-
-    ends: tuple[Hashable, ...]
-    paths: tuple[Hashable, ...]
-    connections: tuple[int, ...]
-
-    @property
-    def closed(self) -> bool:
-        """True for a closed loop (a path with no ends)."""
-        return not self.ends
-
-    @property
-    def start(self) -> Hashable | None:
-        """The free end the route starts at (``None`` for a closed loop)."""
-        return self.ends[0] if self.ends else None
-
-    @property
-    def stop(self) -> Hashable | None:
-        """The free end the route stops at (``None`` for a closed loop)."""
-        return self.ends[-1] if self.ends else None
-
-
-@dataclass(frozen=True, slots=True)
-class RouteCost:
-    """The route consistency cost of Eq. 11 of [CVF-DLO]_ and its two terms."""
-
-    c_h_ends: float
-    c_h_avg: float
-    c_r: float
 
 
 def iter_routes(
@@ -234,10 +142,28 @@ def count_routes(
     depend on the whole branch), so this runs the same search as
     :func:`iter_routes` and takes the same ``max_steps`` and ``unpaired``.
 
+    Parameters
+    ----------
+    graph : RouteGraph
+        Paths, End Pairs, free ends and closed loops.
+    max_steps : int, optional
+        The most connections the depth-first search may cross in all.
+    unpaired : {"dead", "free", "error"}, optional
+        What an end that is neither free nor in any End Pair is (see :func:`iter_routes`).
+
+    Returns
+    -------
+    int
+        The number of routes :func:`iter_routes` would yield, closed loops included.
+
     Raises
     ------
+    ValueError
+        If ``max_steps`` is negative, or ``unpaired`` unknown.
     SolutionSpaceTooLarge
         If the search needs more than ``max_steps`` steps.
+    InvalidGraph
+        With ``unpaired="error"``, naming the first unpaired end.
     """
     if max_steps < 0:
         raise ValueError(f"max_steps must be >= 0, got {max_steps}")
@@ -253,6 +179,18 @@ def hsv_cost(a: HSV, b: HSV) -> float:
     their Euclidean distance. As printed, Eq. 2 is a cylinder, not the cone of
     the text, so C_H lies in [0, √5/2]. Shared by the pairing (``perception``).
 
+    Parameters
+    ----------
+    a, b : (float, float, float)
+        Colours as ``(hue, sat, val)``: hue in radians, saturation and value in [0, 1].
+
+    Returns
+    -------
+    float
+        C_H of Eq. 4, in [0, √5/2].
+
+    Examples
+    --------
     >>> hsv_cost((0.0, 1.0, 1.0), (math.pi, 1.0, 1.0))
     1.0
     """
@@ -267,6 +205,22 @@ def consistency_cost(c_h_ends: float, c_h_avg: float, *, weight: float = 100.0) 
     The large ``weight`` makes C_H,ends decide first (routes whose two ends
     differ in colour are filtered out) and C_H,avg break what remains.
 
+    Parameters
+    ----------
+    c_h_ends : float
+        C_H of the colours at the route's two free ends.
+    c_h_avg : float
+        The mean C_H between the first path's midpoint and the other paths' midpoints.
+    weight : float, optional
+        The weight of C_H,ends (100 in [CVF-DLO]_).
+
+    Returns
+    -------
+    float
+        C_R of Eq. 11.
+
+    Examples
+    --------
     >>> round(consistency_cost(0.044, 0.405), 3)
     4.805
     """
@@ -281,20 +235,20 @@ def route_consistency(
     colour_cost: Callable[[HSV, HSV], float] = hsv_cost,
     weight: float = 100.0,
 ) -> RouteCost:
-    """C_H,ends, C_H,avg and C_R of one route (Section III-C, Eq. 11 of [CVF-DLO]_).
+    """C_H,ends, C_H,avg and C_R of one route ([CVF-DLO]_ §III-C, Eq. 11).
 
     Parameters
     ----------
     route : Route
         A route of :func:`iter_routes`.
     end_colours : Mapping[end, HSV]
-        Colour at each free end (the paper: HSV of the endpoint pixel).
+        Colour at each free end ([CVF-DLO]_: HSV of the endpoint pixel).
     path_colours : Mapping[path id, HSV]
         Colour at the midpoint of each path.
     colour_cost : callable, optional
         C_H of two colours; :func:`hsv_cost` (Eq. 4) by default.
     weight : float, optional
-        The weight of C_H,ends in Eq. 11 (100 in the paper).
+        The weight of C_H,ends in Eq. 11 (100 in [CVF-DLO]_).
 
     Returns
     -------
@@ -335,7 +289,7 @@ def select_routes(
     rule: Rule = "per_endpoint",
     lengths: Mapping[Any, float] | None = None,
 ) -> tuple[Route, ...]:
-    """Choose the routes of an unbranched image by C_R (Section III-C of [CVF-DLO]_).
+    """Choose the routes of an unbranched image by C_R ([CVF-DLO]_ §III-C, Eq. 11).
 
     Parameters
     ----------
@@ -344,13 +298,13 @@ def select_routes(
     costs : sequence of float
         C_R (Eq. 11) of each route, aligned with ``routes``.
     rule : {"per_endpoint", "exclusive"}, optional
-        ``"per_endpoint"`` is the paper's rule: for each starting endpoint,
+        ``"per_endpoint"`` is the rule of [CVF-DLO]_: for each starting endpoint,
         the route with the least C_R among the routes that start or stop there,
         the longer of two with equal C_R. ``"exclusive"`` makes that rule
         consistent: routes are taken greedily by increasing C_R (longer first
         on ties) and a route is kept only if neither of its free ends is
         already on a kept route, so each cable end belongs to one route.
-        Paths are *not* exclusive in either rule: in the paper's Table I the
+        Paths are *not* exclusive in either rule: in Table I of [CVF-DLO]_ the
         two chosen cables share the long parallel paths 4–5 and 11–13.
     lengths : Mapping[path id, float], optional
         Length of each path, for the tie rule; a route's length is the sum
@@ -411,63 +365,6 @@ class _Index:
     pairs: tuple[tuple[tuple[int, int], ...], ...]  # (connection index, other end)
     stop: tuple[bool, ...]
     start: tuple[int, ...]
-
-
-def _connection(c: object, i: int) -> Connection:
-    if isinstance(c, Connection):
-        return c
-    if isinstance(c, tuple | list) and len(c) in (2, 3):
-        cost = float(c[2]) if len(c) == 3 else 0.0
-        return Connection(c[0], c[1], cost)
-    raise InvalidGraph(
-        f"a connection is (end, end) or (end, end, cost), got {c!r}", field=f"connections[{i}]"
-    )
-
-
-def _validate(graph: RouteGraph) -> None:
-    owner: dict[Hashable, Hashable] = {}
-    for pid, pair in graph.paths.items():
-        if len(pair) != 2:
-            raise InvalidGraph(
-                f"path {pid!r} needs two ends, got {pair!r}", field=f"paths[{pid!r}]"
-            )
-        a, b = pair
-        if a == b:
-            raise InvalidGraph(f"both ends of path {pid!r} are {a!r}", field=f"paths[{pid!r}]")
-        for e in pair:
-            if e in owner:
-                raise InvalidGraph(
-                    f"end {e!r} is on path {owner[e]!r} and on path {pid!r}",
-                    field=f"paths[{pid!r}]",
-                )
-            owner[e] = pid
-    seen: dict[frozenset[Hashable], int] = {}
-    for i, c in enumerate(graph.connections):
-        where = f"connections[{i}]"
-        for e in (c.a, c.b):
-            if e not in owner:
-                raise InvalidGraph(f"connection {i} names unknown end {e!r}", field=where)
-            if e in graph.free_ends:
-                raise InvalidGraph(
-                    f"connection {i} touches free end {e!r}; a free end is at no intersection",
-                    field=where,
-                )
-        if c.a == c.b:
-            raise InvalidGraph(f"connection {i} joins end {c.a!r} to itself", field=where)
-        key = frozenset((c.a, c.b))
-        if key in seen:
-            raise InvalidGraph(
-                f"connection {i} repeats connection {seen[key]} ({c.a!r}, {c.b!r})", field=where
-            )
-        seen[key] = i
-    for e in graph.free_ends:
-        if e not in owner:
-            raise InvalidGraph(f"free end {e!r} is on no path", field="free_ends")
-    for pid in graph.closed_paths:
-        if pid in graph.paths:
-            raise InvalidGraph(
-                f"path {pid!r} is both closed and open (it has ends)", field="closed_paths"
-            )
 
 
 def _index(graph: RouteGraph, *, unpaired: Unpaired) -> _Index:

@@ -26,13 +26,39 @@ Edge = tuple[str, str, str]
 
 
 def raise_problems(problems: Sequence[tuple[str | None, str]], error: type[LoomError]) -> None:
-    """Raise ``error`` for the first problem, keeping all of them."""
+    """Raise ``error`` for the first problem, keeping all of them.
+
+    Parameters
+    ----------
+    problems : sequence of (str or None, str)
+        ``(field, message)`` pairs, at least one; the field names the element
+        (``segments[3].to``), or is ``None``.
+    error : type of LoomError
+        The exception to raise.
+
+    Raises
+    ------
+    LoomError
+        Always: ``error`` with the first message, its field and every problem.
+    """
     field, message = problems[0]
     more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
     raise error(message + more, field=field, problems=list(problems))
 
 
 def degrees(edges: Sequence[Edge]) -> Counter[str]:
+    """Number of segments at each node.
+
+    Parameters
+    ----------
+    edges : sequence of Edge
+        ``(segment id, from node, to node)`` triples.
+
+    Returns
+    -------
+    Counter of str
+        Node id → degree (nodes on no edge are absent).
+    """
     degree: Counter[str] = Counter()
     for _, a, b in edges:
         degree[a] += 1
@@ -51,7 +77,20 @@ def _duplicates(ids: Sequence[str]) -> list[tuple[int, str]]:
 
 
 def count_cycles(nodes: Sequence[str], edges: Sequence[Edge]) -> int:
-    """Independent cycles (edges − nodes + components), by union-find."""
+    """Independent cycles (edges − nodes + components), by union-find.
+
+    Parameters
+    ----------
+    nodes : sequence of str
+        Every node id (each end of ``edges`` among them).
+    edges : sequence of Edge
+        ``(segment id, from node, to node)`` triples.
+
+    Returns
+    -------
+    int
+        The cycle rank; 0 for a forest.
+    """
     parent = {n: n for n in nodes}
 
     def find(x: str) -> str:
@@ -98,7 +137,21 @@ def check_structure(
 ) -> None:
     """Check segments exist, ids are unique, ends are defined, one piece.
 
-    ``what`` names the object in messages ("design", "observed graph").
+    Parameters
+    ----------
+    nodes : sequence of str
+        The node ids, in document order.
+    edges : sequence of Edge
+        ``(segment id, from node, to node)`` triples, in document order.
+    error : type of LoomError
+        The exception raised for a failure.
+    what : str
+        Names the object in messages ("design", "observed graph").
+
+    Raises
+    ------
+    LoomError
+        ``error``, naming the first offending element and listing all of them.
     """
     problems: list[tuple[str | None, str]] = []
     if not edges:
@@ -136,8 +189,18 @@ def check_structure(
 def tree_centre(neighbours: Mapping[str, Iterable[str]]) -> list[str]:
     """The one or two centre nodes of a tree, by peeling leaves layer by layer.
 
-    ``neighbours`` maps every node to its neighbours; ties are broken by sorting,
-    so the result does not depend on the order of the input.
+    Ties are broken by sorting, so the result does not depend on the order of
+    the input.
+
+    Parameters
+    ----------
+    neighbours : mapping of str to iterable of str
+        Every node of the tree → its neighbours.
+
+    Returns
+    -------
+    list of str
+        The centre node, or the two centres (sorted) of a bicentral tree.
     """
     adjacency = {n: list(a) for n, a in neighbours.items()}
     degree = {n: len(a) for n, a in adjacency.items()}

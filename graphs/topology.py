@@ -1,10 +1,15 @@
-"""From a validated design document to the paper's directed harness tree.
+"""From a validated design document to the directed harness tree T of [Topo23]_.
 
 The rules that need the graph live here: every segment names defined nodes,
 ids are unique, the design is one connected piece, the root is a leaf. A cycle
 is allowed at import (real VEC routing examples contain loops) and reported as
 a warning; :func:`build_topology` refuses it, because uniqueness and matching
 are defined on trees only.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -61,7 +66,13 @@ class Segment:
 
     @property
     def design_from(self) -> str:
-        """The node the design document names as this segment's ``from``."""
+        """The node the design document names as this segment's ``from``.
+
+        Returns
+        -------
+        str
+            ``child`` if the document writes the segment towards the root, else ``parent``.
+        """
         return self.child if self.reversed_in_design else self.parent
 
 
@@ -70,7 +81,7 @@ class Topology:
     """The directed harness tree T of [Topo23]_, rooted at a leaf.
 
     ``segments`` are in breadth-first order from the root, so ``segments[0]`` is
-    the paper's s0 (the root's segment); ``children[n]`` lists the ids of the
+    s0 of [Topo23]_ (the root's segment); ``children[n]`` lists the ids of the
     segments leaving node ``n``; ``parent_segment[n]`` the id entering it.
     """
 
@@ -86,13 +97,43 @@ class Topology:
 
     @property
     def leaves(self) -> tuple[str, ...]:
+        """The ends of the design.
+
+        Returns
+        -------
+        tuple of str
+            The leaf nodes (the root among them), in breadth-first order.
+        """
         return tuple(n for n in self.nodes if self.kind[n] is NodeKind.LEAF)
 
     def segment(self, segment_id: str) -> Segment:
+        """The design segment with this id.
+
+        Parameters
+        ----------
+        segment_id : str
+            A design segment id.
+
+        Returns
+        -------
+        Segment
+            The segment (``KeyError`` for an unknown id).
+        """
         return self.by_id[segment_id]
 
     def degree(self, node: str) -> int:
-        """Number of design segments at ``node``."""
+        """Number of design segments at ``node``.
+
+        Parameters
+        ----------
+        node : str
+            A node id of the design.
+
+        Returns
+        -------
+        int
+            The node's degree in the undirected tree.
+        """
         return len(self.children[node]) + (node in self.parent_segment)
 
 
@@ -120,12 +161,33 @@ def _degrees(spec: HarnessTopology) -> Counter[str]:
 
 
 def count_cycles(spec: HarnessTopology) -> int:
-    """Independent cycles of the design graph (edges − nodes + components)."""
+    """Independent cycles of the design graph (edges − nodes + components).
+
+    Parameters
+    ----------
+    spec : HarnessTopology
+        A validated design document.
+
+    Returns
+    -------
+    int
+        The cycle rank; 0 for a tree.
+    """
     return _count_cycles([n.id for n in spec.nodes], _edges(spec))
 
 
 def check_topology(spec: HarnessTopology) -> list[str]:
     """Check the structural rules of the contract; return warnings.
+
+    Parameters
+    ----------
+    spec : HarnessTopology
+        A validated design document.
+
+    Returns
+    -------
+    list of str
+        Warnings for what imports but limits use: cycles, unknown lengths.
 
     Raises
     ------
@@ -176,7 +238,21 @@ def _kind(degree: int) -> NodeKind:
 
 
 def summarize(spec: HarnessTopology, warnings: list[str] | tuple[str, ...] = ()) -> TopologySummary:
-    """Counts of a checked design (inliners included in ``nodes``), lengths in metres."""
+    """Counts of a checked design (inliners included in ``nodes``), lengths in metres.
+
+    Parameters
+    ----------
+    spec : HarnessTopology
+        A design that passed :func:`check_topology`.
+    warnings : sequence of str, optional
+        The import's warnings, carried into the summary.
+
+    Returns
+    -------
+    TopologySummary
+        Node, segment, leaf, branch and inliner counts, the total length in
+        metres (``None`` if any length is unknown) and the number of cycles.
+    """
     spec = spec.in_metres()
     degree = _degrees(spec)
     kinds = Counter(_kind(degree[n.id]) for n in spec.nodes)
@@ -200,6 +276,19 @@ def build_topology(spec: HarnessTopology, *, root: str | None = None) -> Topolog
 
     The root is ``root`` if given, else the design's ``root``, else the leaf whose
     id sorts first as a string.
+
+    Parameters
+    ----------
+    spec : HarnessTopology
+        A validated design document (any units).
+    root : str, optional
+        The leaf to root the tree at, instead of the document's ``root``.
+
+    Returns
+    -------
+    Topology
+        T, directed away from the root, segments in breadth-first order, lengths
+        in metres.
 
     Raises
     ------

@@ -4,8 +4,8 @@ A camera sees branch points and ends, not the degree-2 "inliner" nodes, so
 uniqueness is computed on the design *as seen*: every chain of design segments
 through inliners is one visible segment. The automorphisms of that collapsed,
 undirected tree are exactly the correspondences that topology alone cannot rule
-out (with an observed graph isomorphic to the design, the paper's solution
-space has one solution per automorphism).
+out (with an observed graph isomorphic to the design, the solution space of
+[Topo23]_, Algorithms 1–2, has one solution per automorphism).
 
 Strategy
 --------
@@ -28,7 +28,7 @@ Strategy
 
 Feature-aware uniqueness
 ------------------------
-Beyond the paper: a design segment is *ambiguous* when some automorphism moves
+Beyond [Topo23]_: a design segment is *ambiguous* when some automorphism moves
 it while every segment that automorphism moves lands on one within tolerance.
 If any such automorphism exists, one exists that only exchanges two isomorphic
 sibling subtrees (or flips the two halves about the central chain), so it is
@@ -40,7 +40,8 @@ children is exchangeable exactly when its edge lies in some perfect matching.
 
 References
 ----------
-.. [Topo23] Topology Matching of Branched Deformable Linear Objects, Eq. 3.
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -51,8 +52,9 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from decimal import Decimal
 
+from graphs._collapsed_tree import CollapsedTree, flip_pairs, sorted_groups
+from graphs._matchings import UnionFind, edges_in_some_perfect_matching, perfect_matching
 from graphs.recursion import ensure_recursion_limit
-from graphs.structure import tree_centre
 from graphs.topology import Segment, Topology
 
 __all__ = [
@@ -90,20 +92,57 @@ class Tolerances:
 
     @property
     def active(self) -> bool:
-        """Whether any feature is compared at all."""
+        """Whether any feature is compared at all.
+
+        Returns
+        -------
+        bool
+            True when at least one tolerance is given.
+        """
         return any(v is not None for v in (self.length_abs, self.length_rel, self.diameter))
 
     @property
     def compares_length(self) -> bool:
+        """Whether lengths are compared.
+
+        Returns
+        -------
+        bool
+            True when ``length_abs`` or ``length_rel`` is given.
+        """
         return self.length_abs is not None or self.length_rel is not None
 
     def lengths_agree(self, a: float | None, b: float | None) -> bool:
+        """Whether two lengths look alike (see the class notes).
+
+        Parameters
+        ----------
+        a, b : float or None
+            Lengths in metres; ``None`` for unknown.
+
+        Returns
+        -------
+        bool
+            True within tolerance, or when either is unknown or lengths are not compared.
+        """
         if a is None or b is None or not self.compares_length:
             return True
         tol = max(self.length_abs or 0.0, (self.length_rel or 0.0) * max(a, b))
         return abs(a - b) <= tol
 
     def diameters_agree(self, a: float | None, b: float | None) -> bool:
+        """Whether two diameters look alike (see the class notes).
+
+        Parameters
+        ----------
+        a, b : float or None
+            Diameters in metres; ``None`` for unknown.
+
+        Returns
+        -------
+        bool
+            True within tolerance, or when either is unknown or diameters are not compared.
+        """
         if a is None or b is None or self.diameter is None:
             return True
         return abs(a - b) <= self.diameter
@@ -121,7 +160,13 @@ class Uniqueness:
 
     @property
     def unique(self) -> tuple[str, ...]:
-        """Design segments that topology alone identifies."""
+        """Design segments that topology alone identifies.
+
+        Returns
+        -------
+        tuple of str
+            The ids of the segments in singleton orbits, sorted.
+        """
         return tuple(sorted(o[0] for o in self.orbits if len(o) == 1))
 
 
@@ -139,7 +184,9 @@ def uniqueness(topology: Topology, *, tolerances: Tolerances | None = None) -> U
     Returns
     -------
     Uniqueness
-        ``zeta`` = (design segments fixed by every automorphism) / k (Eq. 3).
+        ``zeta`` = (design segments fixed by every automorphism) / k (Eq. 3 of
+        [Topo23]_), the automorphism count, the segment orbits and, with
+        tolerances, ``zeta_feature`` and the ``ambiguous`` groups.
 
     Notes
     -----
@@ -155,8 +202,17 @@ def uniqueness(topology: Topology, *, tolerances: Tolerances | None = None) -> U
     >>> u = uniqueness(build_topology(y))
     >>> u.automorphisms, u.zeta
     (6, 0.0)
+
+    The harness of [Topo23]_ (Fig. 2): only s1 is unique, ζ = 1/9; its lengths
+    (Fig. 7) tell every segment apart within 1 cm:
+
+    >>> from graphs.examples import paper_harness
+    >>> paper = build_topology(paper_harness())
+    >>> u = uniqueness(paper, tolerances=Tolerances(length_abs=0.01))
+    >>> u.zeta == 1 / 9, u.automorphisms, u.unique, u.zeta_feature
+    (True, 8, ('s1',), 1.0)
     """
-    tree = _CollapsedTree.from_topology(topology)
+    tree = CollapsedTree.from_topology(topology)
     k = len(topology.segments)
     orbits = tree.segment_orbits()
     fixed = sum(1 for o in orbits if len(o) == 1)
@@ -175,8 +231,19 @@ def uniqueness(topology: Topology, *, tolerances: Tolerances | None = None) -> U
 
 
 def count_automorphisms(topology: Topology) -> int:
-    """The exact number of automorphisms of the design as seen (inliners collapsed)."""
-    return _CollapsedTree.from_topology(topology).automorphisms()
+    """The exact number of automorphisms of the design as seen (inliners collapsed).
+
+    Parameters
+    ----------
+    topology : Topology
+        A harness tree.
+
+    Returns
+    -------
+    int
+        |Aut| of the collapsed tree (step 3 of the module Strategy); exact, however large.
+    """
+    return CollapsedTree.from_topology(topology).automorphisms()
 
 
 def format_count(n: int) -> str:
@@ -184,227 +251,33 @@ def format_count(n: int) -> str:
 
     ``str(int)`` refuses more than 4,300 digits (a process-wide limit that is not
     ours to change in a threaded service); ``Decimal`` converts exactly.
+
+    Parameters
+    ----------
+    n : int
+        An integer, e.g. an automorphism count.
+
+    Returns
+    -------
+    str
+        Its decimal digits.
     """
     return str(Decimal(n))
-
-
-# --------------------------------------------------------------------------- #
-# The collapsed tree, rooted at its centre
-
-
-@dataclass(slots=True)
-class _Chain:
-    """A visible segment: design segments between two non-inliner nodes."""
-
-    segments: list[Segment]  # ordered from ``ends[0]`` to ``ends[1]``
-    ends: tuple[str, str]
-
-    def oriented_from(self, node: str) -> list[Segment]:
-        return self.segments if self.ends[0] == node else self.segments[::-1]
-
-
-class _CollapsedTree:
-    """Inliner-free tree rooted at its centre, with canonical subtree classes."""
-
-    def __init__(
-        self,
-        chains: list[_Chain],
-        order: list[str],
-        parent: dict[str, str],
-        parent_chain: dict[str, int],
-        roots: tuple[str, ...],
-        central_chain: int | None,
-    ) -> None:
-        self.chains = chains
-        self.order = order  # BFS order from the root(s)
-        self.parent = parent
-        self.parent_chain = parent_chain
-        self.roots = roots
-        self.central_chain = central_chain
-        self.children: dict[str, list[str]] = defaultdict(list)
-        for node in order:
-            if node in parent:
-                self.children[parent[node]].append(node)
-        self.cls = self._classes()
-
-    # -- construction ------------------------------------------------------ #
-    @classmethod
-    def from_topology(cls, topology: Topology) -> _CollapsedTree:
-        chains = _collapse(topology)
-        adjacency: dict[str, list[tuple[int, str]]] = defaultdict(list)
-        for i, chain in enumerate(chains):
-            u, v = chain.ends
-            adjacency[u].append((i, v))
-            adjacency[v].append((i, u))
-        centre = tree_centre({n: [o for _, o in a] for n, a in adjacency.items()})
-        central_chain = None
-        if len(centre) == 2:
-            a, b = centre
-            central_chain = next(i for i, other in adjacency[a] if other == b)
-        parent: dict[str, str] = {}
-        parent_chain: dict[str, int] = {}
-        order = list(centre)
-        seen = set(centre)
-        head = 0
-        while head < len(order):
-            node = order[head]
-            head += 1
-            for i, other in adjacency[node]:
-                if other not in seen:
-                    seen.add(other)
-                    parent[other] = node
-                    parent_chain[other] = i
-                    order.append(other)
-        return cls(chains, order, parent, parent_chain, tuple(centre), central_chain)
-
-    def _classes(self) -> dict[str, int]:
-        intern: dict[tuple[int, ...], int] = {}
-        cls: dict[str, int] = {}
-        for node in reversed(self.order):
-            key = tuple(sorted(cls[c] for c in self.children[node]))
-            cls[node] = intern.setdefault(key, len(intern))
-        return cls
-
-    @property
-    def flippable(self) -> bool:
-        """Bicentral with isomorphic halves: the central chain can be reversed."""
-        return len(self.roots) == 2 and self.cls[self.roots[0]] == self.cls[self.roots[1]]
-
-    def chain_of(self, node: str) -> list[Segment]:
-        """Design segments of the chain above ``node``, from its parent outward."""
-        return self.chains[self.parent_chain[node]].oriented_from(self.parent[node])
-
-    def subtree_segments(self, node: str) -> Iterator[Segment]:
-        stack = [node]
-        while stack:
-            x = stack.pop()
-            yield from self.chain_of(x)
-            stack.extend(self.children[x])
-
-    # -- counting ------------------------------------------------------------ #
-    def automorphisms(self) -> int:
-        factors: list[int] = []
-        for node in self.order:
-            multiplicity: dict[int, int] = defaultdict(int)
-            for child in self.children[node]:
-                multiplicity[self.cls[child]] += 1
-            factors.extend(math.factorial(m) for m in multiplicity.values() if m > 1)
-        if self.flippable:
-            factors.append(2)
-        return math.prod(factors)
-
-    def segment_orbits(self) -> tuple[tuple[str, ...], ...]:
-        intern: dict[tuple[int, int], int] = {}
-        orbit: dict[str, int] = {}
-        if len(self.roots) == 1:
-            orbit[self.roots[0]] = -1
-        else:
-            a, b = self.roots
-            orbit[a] = -1
-            orbit[b] = -1 if self.flippable else -2
-        for node in self.order:
-            if node in self.parent:
-                key = (orbit[self.parent[node]], self.cls[node])
-                orbit[node] = intern.setdefault(key, len(intern))
-
-        chains_by_orbit: dict[int, list[list[Segment]]] = defaultdict(list)
-        for node in self.order:
-            if node in self.parent:
-                chains_by_orbit[orbit[node]].append(self.chain_of(node))
-        groups: list[list[str]] = []
-        for members in chains_by_orbit.values():
-            groups.extend(_positionwise(members))
-        if self.central_chain is not None:
-            central = self.chains[self.central_chain].segments
-            groups.extend(_flip_pairs(central) if self.flippable else [[s.id] for s in central])
-        return _sorted_groups(groups)
-
-
-def _collapse(topology: Topology) -> list[_Chain]:
-    """Chains of design segments through inliner (degree-2) nodes."""
-    incident: dict[str, list[Segment]] = defaultdict(list)
-    for s in topology.segments:
-        incident[s.parent].append(s)
-        incident[s.child].append(s)
-    visible = [n for n in topology.nodes if len(incident[n]) != 2]
-    used: set[str] = set()
-    chains = []
-    for start in visible:
-        for first in incident[start]:
-            if first.id in used:
-                continue
-            segments, node, seg = [], start, first
-            while True:
-                used.add(seg.id)
-                segments.append(seg)
-                node = seg.child if seg.parent == node else seg.parent
-                if len(incident[node]) != 2:
-                    break
-                a, b = incident[node]
-                seg = b if a is seg else a
-            chains.append(_Chain(segments, (start, node)))
-    return chains
-
-
-def _positionwise(chains: list[list[Segment]]) -> list[list[str]]:
-    """Orbits of design segments of exchangeable chains (see module notes)."""
-    counts = {len(c) for c in chains}
-    if len(counts) == 1:
-        return [[c[i].id for c in chains] for i in range(counts.pop())]
-    return [[s.id for c in chains for s in c]]
-
-
-def _flip_pairs(segments: Sequence[Segment]) -> list[list[str]]:
-    m = len(segments)
-    return [
-        [segments[i].id] if i == m - 1 - i else [segments[i].id, segments[m - 1 - i].id]
-        for i in range((m + 1) // 2)
-    ]
-
-
-def _sorted_groups(groups: list[list[str]]) -> tuple[tuple[str, ...], ...]:
-    return tuple(sorted(tuple(sorted(g)) for g in groups if g))
 
 
 # --------------------------------------------------------------------------- #
 # Feature-aware ambiguity
 
 
-class _UnionFind:
-    def __init__(self) -> None:
-        self.parent: dict[str, str] = {}
-
-    def find(self, x: str) -> str:
-        parent = self.parent
-        parent.setdefault(x, x)
-        root = x
-        while parent[root] != root:
-            root = parent[root]
-        while parent[x] != root:
-            parent[x], x = root, parent[x]
-        return root
-
-    def union(self, a: str, b: str) -> None:
-        ra, rb = self.find(a), self.find(b)
-        if ra != rb:
-            self.parent[ra] = rb
-
-    def groups(self) -> list[list[str]]:
-        out: dict[str, list[str]] = defaultdict(list)
-        for x in list(self.parent):
-            out[self.find(x)].append(x)
-        return list(out.values())
-
-
 class _FeatureAmbiguity:
     """Which design segments tolerance-respecting automorphisms can move."""
 
-    def __init__(self, tree: _CollapsedTree, tolerances: Tolerances) -> None:
+    def __init__(self, tree: CollapsedTree, tolerances: Tolerances) -> None:
         self.tree = tree
         self.tol = tolerances
         self.compat_memo: dict[tuple[str, str], bool] = {}
         self.explored: set[tuple[str, str]] = set()
-        self.uf = _UnionFind()
+        self.uf = UnionFind()
 
     def groups(self) -> tuple[tuple[str, ...], ...]:
         tree = self.tree
@@ -418,11 +291,11 @@ class _FeatureAmbiguity:
             central = tree.chains[tree.central_chain].segments
             a, b = tree.roots
             if self._segments_agree(central, central[::-1]) and self._children_match(a, b):
-                for pair in _flip_pairs(central):
+                for pair in flip_pairs(central):
                     if len(pair) == 2:
                         self.uf.union(*pair)
                 self._exchange_children(a, b)
-        return _sorted_groups([g for g in self.uf.groups() if len(g) > 1])
+        return sorted_groups([g for g in self.uf.groups() if len(g) > 1])
 
     # -- agreement of features ------------------------------------------------ #
     def _segments_agree(self, a: Sequence[Segment], b: Sequence[Segment]) -> bool:
@@ -468,7 +341,7 @@ class _FeatureAmbiguity:
 
     def _children_match(self, a: str, b: str) -> bool:
         return all(
-            _perfect_matching(edges, len(right)) is not None
+            perfect_matching(edges, len(right)) is not None
             for _, right, edges in self._bipartite(a, b)
         )
 
@@ -484,7 +357,7 @@ class _FeatureAmbiguity:
 
     def _exchange_children(self, a: str, b: str) -> None:
         for left, right, edges in self._bipartite(a, b):
-            for i, j in _edges_in_some_perfect_matching(edges, len(right)):
+            for i, j in edges_in_some_perfect_matching(edges, len(right)):
                 self._exchange(left[i], right[j])
 
     def _union_chains(self, a: Sequence[Segment], b: Sequence[Segment]) -> None:
@@ -559,98 +432,3 @@ def _mean_diameter(segments: Sequence[Segment]) -> float | None:
     return math.fsum(w * s.diameter for w, s in zip(weights, known, strict=True) if s.diameter) / (
         math.fsum(weights)
     )
-
-
-def _perfect_matching(edges: list[list[int]], n_right: int) -> list[int] | None:
-    """Kuhn's augmenting paths: ``match[j]`` = left index matched to right j."""
-    if len(edges) != n_right:
-        return None
-    match = [-1] * n_right
-
-    def augment(i: int, seen: list[bool]) -> bool:
-        for j in edges[i]:
-            if not seen[j]:
-                seen[j] = True
-                if match[j] < 0 or augment(match[j], seen):
-                    match[j] = i
-                    return True
-        return False
-
-    for i in range(len(edges)):
-        if not augment(i, [False] * n_right):
-            return None
-    return match
-
-
-def _edges_in_some_perfect_matching(edges: list[list[int]], n_right: int) -> list[tuple[int, int]]:
-    """Edges (i, j) that belong to at least one perfect matching.
-
-    Given one perfect matching M, an edge outside M lies in another perfect
-    matching iff it closes an M-alternating cycle, i.e. both ends are in the same
-    strongly connected component of the graph that directs unmatched edges
-    left → right and matched edges right → left.
-    """
-    match = _perfect_matching(edges, n_right)
-    if match is None:
-        return []
-    n_left = len(edges)
-    if all(len(e) == n_right for e in edges):
-        return [(i, j) for i in range(n_left) for j in range(n_right)]
-    # Nodes: left i -> i, right j -> n_left + j.
-    graph: list[list[int]] = [[] for _ in range(n_left + n_right)]
-    for i, js in enumerate(edges):
-        for j in js:
-            if match[j] != i:
-                graph[i].append(n_left + j)
-    for j, i in enumerate(match):
-        graph[n_left + j].append(i)
-    component = _strongly_connected(graph)
-    return [
-        (i, j)
-        for i, js in enumerate(edges)
-        for j in js
-        if match[j] == i or component[i] == component[n_left + j]
-    ]
-
-
-def _strongly_connected(graph: list[list[int]]) -> list[int]:
-    """Tarjan's algorithm, iterative; returns a component id per node."""
-    n = len(graph)
-    index = [-1] * n
-    low = [0] * n
-    on_stack = [False] * n
-    comp = [-1] * n
-    stack: list[int] = []
-    counter = 0
-    n_comp = 0
-    for start in range(n):
-        if index[start] >= 0:
-            continue
-        work = [(start, 0)]
-        while work:
-            v, pos = work.pop()
-            if pos == 0:
-                index[v] = low[v] = counter
-                counter += 1
-                stack.append(v)
-                on_stack[v] = True
-            if pos < len(graph[v]):
-                work.append((v, pos + 1))
-                w = graph[v][pos]
-                if index[w] < 0:
-                    work.append((w, 0))
-                elif on_stack[w]:
-                    low[v] = min(low[v], index[w])
-                continue
-            if low[v] == index[v]:
-                while True:
-                    w = stack.pop()
-                    on_stack[w] = False
-                    comp[w] = n_comp
-                    if w == v:
-                        break
-                n_comp += 1
-            if work:
-                parent = work[-1][0]
-                low[parent] = min(low[parent], low[v])
-    return comp

@@ -1,4 +1,14 @@
-"""The result of matching an observed graph against a design (``MatchReport``)."""
+"""The result of matching an observed graph against a design (``MatchReport``).
+
+``SolutionReport`` is one solution of the enumeration of [Topo23]_, Algorithms 1–2; the costs
+are f(X) of its Eqs. 1 and 4 (see :mod:`graphs.cost`). The class docstrings and field
+descriptions are published in the OpenAPI document, so they cite in plain words.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+"""
 
 from __future__ import annotations
 

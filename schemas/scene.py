@@ -1,13 +1,21 @@
-"""The scene route network of many views (CVF-DLO §III-B, §III-C) and its identification.
+"""The scene route network of many views ([CVF-DLO]_ §III-B, §III-C) and its identification.
 
 A *scene* is what a pose-aware camera saw of a cabin from several viewpoints. Its network is
 made from the images only: each view's skeleton paths projected onto the cable-laying
 surfaces (*path3Ds*, fitted with cubic B-splines), merged across overlapping views, with the
-End Pairs of every view carried to the merged paths; the route search of Algorithm 1 over
-the whole scene gives the *candidate routes*. The design (``DesignedRoute``) is used only
-afterwards, to say which candidate is which designed cable and where it leaves its design.
+End Pairs of every view carried to the merged paths; the route search of [CVF-DLO]_
+Algorithm 1 over the whole scene gives the *candidate routes*. The design (``DesignedRoute``)
+is used only afterwards, to say which candidate is which designed cable and where it leaves its
+design.
 
-Units are metres, in the world frame of the camera poses.
+Units are metres, in the world frame of the camera poses. The equation numbers in the
+class docstrings (Eq. 7 the pairing cost C_P, Eq. 9 the B-spline) are those of [CVF-DLO]_.
+
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,14 @@
-"""What ``loom topology show`` / ``uniqueness`` print and the service returns."""
+"""What ``loom topology show`` / ``uniqueness`` print and the service returns.
+
+ζ (``zeta``) is the topological uniqueness of Eq. 3 of [Topo23]_, computed by
+:func:`graphs.uniqueness.uniqueness`; ``zeta_feature`` is Loom's feature-aware
+extension.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+"""
 
 from __future__ import annotations
 

@@ -22,7 +22,7 @@ ENTRY_POINTS = (
     "graphs.optimal.match",
     "perception.instances.segment_instances",
     "perception.stereo.graph.stereo_graph",
-    "perception.scene.network.run_scene",
+    "perception.scene.pipeline.run_scene",
 )
 
 

@@ -150,7 +150,7 @@ def test_the_code_keeps_its_layers() -> None:
         ("schemas.graph", "def f():\n    import service.settings\n", "upward import"),
         (
             "perception.stereo.graph",
-            "from perception.instances.pipeline import segment_instances\n",
+            "from perception.instances.segment import segment_instances\n",
             "perception.stereo may not import perception.instances",
         ),
         (

@@ -108,6 +108,15 @@ def read_topology(
         Broken JSON or XML (with line and column), a document that breaks the
         topology contract (the field names the element), or a structural
         error found by :func:`graphs.topology.check_topology`.
+
+    Examples
+    --------
+    The harness of :func:`graphs.examples.paper_harness`, as Loom JSON:
+
+    >>> from graphs.examples import paper_harness
+    >>> result = read_topology(paper_harness().model_dump_json(by_alias=True).encode())
+    >>> result.format, len(result.topology.segments), result.warnings
+    ('json', 9, ())
     """
     if not isinstance(content, bytes | bytearray | memoryview):
         raise TypeError(f"content must be bytes, got {type(content).__name__}")
@@ -149,6 +158,18 @@ def detect_format(content: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> str:
     """The format :func:`read_topology` would read ``content`` as, without importing it.
 
     Parses the document (safely, with the same limits) but builds nothing.
+
+    Parameters
+    ----------
+    content : bytes
+        The whole file, as for :func:`read_topology`.
+    max_bytes : int, optional
+        Largest input accepted, 64 MiB by default.
+
+    Returns
+    -------
+    str
+        One of :data:`FORMATS`: ``"json"``, ``"kbl"``, ``"vec"`` or ``"trackdlo"``.
 
     Raises
     ------

@@ -66,7 +66,18 @@ _TERMINALS = ("Special_terminal_occurrence", "Terminal_occurrence")
 
 
 def kbl_version(root: etree._Element) -> str | None:
-    """The container's ``version_id`` ("2.3 SR-1", "2.4"), or ``None``."""
+    """The container's ``version_id`` ("2.3 SR-1", "2.4"), or ``None``.
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        The ``KBL_container`` element.
+
+    Returns
+    -------
+    str or None
+        The stated version, stripped; ``None`` if absent or blank.
+    """
     value = root.get("version_id")
     return value.strip() if value and value.strip() else None
 

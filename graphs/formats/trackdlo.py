@@ -50,7 +50,18 @@ _SYMMETRY_TOLERANCE = 1e-8  # as upstream's own check
 
 
 def is_trackdlo(data: Any) -> bool:
-    """Whether a decoded JSON document is a trackDLO model (it has ``topologyModel``)."""
+    """Whether a decoded JSON document is a trackDLO model (it has ``topologyModel``).
+
+    Parameters
+    ----------
+    data : object
+        A decoded JSON document.
+
+    Returns
+    -------
+    bool
+        True for an object with a ``topologyModel`` key.
+    """
     return isinstance(data, dict) and "topologyModel" in data
 
 

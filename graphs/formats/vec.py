@@ -63,7 +63,18 @@ _LENGTH_PREFERENCE = ("designed", "adapted")
 
 
 def vec_version(root: etree._Element) -> str | None:
-    """The document's ``VecVersion`` ("2.1.0"), or ``None``."""
+    """The document's ``VecVersion`` ("2.1.0"), or ``None``.
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        The ``VecContent`` element.
+
+    Returns
+    -------
+    str or None
+        The stated version, or ``None`` if the document states none.
+    """
     return text(root, "VecVersion")
 
 

@@ -57,6 +57,11 @@ def safe_parser() -> etree.XMLParser:
 
     A new parser per document, because lxml parsers keep state (their error
     log) and the service parses uploads concurrently.
+
+    Returns
+    -------
+    lxml.etree.XMLParser
+        A parser with entities, DTDs and network access off.
     """
     return etree.XMLParser(
         resolve_entities=False,
@@ -70,6 +75,13 @@ def safe_parser() -> etree.XMLParser:
 
 def check_size(content: bytes, *, max_bytes: int) -> None:
     """Refuse ``content`` above ``max_bytes`` before any work is spent on it.
+
+    Parameters
+    ----------
+    content : bytes
+        The whole upload.
+    max_bytes : int
+        Largest size accepted, in bytes.
 
     Raises
     ------
@@ -85,6 +97,11 @@ def check_size(content: bytes, *, max_bytes: int) -> None:
 
 def refuse_declarations(content: bytes) -> None:
     """Refuse any DOCTYPE or ENTITY declaration, in whatever encoding.
+
+    Parameters
+    ----------
+    content : bytes
+        The whole XML document, undecoded.
 
     Raises
     ------
@@ -124,6 +141,17 @@ def wide_encoding(content: bytes) -> str | None:
     """The UTF-16/32 codec ``content`` is in, or ``None`` for ASCII-compatible bytes.
 
     A UTF-8 byte-order mark also gives ``None``: UTF-8 can be scanned as bytes.
+
+    Parameters
+    ----------
+    content : bytes
+        The document's bytes (only its first few are looked at).
+
+    Returns
+    -------
+    str or None
+        ``"utf-16-le"``, ``"utf-16-be"``, ``"utf-32-le"`` … from a byte-order mark or
+        the byte pattern of ``<``; ``None`` for ASCII-compatible bytes.
     """
     for bom, codec in _BOMS:
         if content.startswith(bom):

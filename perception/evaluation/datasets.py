@@ -1,4 +1,4 @@
-"""Loaders for the CVF-DLO evaluation sets (BWH, EWD, SBHC, LABD), one sample at a time.
+"""Loaders for the evaluation sets of [CVF-DLO]_ (BWH, EWD, SBHC, LABD), one sample at a time.
 
 Each set keeps the layout its authors published (``shared/data/README.md``); a loader finds
 the files by pattern, pairs each image with its ground truth, and yields :class:`Sample`
@@ -24,6 +24,12 @@ set         image / ground truth                        instances
 
 Images are read with OpenCV's default colour flag, so EXIF orientation applies (SBHC
 ``S2/img8.jpg`` is stored landscape and shown portrait, like its labels).
+
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations
@@ -112,7 +118,12 @@ class Sample:
 
     @property
     def shape(self) -> tuple[int, int]:
-        """``(H, W)`` of the image."""
+        """``(H, W)`` of the image.
+
+        Returns
+        -------
+        (int, int)
+        """
         return (int(self.image.shape[0]), int(self.image.shape[1]))
 
 
@@ -169,12 +180,22 @@ class Dataset:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """Sample names in iteration order (natural order of tier, then number)."""
+        """Sample names in iteration order (natural order of tier, then number).
+
+        Returns
+        -------
+        tuple of str
+        """
         return tuple(e.name for e in self._entries)
 
     @property
     def tiers(self) -> dict[str, int]:
-        """Number of samples per tier, in natural tier order."""
+        """Number of samples per tier, in natural tier order.
+
+        Returns
+        -------
+        dict of str to int
+        """
         counts = Counter(e.tier for e in self._entries)
         return {t: counts[t] for t in sorted(counts, key=_natural_key)}
 
@@ -227,6 +248,17 @@ def load_dataset(name: str, root: Path | str) -> Iterator[Sample]:
 
     The iterator form of :func:`open_dataset` (same parameters and errors, raised at the
     call, not at the first ``next``); use that one to see the warnings or the counts.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`DATASET_NAMES` (case-insensitive).
+    root : Path or str
+        The set's own folder.
+
+    Returns
+    -------
+    iterator of Sample
 
     Examples
     --------

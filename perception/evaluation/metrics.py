@@ -1,6 +1,7 @@
 """DLO instance-segmentation scores: DICE (Eq. 12), PQ_dlo (Eq. 13) and standard PQ.
 
-Three numbers are reported for every image, as in CVF-DLO Table II and ``docs/ANCHORS.md``:
+Three numbers are reported for every image, as in [CVF-DLO]_ §IV-C, Table II (and
+``docs/ANCHORS.md``); the authors' evaluation code is ForNe-tech/CVF-DLO, ``Evaluation/``:
 
 * :func:`dice` — Eq. 12 of [CVF-DLO]_, the overlap of the predicted foreground with the
   ground-truth mask. It only measures semantic segmentation (with ground-truth masks mostly
@@ -9,7 +10,7 @@ Three numbers are reported for every image, as in CVF-DLO Table II and ``docs/AN
   (``Evaluation/PQ_BWH.py``, ``PQ_EWD.py``), which is what the published figures measure:
   for each ground-truth instance the best prediction is taken (not one-to-one, unmatched
   predictions cost nothing) and the per-image score is an area-weighted mean of IoU².
-* :func:`panoptic_quality` — the standard PQ of Kirillov et al. (one-to-one matches at
+* :func:`panoptic_quality` — the standard PQ [PQ]_ (one-to-one matches at
   IoU > 0.5), reported beside PQ_dlo because PQ_dlo forgives extra and merged routes.
 
 Instances may overlap (BWH routes share trunks), so an instance set is a list of boolean
@@ -18,9 +19,9 @@ All pairwise intersections are computed at once, as popcounts of bit-packed mask
 
 References
 ----------
-.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu, J. Zhang, "CVF-DLO: Cross-Visual-Field
-   Branched Deformable Linear Objects Route Estimation", §IV-C, Eqs. 12–13 (seed paper
-   ``000_960795ffa2cb823f``); code: ForNe-tech/CVF-DLO, ``Evaluation/``.
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 .. [PQ] A. Kirillov, K. He, R. Girshick, C. Rother, P. Dollár, "Panoptic Segmentation",
    CVPR 2019, Eq. 1.
 """
@@ -310,6 +311,15 @@ def score_image(
 def mean_scores(scores: Iterable[ImageScores]) -> MeanScores:
     """Mean of per-image scores, the way Table II averages (every image weighs the same).
 
+    Parameters
+    ----------
+    scores : iterable of ImageScores
+        From :func:`score_image`.
+
+    Returns
+    -------
+    MeanScores
+
     Raises
     ------
     ValueError
@@ -327,7 +337,17 @@ def mean_scores(scores: Iterable[ImageScores]) -> MeanScores:
 
 
 def mean_by_tier(scores: Iterable[ImageScores]) -> dict[str, MeanScores]:
-    """Means per tier (``b2``…, ``c1``…, ``s1``…), in natural tier order."""
+    """Means per tier (``b2``…, ``c1``…, ``s1``…), in natural tier order.
+
+    Parameters
+    ----------
+    scores : iterable of ImageScores
+        From :func:`score_image`.
+
+    Returns
+    -------
+    dict of str to MeanScores
+    """
     groups: dict[str, list[ImageScores]] = defaultdict(list)
     for s in scores:
         groups[s.tier].append(s)

@@ -27,7 +27,18 @@ _LARGE = 2  # state: a pixel of a component found large
 
 
 def clean_mask_fast(mask: NDArray[np.generic]) -> NDArray[np.bool_]:
-    """The same as ``clean_mask(mask)`` (16 px holes filled, specks under 32 px removed)."""
+    """The same as ``clean_mask(mask)`` (16 px holes filled, specks under 32 px removed).
+
+    Parameters
+    ----------
+    mask : (H, W) array_like
+        Non-zero = foreground.
+
+    Returns
+    -------
+    (H, W) ndarray of bool
+        A new array.
+    """
     fg = np.ascontiguousarray(np.asarray(mask) != 0, dtype=np.uint8)
     if fg.ndim != 2:
         raise ValueError(f"mask must be 2-D, got shape {fg.shape}")

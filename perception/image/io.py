@@ -252,6 +252,17 @@ def as_bgr(image: NDArray[np.generic], *, field: str = "image") -> NDArray[np.ui
     Grey ``(H, W)`` images are repeated, a fourth (alpha) channel is dropped, 16-bit images
     are scaled to 8 bits (as OpenCV's default decoder does), float images must lie in [0, 1].
 
+    Parameters
+    ----------
+    image : (H, W), (H, W, 3) or (H, W, 4) ndarray
+        Grey, BGR or BGRA; uint8, uint16 or float in [0, 1].
+    field : str, optional
+        Name of the input in error messages.
+
+    Returns
+    -------
+    (H, W, 3) ndarray of uint8
+
     Raises
     ------
     InvalidImage

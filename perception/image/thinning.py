@@ -1,4 +1,4 @@
-"""Zhang–Suen thinning that visits only the shrinking outline (numba).
+"""Zhang–Suen thinning [Zha84]_ that visits only the shrinking outline (numba).
 
 :func:`thin` returns exactly what :func:`skimage.morphology.skeletonize` (Zhang's method) returns,
 pixel for pixel: the same look-up table of 8-neighbourhoods, the same two sub-iterations, each
@@ -11,6 +11,11 @@ judged by both sub-iterations with its neighbourhood unchanged leaves the list u
 is removed (it would be kept every time). The work is then proportional to the mask's area, not
 to the image's area times the cable width: 3–7× faster than scikit-image on the CVF-DLO masks'
 bounding boxes.
+
+References
+----------
+.. [Zha84] T. Y. Zhang and C. Y. Suen, "A fast parallel algorithm for thinning digital
+   patterns", Communications of the ACM 27(3):236–239, 1984.
 """
 
 from __future__ import annotations

@@ -90,6 +90,15 @@ class ElementMasks:
         paths' pixels (every :data:`CABLE_SAMPLE_STEP`-th). Where the two cables differ by more
         than ``min_contrast``, each of the bridges' pixels goes to the bridge whose cable's
         colour is nearer to its own; otherwise they stay split by nearness.
+
+        Parameters
+        ----------
+        image : (H, W, 3) ndarray of uint8
+            The source image, BGR.
+        crossings : sequence of (int, int, sequence of int, sequence of int)
+            As above.
+        min_contrast : float
+            CIE Lab distance (OpenCV's 8-bit scale) the two cables' colours must exceed.
         """
         if not crossings:
             return
@@ -137,7 +146,17 @@ class ElementMasks:
         return out.reshape(-1, 3).astype(np.float64)
 
     def mask(self, elements: Iterable[int]) -> NDArray[np.bool_]:
-        """Full-size mask of the foreground pixels nearest to any of ``elements``."""
+        """Full-size mask of the foreground pixels nearest to any of ``elements``.
+
+        Parameters
+        ----------
+        elements : iterable of int
+            Element numbers (paths, then connections).
+
+        Returns
+        -------
+        (H, W) ndarray of bool
+        """
         lut = np.zeros(self.n_elements + 1, dtype=bool)
         idx = np.fromiter(elements, dtype=np.intp)
         if idx.size:
@@ -147,7 +166,17 @@ class ElementMasks:
         return out
 
     def pixels(self, element: int) -> NDArray[np.intp]:
-        """``(N, 2)`` ``(row, col)`` of the foreground pixels nearest to one element."""
+        """``(N, 2)`` ``(row, col)`` of the foreground pixels nearest to one element.
+
+        Parameters
+        ----------
+        element : int
+            An element number.
+
+        Returns
+        -------
+        (N, 2) ndarray of intp
+        """
         full = self._full[self.element == element]
         w = self.skeleton.shape[1]
         return np.stack([full // w, full % w], axis=1).astype(np.intp)

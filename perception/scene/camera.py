@@ -1,9 +1,11 @@
-"""Pose-aware pinhole cameras: pixel → world ray and world point → pixel (CVF-DLO §III-B).
+"""Pose-aware pinhole cameras: pixel → world ray and world point → pixel ([CVF-DLO]_ §III-B).
 
 A :class:`PinholeCamera` holds the intrinsics ``K`` and a 4 × 4 **camera-to-world** pose in
 OpenCV's camera frame (x right, y down, looking along +z). Cross-view fusion needs two things
-of it: the ray through each path pixel (to meet the cable-laying surfaces) and the projection
-of world points (to check poses against the design, and to triangulate without a surface).
+of it: the ray through each path pixel (to meet the cable-laying surfaces: §III-B's projection
+lines "from the camera's optical center through the DLO points, based on camera pose") and the
+projection of world points (to check poses against the design, and to triangulate without a
+surface).
 
 HoloLens / Unity pose files (LABD)
 ----------------------------------
@@ -28,8 +30,9 @@ is at ``u = c + 0.5``, ``v = r + 0.5`` in the continuous image plane whose corne
 
 References
 ----------
-.. [CVF-DLO] the seed paper ``000_960795ffa2cb823f``, §III-B (projection lines from the
-   camera's optical centre through the DLO points, "based on camera pose").
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations
@@ -120,23 +123,52 @@ class PinholeCamera:
 
     @property
     def center(self) -> NDArray[np.float64]:
-        """The optical centre in the world, ``(3,)``."""
+        """The optical centre in the world.
+
+        Returns
+        -------
+        (3,) ndarray
+            A copy of the pose's translation (m).
+        """
         return self.pose[:3, 3].copy()
 
     @property
     def forward(self) -> NDArray[np.float64]:
-        """Unit viewing direction (the optical axis) in the world, ``(3,)``."""
+        """Unit viewing direction (the optical axis) in the world.
+
+        Returns
+        -------
+        (3,) ndarray
+        """
         d = self.pose[:3, :3] @ np.array([0.0, 0.0, 1.0])
         return d / np.linalg.norm(d)
 
     @property
     def reflected(self) -> bool:
-        """Whether the pose maps into a left-handed world (rotation determinant −1)."""
+        """Whether the pose maps into a left-handed world (rotation determinant −1).
+
+        Returns
+        -------
+        bool
+        """
         return bool(np.linalg.det(self.pose[:3, :3]) < 0)
 
     @property
     def horizontal_fov(self) -> float:
-        """Horizontal field of view in radians, from the principal point to both edges."""
+        """Horizontal field of view, from the principal point to both edges.
+
+        Returns
+        -------
+        float
+            Radians.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> K = np.array([[160.0, 0, 160], [0, 160.0, 120], [0, 0, 1]])
+        >>> round(math.degrees(PinholeCamera(K, np.eye(4), 320, 240).horizontal_fov), 1)
+        90.0
+        """
         fx, cx = self.K[0, 0], self.K[0, 2]
         return float(math.atan(cx / fx) + math.atan((self.width - cx) / fx))
 
@@ -170,6 +202,11 @@ class PinholeCamera:
     def project(self, points: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World points → pixel ``(row, col)`` (continuous, pixel centres at integers).
 
+        Parameters
+        ----------
+        points : (N, 3) or (3,) array_like
+            World points (m).
+
         Returns
         -------
         pixels : (N, 2) ndarray
@@ -189,7 +226,18 @@ class PinholeCamera:
         return out, z
 
     def sees(self, pixels: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Which projected ``(row, col)`` fall inside the image (NaN: no)."""
+        """Which projected pixels fall inside the image.
+
+        Parameters
+        ----------
+        pixels : (N, 2) ndarray
+            ``(row, col)``, as :meth:`project` gives them (NaN rows: behind the camera).
+
+        Returns
+        -------
+        (N,) ndarray of bool
+            Inside the image (NaN: no).
+        """
         r, c = pixels[:, 0], pixels[:, 1]
         with np.errstate(invalid="ignore"):
             return (r >= -0.5) & (r < self.height - 0.5) & (c >= -0.5) & (c < self.width - 0.5)
@@ -197,6 +245,18 @@ class PinholeCamera:
 
 def check_pose(pose: ArrayLike, *, field: str = "pose") -> NDArray[np.float64]:
     """A 4 × 4 rigid transform, or a rigid transform composed with one reflection.
+
+    Parameters
+    ----------
+    pose : (4, 4) array_like
+        The matrix to check.
+    field : str
+        Where it came from, for the error.
+
+    Returns
+    -------
+    (4, 4) ndarray of float64
+        A read-only copy, bottom row exactly ``0 0 0 1``.
 
     Raises
     ------
@@ -244,6 +304,20 @@ def holo_camera(
         Image size (not in the pose file).
     principal_point : {"file", "center"}
         Take ``P02``, ``P12`` from the file, or put the principal point at the image centre.
+    field : str
+        Where the matrices came from, for the errors.
+
+    Returns
+    -------
+    PinholeCamera
+        In OpenCV's camera frame (the OpenGL frame turned by :data:`GL_TO_CV`).
+
+    Raises
+    ------
+    InvalidPose
+        A non-rigid pose, or a projection without positive focal terms.
+    ValueError
+        An unknown ``principal_point``.
     """
     if principal_point not in PRINCIPAL_POINTS:
         raise ValueError(f"principal_point must be 'file' or 'center', got {principal_point!r}")
@@ -278,6 +352,22 @@ def read_holo_pose(
     field: str = "pose",
 ) -> PinholeCamera:
     """Parse a LABD / HoloLens pose file (JSON text or bytes, BOM allowed).
+
+    Parameters
+    ----------
+    source : str or bytes
+        The file's content: ``cameraToWorldMatrix`` and ``projectionMatrix``, 16 numbers
+        each, row-major (see the module notes).
+    width, height : int
+        Image size in pixels (not in the file).
+    principal_point : {"file", "center"}
+        As :func:`holo_camera`.
+    field : str
+        Where the file came from, for the errors.
+
+    Returns
+    -------
+    PinholeCamera
 
     Raises
     ------

@@ -1,6 +1,7 @@
 """Designed cable routes: LABD's ``W0x_y.json`` tube meshes → centrelines.
 
-LABD ships each designed cable as the **vertices of its tube mesh** (radius ≈ 3 mm, many
+The LABD scene of [CVF-DLO]_ §IV-D comes with its design: six harnesses, 14 cables. LABD ships
+each designed cable as the **vertices of its tube mesh** (radius ≈ 3 mm, many
 duplicates, in strips that do not follow the cable's order), with its two terminals. The
 route identification and the design ribbons need the centreline, ordered from
 ``Terminal_1`` to ``Terminal_2``. :func:`tube_centreline` recovers it:
@@ -16,6 +17,12 @@ route identification and the design ribbons need the centreline, ordered from
 
 The result is within about 1 mm of the axis (the thinning grid) and reaches the terminals
 to within their distance from the tube's ends (≈ 2 mm on LABD).
+
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations
@@ -120,6 +127,18 @@ def read_labd_cable(
     The centreline runs from ``Terminal_1`` to ``Terminal_2``; the id defaults to the file
     stem (``W01_1``).
 
+    Parameters
+    ----------
+    source : str, path-like or bytes
+        The file, or its content.
+    id : str, optional
+        The route's id (default: the file stem; ``"cable"`` for bytes).
+
+    Returns
+    -------
+    DesignedRoute
+        The centreline (:func:`tube_centreline`) and the terminals the file gives.
+
     Raises
     ------
     InvalidDesignRoute
@@ -176,6 +195,18 @@ def read_design_dir(
 ) -> list[DesignedRoute]:
     """Every LABD cable file of a folder, in name order.
 
+    Parameters
+    ----------
+    folder : str or path-like
+        LABD's ``LABD_design_cables`` or a folder like it.
+    pattern : str
+        Glob of the cable files.
+
+    Returns
+    -------
+    list of DesignedRoute
+        One per file (:func:`read_labd_cable`).
+
     Raises
     ------
     InvalidDesignRoute
@@ -193,7 +224,18 @@ def read_design_dir(
 def route_arrays(
     routes: Sequence[DesignedRoute],
 ) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
-    """``(id, polyline (M, 3), terminals (T, 3))`` of each designed route, as arrays."""
+    """Each designed route's centreline and terminals as arrays.
+
+    Parameters
+    ----------
+    routes : sequence of DesignedRoute
+        The designed routes.
+
+    Returns
+    -------
+    list of (str, (M, 3) ndarray, (T, 3) ndarray)
+        ``(id, polyline, terminals)`` of each, in metres.
+    """
     return [
         (
             r.id,

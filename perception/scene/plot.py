@@ -11,7 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from perception.scene.network import Identification, SceneNet
+from perception.scene.identify import Identification
+from perception.scene.network import SceneNet
 from schemas.scene import DesignedRoute
 
 __all__ = ["scene_png"]

@@ -1,6 +1,6 @@
-"""Cable-laying surfaces and ray casting onto them (CVF-DLO §III-B).
+"""Cable-laying surfaces and ray casting onto them ([CVF-DLO]_ §III-B).
 
-The paper projects each DLO pixel along its camera ray onto *cable-laying surfaces* — the
+[CVF-DLO]_ §III-B projects each DLO pixel along its camera ray onto *cable-laying surfaces* — the
 virtual counterparts of the walls, floors and equipment cables are laid along — "treating
 them as collider surfaces". :class:`Surfaces` is that collider: a set of named triangle
 meshes in one :class:`open3d.t.geometry.RaycastingScene`, whose :meth:`Surfaces.cast` gives
@@ -28,6 +28,12 @@ Where the surfaces come from
 
 The ribbons are the only use of the design before identification: they say where a
 surface is, not where a cable is; routes are still made from the images alone.
+
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations
@@ -133,7 +139,12 @@ class RayHits:
 
     @property
     def hit(self) -> NDArray[np.bool_]:
-        """Which rays met a surface."""
+        """Which rays met a surface.
+
+        Returns
+        -------
+        (N,) ndarray of bool
+        """
         return self.surface >= 0
 
 
@@ -170,8 +181,20 @@ class Surfaces:
         Parameters
         ----------
         origins : (3,) or (N, 3) array_like
+            Ray origins (m): one shared, or one per ray.
         directions : (N, 3) array_like
             Unit directions.
+
+        Returns
+        -------
+        RayHits
+            First hits (cast in float32 by open3d).
+
+        Examples
+        --------
+        >>> wall = Surfaces((plane_mesh((0, 0, 1), (0, 0, -1)),))
+        >>> wall.cast((0, 0, 0), [[0, 0, 1], [0, 0, -1]]).distance.tolist()
+        [1.0, inf]
         """
         import open3d as o3d
 
@@ -193,7 +216,18 @@ class Surfaces:
         return RayHits(pts, t, gid.astype(np.intp), normals)
 
     def distance(self, points: ArrayLike) -> NDArray[np.float64]:
-        """Unsigned distance (m) from each point to the nearest surface; NaN rows stay NaN."""
+        """Unsigned distance from each point to the nearest surface.
+
+        Parameters
+        ----------
+        points : (N, 3) or (3,) array_like
+            World points (m); rows with a NaN are left out.
+
+        Returns
+        -------
+        (N,) ndarray
+            Metres; NaN for the NaN rows.
+        """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         out = np.full(len(p), np.nan)
         ok = np.isfinite(p).all(axis=1)
@@ -209,6 +243,15 @@ class Surfaces:
 
         Crossings closer than ``merge`` (m) along a ray are one (coincident ribbons of a
         bundle); at most ``max_hits`` are kept per ray.
+
+        Parameters
+        ----------
+        origins, directions
+            As :meth:`cast`.
+        max_hits : int
+            Most crossings kept per ray.
+        merge : float
+            Crossings closer than this along a ray are one (m).
 
         Returns
         -------
@@ -252,6 +295,21 @@ def plane_mesh(
 ) -> Mesh:
     """A square of side ``size`` (m) centred at ``point``, facing ``normal`` (two triangles).
 
+    Parameters
+    ----------
+    point : (3,) array_like
+        Its centre (m).
+    normal : (3,) array_like
+        Its normal (any length but zero).
+    size : float
+        Side length (m).
+    name : str
+        The mesh's name.
+
+    Returns
+    -------
+    Mesh
+
     Raises
     ------
     InvalidSurface
@@ -278,6 +336,26 @@ def cylinder_mesh(
     name: str = "cylinder",
 ) -> Mesh:
     """An open cylinder (no caps) about the line ``point + s·axis``, ``s`` in ``extent``.
+
+    Parameters
+    ----------
+    point : (3,) array_like
+        A point of the axis (m).
+    axis : (3,) array_like
+        The axis direction (any length but zero).
+    radius : float
+        Radius (m).
+    extent : (float, float)
+        Where along the axis it starts and stops (m from ``point``).
+    segments : int
+        Facets around the axis.
+    name : str
+        The mesh's name.
+
+    Returns
+    -------
+    Mesh
+        ``2 · segments`` vertices and triangles.
 
     Raises
     ------
@@ -308,7 +386,18 @@ def cylinder_mesh(
 
 
 def labd_cylinder(*, extent: tuple[float, float] = (-3.0, 3.0)) -> Mesh:
-    """The data README's approximate LABD cabin (a stand-in, fitted to the design)."""
+    """The data README's approximate LABD cabin (a stand-in, fitted to the design).
+
+    Parameters
+    ----------
+    extent : (float, float)
+        Where along the cabin axis (world y) it starts and stops (m).
+
+    Returns
+    -------
+    Mesh
+        The cylinder of :data:`LABD_CYLINDER`, named ``labd-cylinder``.
+    """
     point, axis, radius = LABD_CYLINDER
     return cylinder_mesh(point, axis, radius, extent=extent, name="labd-cylinder")
 
@@ -335,6 +424,13 @@ def ribbon_mesh(
     orientation : {"radial", "wall"}
         ``"radial"``: the strip lies in the plane of ``t`` and ``r``; ``"wall"``: in the
         plane of ``t`` and ``t × r`` (on the wall, facing the axis).
+    name : str
+        The mesh's name.
+
+    Returns
+    -------
+    Mesh
+        Two vertices per distinct polyline point, two triangles per segment.
 
     Raises
     ------
@@ -367,7 +463,20 @@ def ribbons(
     axis_point: ArrayLike = LABD_CYLINDER[0],
     axis: ArrayLike = LABD_CYLINDER[1],
 ) -> list[Mesh]:
-    """One :func:`ribbon_mesh` per ``(id, polyline)``."""
+    """One :func:`ribbon_mesh` per designed route.
+
+    Parameters
+    ----------
+    routes : sequence of (str, (M, 3) array_like)
+        ``(id, centreline)`` of each route (m).
+    width, orientation, axis_point, axis
+        As :func:`ribbon_mesh`.
+
+    Returns
+    -------
+    list of Mesh
+        Named ``ribbon:{id}``, in the order of ``routes``.
+    """
     return [
         ribbon_mesh(
             line,
@@ -383,6 +492,17 @@ def ribbons(
 
 def read_mesh(source: str | os.PathLike[str], *, name: str | None = None) -> Mesh:
     """Load a triangle mesh file with open3d's tensor reader.
+
+    Parameters
+    ----------
+    source : str or path-like
+        The file; its suffix must be one of :data:`MESH_SUFFIXES`.
+    name : str, optional
+        The mesh's name (default: the file name).
+
+    Returns
+    -------
+    Mesh
 
     Raises
     ------

@@ -1,29 +1,32 @@
-"""A stereo sample → the observed graph in metres: the topology-matching paper's §III.
+"""A stereo sample → the observed graph in metres: [Topo23]_ §II-C.
 
-Mask (background subtraction, Eq. 2, or a given mask) → skeleton tree (the paper's MST,
-:mod:`perception.stereo.tree`) → 3D points of the tree's pixels from the disparity map
-and the calibration → leaves pruned to the design's count → segment lengths along the
-tree in 3D → :class:`schemas.graph.ObservedGraphSpec` (``units="m"``, ``frame="camera"``)
-for :func:`graphs.optimal.match`.
+Mask (background subtraction, [Topo23]_ Eq. 2, or a given mask) → skeleton tree (the MST of
+[Topo23]_ §II-C, :mod:`perception.stereo.tree`) → 3D points of the tree's pixels from the
+disparity map and the calibration → leaves pruned to the design's count, shortest first
+([Topo23]_ §II-C) → segment lengths along the tree in 3D →
+:class:`schemas.graph.ObservedGraphSpec` (``units="m"``, ``frame="camera"``) for
+:func:`graphs.optimal.match`. ``_observed_spec`` is the one place where the stereo pipeline's
+results become a schema model.
 
 Why each step is as it is:
 
-* **Disparity at a skeleton pixel** is the median of the valid disparities of the cable's
-  pixels in a window of half a cable width: the skeleton runs along the top of the tube,
-  and the median ignores the invalid pixels and the outliers of stereo matching.
-* **Invalid disparity is bridged along the tree**, never placed at infinity: a gap in a
-  segment is interpolated linearly in arc length between its valid neighbours; a segment
-  with no valid pixel at all takes the disparities of its end nodes; the whole harness
-  invalid is an error.
+* **Disparity along the tree** is a window median, bridged over invalid pixels, never placed
+  at infinity (:class:`perception.stereo.depth.TreeDepth`); the whole harness invalid is an
+  error.
 * **Lengths** are chords over every 8th point of the path smoothed along the tree
   (disparity at σ = ``smooth_px``, pixel coordinates at σ = 2 px): raw pixel steps
   overestimate a digital curve by up to 8 % (its staircase) and raw depth noise of
   σ = 0.25 px would add ~1 mm of zig-zag per pixel. A leaf segment gets back, at its free
   end, the stretch from where thinning stops (about half a width short) to where the
   mask ends along the cable's direction.
-* The paper's estimate — farthest point sampling of 10 points per segment, chords between
-  them — is kept beside it (``features.length_fps_m``) for comparison: it cuts corners of
-  bent segments, so it underestimates (its Fig. 7 shows the spread).
+* The estimate of [Topo23]_ §III — farthest point sampling of 10 points per segment, chords
+  between them — is kept beside it (``features.length_fps_m``) for comparison: it cuts
+  corners of bent segments, so it underestimates ([Topo23]_ Fig. 7 shows the spread).
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -31,14 +34,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import gaussian_filter1d
 
 from perception.image.io import InvalidImage, binarize
 from perception.image.masks import background_mask, clean_mask
-from perception.stereo.sample import StereoSample, backproject
+from perception.stereo.depth import TreeDepth, backproject
+from perception.stereo.sample import StereoSample
 from perception.stereo.tree import (
     SkeletonTree,
     TreeOptions,
@@ -51,14 +53,12 @@ from perception.stereo.tree import (
 )
 from schemas.errors import LoomError
 from schemas.graph import ObservedGraphSpec
-from schemas.sample import StereoCalibration
 
 __all__ = [
     "InvalidDisparity",
     "StereoGraph",
     "StereoOptions",
     "farthest_point_length",
-    "polyline_length",
     "sample_mask",
     "stereo_graph",
 ]
@@ -96,7 +96,25 @@ class StereoOptions:
 
 @dataclass(frozen=True)
 class StereoGraph:
-    """What :func:`stereo_graph` saw: the graph for the matcher and how it was made."""
+    """What :func:`stereo_graph` saw: the graph for the matcher and how it was made.
+
+    Attributes
+    ----------
+    spec : ObservedGraphSpec
+        The observed graph (metres, camera frame); segment ``o{i}`` is ``tree.segments[i]``.
+    tree : SkeletonTree
+        The skeleton tree after pruning.
+    mask : (H, W) ndarray of bool
+        The harness mask it was made from.
+    polylines_m : dict of str to (N, 3) ndarray of float64
+        Segment id → its smoothed 3D points.
+    pixels : dict of str to (N, 2) ndarray of intp
+        Segment id → its skeleton pixels ``(row, col)``.
+    warnings : tuple of str
+        What a person should know (ignored clutter, fewer leaves than the design's).
+    timings_ms : dict of str to float
+        ``mask``, ``skeleton``, ``graph``.
+    """
 
     spec: ObservedGraphSpec
     tree: SkeletonTree
@@ -108,7 +126,24 @@ class StereoGraph:
 
 
 def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.bool_]:
-    """The sample's harness mask: its given ``mask``, else background subtraction."""
+    """The sample's harness mask: its given ``mask``, else background subtraction.
+
+    Parameters
+    ----------
+    sample : StereoSample
+    threshold : float
+        ΔE*ab of the background subtraction ([Topo23]_ Eq. 2's ``t_B``).
+
+    Returns
+    -------
+    (H, W) ndarray of bool
+        True on the harness, cleaned.
+
+    Raises
+    ------
+    InvalidImage
+        The sample has neither a mask nor a background.
+    """
     if sample.mask is not None:
         return clean_mask(binarize(sample.mask, field="mask"))
     if sample.background is None:
@@ -133,6 +168,7 @@ def stereo_graph(
     Parameters
     ----------
     sample : StereoSample
+        Image, disparity, calibration, and a mask or a background.
     expected_leaves : int, optional
         The design's leaf count: the shortest leaf segments are pruned down to it. Fewer
         leaves seen than expected is reported in ``warnings`` (the matcher then treats
@@ -146,8 +182,15 @@ def stereo_graph(
         default ``options.min_leaf_m``. With a design, :func:`perception.stereo.match.match_sample`
         bounds it by half the design's shortest leaf segment.
     options : StereoOptions, optional
+        The defaults when omitted.
     mask : (H, W) ndarray of bool, optional
         A mask computed elsewhere (overrides the sample's mask source).
+
+    Returns
+    -------
+    StereoGraph
+        ``spec`` (the graph for the matcher, metres, camera frame), the pruned tree, the mask,
+        each segment's 3D polyline and pixels, warnings and timings.
 
     Raises
     ------
@@ -155,6 +198,18 @@ def stereo_graph(
         No valid disparity anywhere on the harness.
     NoSkeleton, EmptyMask
         Nothing harness-like in the mask.
+
+    Examples
+    --------
+    A synthetic sample of the harness of [Topo23]_ Fig. 2 (9 segments, 6 leaves):
+
+    >>> from graphs.examples import paper_harness
+    >>> from perception.synthetic import synthesize
+    >>> graph = stereo_graph(synthesize(paper_harness(), seed=1000), expected_leaves=6)
+    >>> len(graph.spec.segments), len(graph.tree.leaves), len(graph.tree.branch_nodes)
+    (9, 6, 4)
+    >>> graph.spec.units, graph.spec.frame
+    ('m', 'camera')
     """
     opts = options or StereoOptions()
     clock = time.perf_counter()
@@ -178,7 +233,7 @@ def stereo_graph(
     tree = skeleton_tree(fg, options=opts.tree)
     timings["skeleton"] = _lap(clock)
     clock = time.perf_counter()
-    depth = _TreeDepth(tree, fg, disparity, calib, smooth_px=opts.smooth_px)
+    depth = TreeDepth(tree, fg, disparity, calib, smooth_px=opts.smooth_px)
     warnings: list[str] = []
     if tree.dropped_pieces:
         warnings.append(
@@ -194,7 +249,7 @@ def stereo_graph(
         cap = opts.min_leaf_m if min_leaf_m is None else min_leaf_m
         tree = merge_to_branches(tree, expected_branches, cap=cap, length_of=depth.length)
     timings["graph"] = _lap(clock)
-    spec, polylines, pixels = _spec(tree, depth, fg)
+    spec, polylines, pixels = _observed_spec(tree, depth, fg)
     return StereoGraph(
         spec=spec,
         tree=tree,
@@ -207,7 +262,25 @@ def stereo_graph(
 
 
 def farthest_point_length(points: NDArray[np.float64], *, samples: int = 10) -> float:
-    """The paper's length estimate: ``samples`` farthest points, chords in path order."""
+    """The length estimate of [Topo23]_ §III: ``samples`` farthest points, chords in path order.
+
+    Parameters
+    ----------
+    points : (N, 3) ndarray of float64
+        An ordered polyline (metres).
+    samples : int
+        Points kept: the two ends, then each the farthest from those kept so far.
+
+    Returns
+    -------
+    float
+        The summed chords between the kept points, in path order.
+
+    Examples
+    --------
+    >>> farthest_point_length(np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0]]))
+    2.0
+    """
     n = len(points)
     if n < 2:
         return 0.0
@@ -227,152 +300,11 @@ def farthest_point_length(points: NDArray[np.float64], *, samples: int = 10) -> 
 
 
 def _lap(start: float) -> float:
+    """Milliseconds since ``start`` (a ``perf_counter``), to 0.01 ms."""
     return round((time.perf_counter() - start) * 1000.0, 2)
 
 
-class _TreeDepth:
-    """Disparity of the tree's pixels, bridged and smoothed; 3D points and lengths."""
-
-    def __init__(
-        self,
-        tree: SkeletonTree,
-        fg: NDArray[np.bool_],
-        disparity: NDArray[np.float32],
-        calib: StereoCalibration,
-        *,
-        smooth_px: float,
-    ) -> None:
-        self.calib = calib
-        self.smooth_px = smooth_px
-        self.dist = np.asarray(
-            cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
-        )
-        valid = fg & np.isfinite(disparity) & (disparity > 0)
-        self._disp = np.where(valid, disparity, np.nan).astype(np.float32)
-        self._half = max(1, round(tree.width_px / 4))
-        self._global = float(np.median(disparity[valid]))
-        self._cache: dict[bytes, NDArray[np.float64]] = {}
-        self._median: NDArray[np.float64] | None = None
-        self._known: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
-        self._node_disp = self._nodes(tree)
-
-    def _window_median(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
-        """The median valid disparity in each pixel's window (NaN where none), computed once
-        per pixel: later paths (pruned, joined, extended) reuse the same pixels."""
-        if self._median is None:
-            self._median = np.full(self._disp.shape, np.nan, dtype=np.float64)
-            self._known = np.zeros(self._disp.shape, dtype=bool)
-        todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
-        if len(todo):
-            todo = np.unique(todo, axis=0)
-            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
-            self._known[todo[:, 0], todo[:, 1]] = True
-        return self._median[rc[:, 0], rc[:, 1]]
-
-    def _nodes(self, tree: SkeletonTree) -> dict[tuple[int, int], float]:
-        """Each node's disparity: its window, else the nearest valid along its segments."""
-        values: dict[tuple[int, int], list[float]] = {}
-        for seg in tree.segments:
-            d = self._window_median(seg.pixels)
-            for end, seq in ((tuple(seg.pixels[0]), d), (tuple(seg.pixels[-1]), d[::-1])):
-                finite = np.flatnonzero(np.isfinite(seq))
-                if finite.size:
-                    values.setdefault(end, []).append(float(seq[finite[0]]))
-        return {k: float(np.median(v)) for k, v in values.items()}
-
-    def disparity_along(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
-        """Bridged, smoothed disparity of an ordered path (ends pinned to the nodes')."""
-        d = self._window_median(rc)
-        ends = [self._node_disp.get(tuple(rc[0])), self._node_disp.get(tuple(rc[-1]))]
-        finite = np.isfinite(d)
-        if not finite.any():  # a segment wholly invalid: between its nodes, else the harness
-            a = ends[0] if ends[0] is not None else self._global
-            b = ends[1] if ends[1] is not None else self._global
-            return np.linspace(a, b, len(rc))
-        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rc, axis=0), axis=1))]
-        d = np.asarray(np.interp(s, s[finite], d[finite]), dtype=np.float64)
-        if len(d) >= 3 and self.smooth_px > 0:
-            d = gaussian_filter1d(d, self.smooth_px, mode="nearest")
-        for i, e in ((0, ends[0]), (-1, ends[1])):
-            if e is not None:
-                d[i] = e
-        return d
-
-    def points(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
-        """3D points (m, OpenCV camera frame) of an ordered path, smoothed."""
-        key = rc.tobytes()
-        cached = self._cache.get(key)
-        if cached is not None:
-            return cached
-        d = self.disparity_along(rc)
-        xy = rc.astype(np.float64)
-        if len(xy) >= 3:
-            inner = gaussian_filter1d(xy, 2.0, axis=0, mode="nearest")
-            xy = np.vstack([xy[:1], inner[1:-1], xy[-1:]])
-        pts = backproject(xy[:, 0], xy[:, 1], d, self.calib)
-        self._cache[key] = pts
-        return pts
-
-    def tip_m(self, rc: NDArray[np.intp], z: float) -> float:
-        """From the path's last pixel to where the cable ends, along its end direction (m).
-
-        The direction is the mean over the last cable width of the path; the tip is where
-        that ray leaves the mask, capped at twice the local radius (a ray that runs along
-        the cable at a bend would otherwise overshoot).
-        """
-        end = rc[-1].astype(np.float64)
-        radius = float(self.dist[rc[-1][0], rc[-1][1]])
-        back = rc[max(0, len(rc) - 1 - max(3, round(2 * radius)))].astype(np.float64)
-        u = end - back
-        norm = float(np.hypot(u[0], u[1]))
-        if norm == 0:
-            return radius * z / self.calib.fx
-        u /= norm
-        h, w = self.dist.shape
-        t = 0.0
-        while t < 2 * radius + 1:
-            r, c = np.rint(end + (t + 0.5) * u).astype(int)
-            if not (0 <= r < h and 0 <= c < w) or self.dist[r, c] <= 0:
-                break
-            t += 0.5
-        return min(t, 2 * radius) * z / self.calib.fx
-
-    def length(self, rc: NDArray[np.intp]) -> float:
-        return polyline_length(self.points(rc))
-
-    def node_disparity(self, pixel: NDArray[np.intp]) -> float:
-        """A node's disparity: as found for it, else its window's, else the harness's."""
-        key = (int(pixel[0]), int(pixel[1]))
-        if key in self._node_disp:
-            return self._node_disp[key]
-        value = float(self._window_median(np.asarray([key], dtype=np.intp))[0])
-        return value if np.isfinite(value) else self._global
-
-
-def _nan_median_windows(
-    values: NDArray[np.float32], rc: NDArray[np.intp], half: int
-) -> NDArray[np.float64]:
-    """Median of the finite values in the (2·half + 1)² window of each pixel; NaN if none.
-
-    Sorting puts NaN last, so the median of the k finite values of a row is the mean of its
-    ⌊(k − 1)/2⌋-th and ⌊k/2⌋-th sorted values (faster than ``np.nanmedian``).
-    """
-    h, w = values.shape
-    off = np.arange(-half, half + 1)
-    rr = np.clip(rc[:, 0, None, None] + off[None, :, None], 0, h - 1)
-    cc = np.clip(rc[:, 1, None, None] + off[None, None, :], 0, w - 1)
-    patch = np.sort(values[rr, cc].reshape(len(rc), -1), axis=1)
-    k = np.isfinite(patch).sum(axis=1)
-    rows = np.arange(len(rc))
-    last = patch.shape[1] - 1
-    lo = patch[rows, np.clip((k - 1) // 2, 0, last)].astype(np.float64)
-    hi = patch[rows, np.clip(k // 2, 0, last)].astype(np.float64)
-    out = 0.5 * (lo + hi)
-    out[k == 0] = np.nan
-    return out
-
-
-def _prune_short_leaves(tree: SkeletonTree, depth: _TreeDepth, min_leaf_m: float) -> SkeletonTree:
+def _prune_short_leaves(tree: SkeletonTree, depth: TreeDepth, min_leaf_m: float) -> SkeletonTree:
     """Drop leaf segments shorter than ``min_leaf_m``, shortest first, one at a time (a
     node left with two segments joins them, which may make a new, longer leaf segment).
     Segments at the image border are kept: their length is only a lower bound."""
@@ -390,9 +322,14 @@ def _prune_short_leaves(tree: SkeletonTree, depth: _TreeDepth, min_leaf_m: float
     return tree
 
 
-def _spec(
-    tree: SkeletonTree, depth: _TreeDepth, fg: NDArray[np.bool_]
+def _observed_spec(
+    tree: SkeletonTree, depth: TreeDepth, fg: NDArray[np.bool_]
 ) -> tuple[ObservedGraphSpec, dict[str, NDArray[np.float64]], dict[str, NDArray[np.intp]]]:
+    """The tree as the matcher's observed graph, with each segment's 3D polyline and pixels.
+
+    Lengths run along the smoothed 3D path, plus a leaf's tip beyond where thinning stops and a
+    branch end's run to the junction centre; node positions are at the junction centres.
+    """
     deg = tree.degree()
     centres = _junction_centres(tree, depth.dist)
     node_xyz: dict[int, list[float]] = {}
@@ -499,7 +436,7 @@ def _to_centre(away: NDArray[np.intp], centre: tuple[NDArray[np.float64], float]
     return float(d[k]) - run
 
 
-def _width_m(seg: TreeSegment, depth: _TreeDepth, pts: NDArray[np.float64]) -> float | None:
+def _width_m(seg: TreeSegment, depth: TreeDepth, pts: NDArray[np.float64]) -> float | None:
     """Median cable width (m) along the segment's middle (ends touch nodes and tips)."""
     n = len(seg.pixels)
     inner = slice(n // 4, max(n // 4 + 1, 3 * n // 4))

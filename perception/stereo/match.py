@@ -1,8 +1,15 @@
 """A stereo sample and a design → which observed segment is which design segment.
 
-The whole chain of the topology-matching paper: :func:`perception.stereo.graph.stereo_graph`
-(pruned to the design's leaf count) and :func:`graphs.optimal.match`. For synthetic samples,
-:func:`judge` says whether the correspondence is right against the sample's ground truth.
+The whole chain of [Topo23]_: :func:`perception.stereo.graph.stereo_graph` (§II-C, pruned to
+the design's leaf count) and :func:`graphs.optimal.match` (the solution space of Algorithms 1–2
+ranked by the feature cost of Eq. 4). For synthetic samples, :func:`judge` says whether the
+correspondence is right against the sample's ground truth, as [Topo23]_ §III scores its 54
+samples: a sample is right when every segment is.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -28,10 +35,13 @@ __all__ = [
     "EXCHANGE_TOLERANCE_M",
     "StereoMatch",
     "Verdict",
+    "branch_count",
     "graph_overlay",
     "judge",
+    "leaf_count",
     "match_overlay",
     "match_sample",
+    "min_leaf_length",
     "true_segments",
 ]
 
@@ -42,7 +52,17 @@ EXCHANGE_TOLERANCE_M = 0.005
 
 @dataclass(frozen=True)
 class StereoMatch:
-    """The observed graph of a sample and its match against the design."""
+    """The observed graph of a sample and its match against the design.
+
+    Attributes
+    ----------
+    graph : StereoGraph
+        What perception saw.
+    result : MatchResult
+        The ranked correspondences (:func:`graphs.optimal.match`).
+    timings_ms : dict of str to float
+        Perception's steps, ``perception`` and ``matching``.
+    """
 
     graph: StereoGraph
     result: MatchResult
@@ -50,16 +70,49 @@ class StereoMatch:
 
 
 def leaf_count(topology: Topology) -> int:
+    """The design's leaf nodes.
+
+    Parameters
+    ----------
+    topology : Topology
+
+    Returns
+    -------
+    int
+    """
     return sum(1 for kind in topology.kind.values() if kind == NodeKind.LEAF)
 
 
 def branch_count(topology: Topology) -> int:
+    """The design's branch nodes (three segments or more).
+
+    Parameters
+    ----------
+    topology : Topology
+
+    Returns
+    -------
+    int
+    """
     return sum(1 for kind in topology.kind.values() if kind == NodeKind.BRANCH)
 
 
 def min_leaf_length(topology: Topology, options: StereoOptions | None = None) -> float:
-    """Shorter observed leaves are clutter: the default threshold, bounded by half the
-    design's shortest leaf segment (a design may have leaves shorter than a clip)."""
+    """The shortest observed leaf segment kept: shorter ones are clutter (clips, connectors).
+
+    Parameters
+    ----------
+    topology : Topology
+        The design.
+    options : StereoOptions, optional
+        Its ``min_leaf_m`` is the default threshold.
+
+    Returns
+    -------
+    float
+        Metres: the threshold, bounded by half the design's shortest leaf segment (a design
+        may have leaves shorter than a clip).
+    """
     threshold = (options or StereoOptions()).min_leaf_m
     leaf_lengths = [
         s.length
@@ -83,8 +136,28 @@ def match_sample(
 ) -> StereoMatch:
     """Perceive ``sample`` (leaves pruned to the design's) and match it to ``topology``.
 
-    ``mask``: a harness mask made elsewhere (a colour rule, a model) instead of the
-    sample's own mask or background subtraction.
+    Parameters
+    ----------
+    topology : Topology
+        The design; every segment should have a length (metres).
+    sample : StereoSample
+    k : int
+        Correspondences kept, best first.
+    partial : bool, optional
+        Whether the view may miss part of the harness; None lets the matcher decide.
+    max_hidden : int
+        Most design segments a partial view may leave unseen.
+    options : StereoOptions, optional
+        Perception's parameters; the defaults when omitted.
+    weights : CostWeights, optional
+        The feature cost's weights; the defaults when omitted.
+    mask : (H, W) ndarray of bool, optional
+        A harness mask made elsewhere (a colour rule, a model) instead of the sample's own
+        mask or background subtraction.
+
+    Returns
+    -------
+    StereoMatch
     """
     clock = time.perf_counter()
     graph = stereo_graph(
@@ -114,7 +187,19 @@ def match_sample(
 
 
 def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.uint8]:
-    """Each observed segment in its own colour; leaves ringed, branch nodes with degree."""
+    """Each observed segment in its own colour; leaves ringed, branch nodes with degree.
+
+    Parameters
+    ----------
+    image : (H, W, 3) ndarray of uint8
+        BGR, the sample's image.
+    graph : StereoGraph
+
+    Returns
+    -------
+    (H, W, 3) ndarray of uint8
+        BGR.
+    """
     leaves, branches = _nodes(graph)
     return draw_graph(
         image, graph.pixels, leaves=leaves, branches=branches, thickness=_thickness(graph)
@@ -122,7 +207,20 @@ def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.ui
 
 
 def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.uint8]:
-    """Each observed segment in the colour (and with the name) of its design segment."""
+    """Each observed segment in the colour (and with the name) of its design segment.
+
+    Parameters
+    ----------
+    image : (H, W, 3) ndarray of uint8
+        BGR, the sample's image.
+    found : StereoMatch
+        Its best correspondence is drawn; unassigned observed segments are grey.
+
+    Returns
+    -------
+    (H, W, 3) ndarray of uint8
+        BGR.
+    """
     labels: dict[str, str | None] = dict.fromkeys(found.graph.pixels)
     for item in found.result.best.assignment:
         for observed in item.observed:
@@ -139,12 +237,14 @@ def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.ui
 
 
 def _thickness(graph: StereoGraph) -> int:
+    """Line width (px): half a cable width, within 2–8."""
     return int(np.clip(round(graph.tree.width_px * 0.5), 2, 8))
 
 
 def _nodes(
     graph: StereoGraph,
 ) -> tuple[list[tuple[int, int]], list[tuple[tuple[int, int], int]]]:
+    """The leaf pixels, and the branch-node pixels with their degrees."""
     deg = graph.tree.degree()
     leaves = [graph.tree.nodes[n] for n, d in deg.items() if d == 1]
     branches = [(graph.tree.nodes[n], d) for n, d in deg.items() if d >= 3]
@@ -163,8 +263,22 @@ def true_segments(
     ``segments`` is the sample's per-pixel label map (``k + 1`` = ``truth_ids[k]``); pixels
     on attachments or background do not vote. A design segment counts when it holds at
     least ``share`` of the voting pixels: an observed segment through a degree-2 design node
-    (an inliner, which no camera sees) lies on both design segments of the chain. Empty when
-    none of its pixels is on a cable.
+    (an inliner, which no camera sees) lies on both design segments of the chain.
+
+    Parameters
+    ----------
+    graph : StereoGraph
+    segments : (H, W) ndarray of int
+        The sample's label map.
+    truth_ids : list of str
+        ``truth.segments``' ids, in label order.
+    share : float
+        Smallest share of the voting pixels that makes a design segment count.
+
+    Returns
+    -------
+    dict of str to frozenset of str
+        Observed segment id → design segment ids; empty when none of its pixels is on a cable.
     """
     out: dict[str, frozenset[str]] = {}
     for sid, rc in graph.pixels.items():
@@ -179,7 +293,17 @@ def true_segments(
 
 @dataclass(frozen=True)
 class Verdict:
-    """How right a match is against the truth."""
+    """How right a match is against the truth.
+
+    Attributes
+    ----------
+    right : bool
+        Every judged design segment is right.
+    segments_right, segments : int
+        Right ones, and all judged.
+    wrong : tuple of str
+        The design segments judged wrong, sorted.
+    """
 
     right: bool
     segments_right: int
@@ -199,8 +323,25 @@ def judge(
 
     A design segment counts right when each observed segment assigned to it truly lies on
     it — or on a design segment it cannot be told from: lengths within ``tolerance_m`` and
-    equal diameters (see :func:`true_segments`). ``visible``: the design segments that can
-    be judged (those in view); default all. A design segment left unassigned while in view is wrong.
+    equal diameters (see :func:`true_segments`). A design segment left unassigned while in
+    view is wrong.
+
+    Parameters
+    ----------
+    topology : Topology
+        The design.
+    found : StereoMatch
+        Its best correspondence is judged.
+    observed_truth : mapping of str to frozenset of str
+        :func:`true_segments` of the sample.
+    visible : set of str, optional
+        The design segments that can be judged (those in view); default all.
+    tolerance_m : float
+        Segments whose lengths differ by less (and whose diameters are equal) may be exchanged.
+
+    Returns
+    -------
+    Verdict
     """
     judged = set(visible) if visible is not None else {s.id for s in topology.segments}
     by_design: dict[str, tuple[str, ...]] = {
@@ -223,6 +364,7 @@ def judge(
 
 
 def _alike(topology: Topology, a: str, b: str, tolerance_m: float) -> bool:
+    """Whether design segments ``a`` and ``b`` are the same or cannot be told apart."""
     if a == b:
         return True
     sa, sb = topology.by_id[a], topology.by_id[b]

@@ -22,7 +22,18 @@ _GREY = (150, 150, 150)
 
 
 def colour_of(name: str) -> tuple[int, int, int]:
-    """A bright BGR colour fixed by ``name`` (same name, same colour, on every picture)."""
+    """A bright BGR colour fixed by ``name`` (same name, same colour, on every picture).
+
+    Parameters
+    ----------
+    name : str
+        A segment's name.
+
+    Returns
+    -------
+    (int, int, int)
+        BGR: a bright hue chosen by the hash of the name.
+    """
     h = int.from_bytes(hashlib.blake2s(name.encode(), digest_size=2).digest(), "big") / 65535
     r, g, b = colorsys.hsv_to_rgb(h, 0.85, 1.0)
     return (round(b * 255), round(g * 255), round(r * 255))
@@ -49,9 +60,16 @@ def draw_graph(
         Segment id → the text (and colour key) drawn for it; ``None`` draws it grey and
         unlabelled (an observed segment the match left unassigned). Default: the id.
     leaves : list of (row, col)
+        Drawn as white rings.
     branches : list of ((row, col), degree)
+        Drawn as yellow discs with their degree.
     thickness : int
         Line width of the segments (px).
+
+    Returns
+    -------
+    (H, W, 3) ndarray of uint8
+        BGR: the image dimmed to 45 %, the graph over it.
     """
     out = (np.asarray(image, dtype=np.float32) * 0.45).astype(np.uint8)
     scale = max(0.4, min(out.shape[:2]) / 1400)

@@ -1,7 +1,8 @@
 """The stereo sample contract: a folder (or multipart upload) → checked arrays, and back.
 
 A stereo sample is what a customer's station produces for one harness on its work surface
-(paper 001, §II-C and §III: a Nerian Scarlet 3D, 1216×1024):
+([Topo23]_ §II-C and §III: a Nerian Scarlet 3D, 1216×1024, giving an image, a disparity map,
+the intrinsics and a background image):
 
 ==================== ========================================================================
 ``image.png``        the left camera's RGB image (read as ``(H, W, 3) uint8`` BGR)
@@ -17,8 +18,15 @@ A stereo sample is what a customer's station produces for one harness on its wor
 ==================== ========================================================================
 
 In memory a :class:`StereoSample` holds NaN wherever the disparity is invalid (zeros, negative
-values and infinities are made NaN on reading), so downstream code has one test for validity.
-Every check names its input in ``field`` (``"disparity"``, ``"calibration.fx"``, ...).
+values and infinities are made NaN on reading, :func:`perception.stereo.depth.clean_disparity`),
+so downstream code has one test for validity. Every check names its input in ``field``
+(``"disparity"``, ``"calibration.fx"``, ...), so the service can say which part of an upload
+is wrong.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ValidationError
 
 from perception.image.io import EmptyMask, InvalidImage, read_image, read_mask
+from perception.stereo.depth import clean_disparity
 from schemas.errors import LoomError
 from schemas.sample import (
     ATTACHMENT_LABEL,
@@ -52,10 +61,7 @@ __all__ = [
     "InvalidCalibration",
     "InvalidSample",
     "StereoSample",
-    "backproject",
-    "clean_disparity",
     "decode_disparity",
-    "disparity_to_depth",
     "encode_disparity",
     "read_sample",
     "read_sample_files",
@@ -136,12 +142,28 @@ class StereoSample:
 
     @property
     def shape(self) -> tuple[int, int]:
-        """``(H, W)`` of every array of the sample."""
+        """The size of every array of the sample.
+
+        Returns
+        -------
+        (int, int)
+            ``(H, W)``, as the calibration gives it.
+        """
         return (self.calibration.height, self.calibration.width)
 
 
 def read_sample(folder: str | Path) -> StereoSample:
     """Read a sample folder (layout in the module notes; other files are ignored).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The sample folder.
+
+    Returns
+    -------
+    StereoSample
+        Checked.
 
     Raises
     ------
@@ -186,6 +208,11 @@ def read_sample_files(
         E.g. a stored station's; an uploaded ``calibration`` part takes precedence.
     background : bytes, optional
         E.g. a stored station's background image; an uploaded ``background`` takes precedence.
+
+    Returns
+    -------
+    StereoSample
+        Checked.
 
     Raises
     ------
@@ -233,12 +260,25 @@ def write_sample(
     *,
     disparity_format: Literal["tiff", "png"] = "tiff",
 ) -> Path:
-    """Write ``sample`` as a sample folder; return the folder.
+    """Write ``sample`` as a sample folder.
 
     The folder ends up holding exactly the sample's parts: a contract file the sample lacks
     (e.g. ``disparity.png`` when writing ``disparity.tiff``, or an old ``mask.png``) is
     removed, so reading it back gives the same sample; other files are left alone.
-    ``disparity_format="png"`` writes 16-bit fixed point at ``calibration.disparity_scale``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Made if missing.
+    sample : StereoSample
+    disparity_format : {"tiff", "png"}
+        ``"tiff"``: float32 pixels; ``"png"``: 16-bit fixed point at
+        ``calibration.disparity_scale``.
+
+    Returns
+    -------
+    Path
+        The folder.
     """
     if disparity_format not in ("tiff", "png"):
         raise ValueError(f"disparity_format must be 'tiff' or 'png', got {disparity_format!r}")
@@ -279,6 +319,15 @@ def write_sample(
 def stereo_calibration(station: StationCalibration) -> StereoCalibration:
     """A stored station's calibration as a stereo sample's.
 
+    Parameters
+    ----------
+    station : StationCalibration
+        A stored station's calibration; it needs ``baseline_m``.
+
+    Returns
+    -------
+    StereoCalibration
+
     Raises
     ------
     InvalidCalibration
@@ -298,7 +347,19 @@ def decode_disparity(data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE) -> 
 
     The format is told from the content: a TIFF must hold floats (its values are pixels); a
     PNG must be 16-bit single channel, ``d = value · scale``. Zero, negative and non-finite
-    values become NaN (:func:`clean_disparity`).
+    values become NaN (:func:`perception.stereo.depth.clean_disparity`).
+
+    Parameters
+    ----------
+    data : bytes
+        The file's content.
+    scale : float
+        Pixels per unit of a PNG (Nerian's 1/16 by default); a TIFF ignores it.
+
+    Returns
+    -------
+    (H, W) ndarray of float32
+        Pixels, NaN = invalid.
 
     Raises
     ------
@@ -340,6 +401,20 @@ def encode_disparity(
     PNG values are ``round(d / scale)``, invalid pixels 0; a valid disparity below half a
     unit is written as 1 so it stays valid.
 
+    Parameters
+    ----------
+    disparity : (H, W) array_like of float
+        Pixels; any invalid marker (0, negative, non-finite).
+    format : {"tiff", "png"}
+        The file format.
+    scale : float
+        Pixels per PNG unit.
+
+    Returns
+    -------
+    bytes
+        The file's content.
+
     Raises
     ------
     InvalidSample
@@ -365,95 +440,6 @@ def encode_disparity(
         )
     units[valid] = np.maximum(units[valid], 1)
     return _png(units.astype(np.uint16))
-
-
-def clean_disparity(disparity: ArrayLike) -> NDArray[np.float32]:
-    """A float32 copy with every invalid value (0, negative, ±inf, NaN) as NaN.
-
-    Stereo matchers mark invalid pixels with 0 (Nerian), −1 or ``minDisparity − 1``
-    (OpenCV's SGBM) or NaN; downstream code tests ``np.isfinite`` only.
-    """
-    values = np.array(disparity, dtype=np.float32, copy=True)
-    with np.errstate(invalid="ignore"):
-        values[~(np.isfinite(values) & (values > 0))] = np.nan
-    return values
-
-
-def disparity_to_depth(disparity: ArrayLike, calibration: StereoCalibration) -> NDArray[np.float32]:
-    """Depth ``z = fx · baseline / d`` in metres (rectified pinhole); NaN where ``d`` is invalid.
-
-    Parameters
-    ----------
-    disparity : ndarray of float
-        Any shape, pixels.
-    calibration : StereoCalibration
-
-    Returns
-    -------
-    z : ndarray of float32
-        Same shape.
-
-    Examples
-    --------
-    >>> cal = StereoCalibration(width=4, height=2, fx=1400.0, fy=1400.0, cx=1.5, cy=0.5,
-    ...                         baseline_m=0.25)
-    >>> disparity_to_depth(np.array([350.0, 0.0]), cal)
-    array([ 1., nan], dtype=float32)
-    """
-    d = clean_disparity(disparity)
-    return np.asarray(np.float32(calibration.fx * calibration.baseline_m) / d, dtype=np.float32)
-
-
-def backproject(
-    rows: ArrayLike,
-    cols: ArrayLike,
-    disparity: ArrayLike,
-    calibration: StereoCalibration,
-) -> NDArray[np.float64]:
-    """3D points (metres, OpenCV camera frame: x right, y down, z forward) of pixels.
-
-    Parameters
-    ----------
-    rows, cols : (N,) array_like
-        Pixel coordinates (row = v, col = u); may be fractional when ``disparity`` is given
-        per point.
-    disparity : (H, W) or (N,) array_like
-        The disparity map, sampled at ``(rows, cols)`` (integers, in bounds), or one
-        disparity per point.
-    calibration : StereoCalibration
-
-    Returns
-    -------
-    points : (N, 3) ndarray of float64
-        ``x = (u − cx)·z/fx``, ``y = (v − cy)·z/fy``, ``z = fx·B/d``; rows of NaN where the
-        disparity is invalid.
-
-    Raises
-    ------
-    ValueError
-        Mismatched lengths, or map coordinates that are not integers inside the map.
-    """
-    r = np.asarray(rows).ravel()
-    c = np.asarray(cols).ravel()
-    if r.shape != c.shape:
-        raise ValueError(f"rows and cols differ in length: {r.size} and {c.size}")
-    d = np.asarray(disparity)
-    if d.ndim == 2:
-        if r.size and not (
-            np.issubdtype(r.dtype, np.integer) and np.issubdtype(c.dtype, np.integer)
-        ):
-            raise ValueError("rows and cols must be integers to sample a disparity map")
-        if r.size and (
-            r.min() < 0 or c.min() < 0 or r.max() >= d.shape[0] or c.max() >= d.shape[1]
-        ):
-            raise ValueError(f"pixel coordinates outside the {d.shape} disparity map")
-        d = d[r, c]
-    elif d.shape != r.shape:
-        raise ValueError(f"{r.size} pixels but {d.size} disparities")
-    z = disparity_to_depth(d, calibration).astype(np.float64)
-    x = (c.astype(np.float64) - calibration.cx) * z / calibration.fx
-    y = (r.astype(np.float64) - calibration.cy) * z / calibration.fy
-    return np.stack([x, y, z], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------

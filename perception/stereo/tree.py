@@ -1,11 +1,11 @@
-"""Mask → the skeleton *tree* of a harness: the topology-matching paper's MST graph.
+"""Mask → the skeleton *tree* of a harness: the MST graph of [Topo23]_ §II-C.
 
-The stereo paper (seed ``001``, §III) thins the mask and joins the skeleton pixels by a
-minimum spanning tree: leaves are pixels with one tree edge, branch nodes pixels with
-three or more, and the segments are the tree paths between them. The MST is what makes
-the result a tree even where the mask is not: a pinhole that thinning turns into a small
-loop is cut open, and a skeleton broken by a thin crack or an occluding strip is bridged
-(the paper: "helps to connect the occluded image parts").
+[Topo23]_ §II-C thins the mask ([Zha84]_) and joins the skeleton pixels by a minimum spanning
+tree: leaves are pixels with one tree edge, branch nodes pixels with three or more (the
+undirected graph of [Topo23]_ §II-B), and the segments are the tree paths between them. The
+MST is what makes the result a tree even where the mask is not: a pinhole that thinning turns
+into a small loop is cut open, and a skeleton broken by a thin crack or an occluding strip is
+bridged ([Topo23]_: "helps to connect the occluded image parts").
 
 Here the MST is built from a sparse neighbour graph, never from all pairs: skeleton
 pixels are joined to their 8-neighbours, and the free ends of each piece to the nearest
@@ -20,14 +20,21 @@ Then three steps make the tree look like the harness rather than its thinning:
 2. leaf segments shorter than ``spur`` cable widths are dropped (thinning grows stubs
    towards bumps of the outline), and so are nodes left with two segments;
 3. optionally, the shortest leaf segments go until the leaf count is the design's
-   (:func:`prune_to_leaves`): attachments, clips and connectors make short extra leaves.
+   (:func:`prune_to_leaves`, as [Topo23]_ §II-C prunes): attachments, clips and connectors
+   make short extra leaves.
 
 Everything is in pixels, ``(row, col)``; :mod:`perception.stereo.graph` lifts it to 3D.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+.. [Zha84] T. Y. Zhang and C. Y. Suen, "A fast parallel algorithm for thinning digital
+   patterns", Communications of the ACM 27(3):236–239, 1984.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -37,6 +44,7 @@ from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
 from perception.image.thinning import thin
+from perception.stereo.pathtree import LengthOf, PathTree
 from schemas.errors import LoomError
 
 __all__ = [
@@ -52,9 +60,6 @@ __all__ = [
     "prune_to_leaves",
     "skeleton_tree",
 ]
-
-#: A function giving the length of a segment from its ordered pixels.
-LengthOf = Callable[[NDArray[np.intp]], float]
 
 
 class NoSkeleton(LoomError):
@@ -109,6 +114,7 @@ class SkeletonTree:
     nodes : dict of int to (int, int)
         Node id → pixel ``(row, col)``.
     segments : tuple of TreeSegment
+        The paths between the nodes.
     width_px : float
         Median cable width along the skeleton (2 × the distance to the background).
     skeleton_pixels : int
@@ -117,6 +123,8 @@ class SkeletonTree:
         Pixels of the harness's spanning tree (its piece, before pruning).
     dropped_pieces : int
         Spanning trees other than the harness's (clutter, specks).
+    border_px : int
+        A segment with a pixel this close to the image border is ``truncated``.
     cut_pixels : frozenset of (int, int)
         Leaves the MST made by opening a loop of the skeleton (where cables overlap in the
         image, the skeleton has cycles; a tree must cut each somewhere). They are not
@@ -134,7 +142,13 @@ class SkeletonTree:
     cut_pixels: frozenset[tuple[int, int]] = frozenset()
 
     def degree(self) -> dict[int, int]:
-        """Node id → number of segments at it."""
+        """The degree of every node.
+
+        Returns
+        -------
+        dict of int to int
+            Node id → number of segments at it.
+        """
         deg = dict.fromkeys(self.nodes, 0)
         for s in self.segments:
             deg[s.a] += 1
@@ -143,19 +157,45 @@ class SkeletonTree:
 
     @property
     def leaves(self) -> list[int]:
+        """The nodes with one segment.
+
+        Returns
+        -------
+        list of int
+            Node ids.
+        """
         return [n for n, d in self.degree().items() if d == 1]
 
     @property
     def loose_ends(self) -> list[int]:
-        """Leaves that are cuts of a skeleton loop, not ends of a cable."""
+        """Leaves that are cuts of a skeleton loop, not ends of a cable.
+
+        Returns
+        -------
+        list of int
+            Node ids.
+        """
         return [n for n in self.leaves if self.nodes[n] in self.cut_pixels]
 
     @property
     def branch_nodes(self) -> list[int]:
+        """The nodes with three segments or more.
+
+        Returns
+        -------
+        list of int
+            Node ids.
+        """
         return [n for n, d in self.degree().items() if d >= 3]
 
     def covered_pixels(self) -> int:
-        """Distinct skeleton pixels on the tree's segments."""
+        """The skeleton pixels the tree's segments run through.
+
+        Returns
+        -------
+        int
+            Distinct pixels (a node shared by segments counts once).
+        """
         if not self.segments:
             return 0
         rc = np.concatenate([s.pixels for s in self.segments])
@@ -168,12 +208,40 @@ def pixel_length(pixels: NDArray[np.intp]) -> float:
     A digital straight line at 22.5° alternates unit and diagonal steps and the raw sum
     overestimates its length by up to 8 %; chords over every 4th pixel of the path smoothed
     at σ = 1 px come within 1 % for the gentle bends of a cable.
+
+    Parameters
+    ----------
+    pixels : (N, 2) ndarray of intp
+        An ordered 8-connected path ``(row, col)``; its ends are kept in place.
+
+    Returns
+    -------
+    float
+        Pixels.
+
+    Examples
+    --------
+    >>> pixel_length(np.array([[0, c] for c in range(11)]))
+    10.0
     """
     return polyline_length(_smooth(pixels.astype(np.float64), 1.0), step=4)
 
 
 def polyline_length(points: NDArray[np.float64], *, step: int = 8) -> float:
-    """Chord length over every ``step``-th point (and the last) of a dense polyline."""
+    """Chord length over every ``step``-th point (and the last) of a dense polyline.
+
+    Parameters
+    ----------
+    points : (N, D) ndarray of float64
+        An ordered polyline, any units.
+    step : int
+        Points between two chord ends.
+
+    Returns
+    -------
+    float
+        In the points' units; 0 for fewer than two points.
+    """
     if len(points) < 2:
         return 0.0
     idx = np.unique(np.r_[np.arange(0, len(points), step), len(points) - 1])
@@ -191,10 +259,17 @@ def skeleton_tree(
     Parameters
     ----------
     mask : (H, W) array_like of bool
+        True on the harness.
     options : TreeOptions, optional
+        The defaults when omitted.
     length_of : callable, optional
         Segment length from its pixels for the merge and spur thresholds; default
         :func:`pixel_length`. The thresholds are always in pixels (cable widths).
+
+    Returns
+    -------
+    SkeletonTree
+        The harness's piece, merged and without spurs (not pruned to a leaf count).
 
     Raises
     ------
@@ -206,7 +281,7 @@ def skeleton_tree(
     if fg.ndim != 2:
         raise ValueError(f"mask must be 2-D, got shape {fg.shape}")
     h, w = fg.shape
-    # Zhang's thinning (as scikit-image's skeletonize, pixel for pixel) on the mask's
+    # Zhang–Suen thinning [Zha84]_ (as scikit-image's skeletonize, pixel for pixel) on the mask's
     # bounding box: pixels beyond the border count as background either way
     rows = np.flatnonzero(fg.any(axis=1))
     cols = np.flatnonzero(fg.any(axis=0))
@@ -237,7 +312,7 @@ def skeleton_tree(
     if not segments:
         raise NoSkeleton("the mask's skeleton is a single dot", field="mask")
     length = length_of or pixel_length
-    work = _Tree(
+    work = PathTree(
         {i: (int(pixels[i, 0]), int(pixels[i, 1])) for i in nodes},
         [(a, b, pixels[np.asarray(path)]) for a, b, path in segments],
     )
@@ -252,7 +327,7 @@ def skeleton_tree(
     work.drop_spurs(length, opts.spur * width)
     # thinning stops about a radius short of where the mask meets the border
     border = opts.border_px + int(np.ceil(width / 2))
-    out_nodes, out_segments = work.freeze((h, w), border)
+    out_nodes, out_segments = _frozen(work, (h, w), border)
     return SkeletonTree(
         shape=(h, w),
         nodes=out_nodes,
@@ -267,12 +342,24 @@ def skeleton_tree(
 
 
 def drop_leaf(tree: SkeletonTree, index: int) -> SkeletonTree:
-    """The tree without its leaf segment ``tree.segments[index]`` (a node left with two
-    segments joins them into one)."""
-    work = _Tree.from_frozen(tree)
+    """The tree without its leaf segment ``tree.segments[index]``.
+
+    A node left with two segments joins them into one.
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+    index : int
+        Of a leaf segment in ``tree.segments``.
+
+    Returns
+    -------
+    SkeletonTree
+        Renumbered.
+    """
+    work = _editable(tree)
     work.remove_leaf(index)
-    nodes, segments = work.freeze(tree.shape, tree.border_px)
-    return replace(tree, nodes=nodes, segments=segments)
+    return _refrozen(tree, work)
 
 
 def merge_to_branches(
@@ -284,9 +371,24 @@ def merge_to_branches(
     the fixed merge radius; where the design says how many branch nodes there are, the
     surplus is merged, shortest first, as long as the segment is shorter than ``cap`` (a
     real segment between two branch nodes is longer).
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+    branches : int
+        The design's branch-node count.
+    cap : float
+        Longest segment merged, in the units of ``length_of``.
+    length_of : callable, optional
+        Segment length from its pixels; default :func:`pixel_length`.
+
+    Returns
+    -------
+    SkeletonTree
+        Renumbered.
     """
     length = length_of or pixel_length
-    work = _Tree.from_frozen(tree)
+    work = _editable(tree)
     while True:
         deg = work.degrees()
         if sum(1 for d in deg.values() if d >= 3) <= branches:
@@ -299,15 +401,30 @@ def merge_to_branches(
         if not inner or min(inner)[0] >= cap:
             break
         work.contract(min(inner)[1])
-    nodes, segments = work.freeze(tree.shape, tree.border_px)
-    return replace(tree, nodes=nodes, segments=segments)
+    return _refrozen(tree, work)
 
 
 def fit_leaves(
     tree: SkeletonTree, leaves: int, *, length_of: LengthOf | None = None
 ) -> tuple[SkeletonTree, str | None]:
-    """The tree pruned to a design's ``leaves`` (:func:`prune_to_leaves`), and a warning
-    when fewer were seen: then part of the harness is hidden, and the match is partial."""
+    """The tree pruned to a design's ``leaves`` (:func:`prune_to_leaves`), warning when fewer.
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+    leaves : int
+        The design's leaf count.
+    length_of : callable, optional
+        Segment length from its pixels; default :func:`pixel_length`.
+
+    Returns
+    -------
+    tree : SkeletonTree
+        Pruned when it had more leaves, else ``tree`` itself.
+    warning : str or None
+        Set when fewer leaves were seen: then part of the harness is hidden, and the match is
+        partial.
+    """
     seen = len(tree.leaves)
     if seen > leaves:
         return prune_to_leaves(tree, leaves, length_of=length_of), None
@@ -325,13 +442,31 @@ def prune_to_leaves(
     """Drop the shortest leaf segments until ``leaves`` remain (no-op when fewer).
 
     A leaf segment is dropped whole; a node left with two segments joins them into one.
-    The paper prunes so, by length, before matching; lengths are ``length_of`` (3D in
+    [Topo23]_ §II-C prunes so, by length, before matching; lengths are ``length_of`` (3D in
     :mod:`perception.stereo.graph`).
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+    leaves : int
+        ≥ 2, the leaf count wanted.
+    length_of : callable, optional
+        Segment length from its pixels; default :func:`pixel_length`.
+
+    Returns
+    -------
+    SkeletonTree
+        Renumbered.
+
+    Raises
+    ------
+    ValueError
+        ``leaves`` below 2.
     """
     if leaves < 2:
         raise ValueError(f"a tree has at least 2 leaves, asked for {leaves}")
     length = length_of or pixel_length
-    work = _Tree.from_frozen(tree)
+    work = _editable(tree)
     while True:
         deg = work.degrees()
         leaf_segs = [k for k, (a, b, _) in work.segs.items() if deg[a] == 1 or deg[b] == 1]
@@ -339,8 +474,7 @@ def prune_to_leaves(
             break
         shortest = min(leaf_segs, key=lambda k: length(work.segs[k][2]))
         work.remove_leaf(shortest)
-    nodes, segments = work.freeze(tree.shape, tree.border_px)
-    return replace(tree, nodes=nodes, segments=segments)
+    return _refrozen(tree, work)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -425,152 +559,20 @@ def _smooth(points: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
     return out
 
 
-def _without_detours(path: NDArray[np.intp]) -> NDArray[np.intp]:
-    """The path with every excursion that comes back to a pixel it left cut out.
-
-    Extending a segment along a contracted junction path can make it run out and back
-    over the same pixels (where the segment left the junction on the far side); lengths
-    would count that twice.
-    """
-    keys = path[:, 0].astype(np.int64) * 1_000_003 + path[:, 1]
-    out: list[int] = []
-    seen: dict[int, int] = {}
-    for i, key in enumerate(keys.tolist()):
-        j = seen.get(key)
-        if j is not None:
-            for dropped in out[j + 1 :]:
-                seen.pop(int(keys[dropped]), None)
-            del out[j + 1 :]
-            continue
-        seen[key] = len(out)
-        out.append(i)
-    return path[out]
+def _editable(tree: SkeletonTree) -> PathTree:
+    """The tree's paths, to edit."""
+    return PathTree(dict(tree.nodes), [(s.a, s.b, s.pixels) for s in tree.segments])
 
 
-class _Tree:
-    """A mutable tree of pixel paths for the merge and prune steps."""
+def _frozen(
+    work: PathTree, shape: tuple[int, int], border_px: int
+) -> tuple[dict[int, tuple[int, int]], tuple[TreeSegment, ...]]:
+    """The edited paths as nodes and segments of a :class:`SkeletonTree`."""
+    nodes, segments = work.freeze(shape, border_px)
+    return nodes, tuple(TreeSegment(a, b, rc, cut) for a, b, rc, cut in segments)
 
-    def __init__(
-        self,
-        nodes: dict[int, tuple[int, int]],
-        segs: list[tuple[int, int, NDArray[np.intp]]],
-    ) -> None:
-        self.nodes = {k: (int(v[0]), int(v[1])) for k, v in nodes.items()}
-        self.segs: dict[int, tuple[int, int, NDArray[np.intp]]] = dict(enumerate(segs))
-        self._next = len(segs)
 
-    @classmethod
-    def from_frozen(cls, tree: SkeletonTree) -> _Tree:
-        return cls(dict(tree.nodes), [(s.a, s.b, s.pixels) for s in tree.segments])
-
-    def degrees(self) -> dict[int, int]:
-        deg = dict.fromkeys(self.nodes, 0)
-        for a, b, _ in self.segs.values():
-            deg[a] += 1
-            deg[b] += 1
-        return deg
-
-    def merge_junctions(
-        self, length: LengthOf, limit: Callable[[tuple[int, int], tuple[int, int]], float]
-    ) -> None:
-        """Contract short segments between two branch nodes (one node of true degree)."""
-        while True:
-            deg = self.degrees()
-            short = [
-                (length(p), k)
-                for k, (a, b, p) in self.segs.items()
-                if a != b
-                and deg[a] >= 3
-                and deg[b] >= 3
-                and length(p) < limit(self.nodes[a], self.nodes[b])
-            ]
-            if not short:
-                return
-            self.contract(min(short)[1])
-
-    def contract(self, k: int) -> None:
-        """Merge the two ends of segment ``k`` into one node, in the segment's middle."""
-        a, b, rc = self.segs.pop(k)  # rc runs a → b
-        # the merged node sits at the middle of the contracted path; every segment of
-        # a and of b is extended to it along that path (not one side by all of it)
-        mid = len(rc) // 2
-        to_a, to_b = rc[: mid + 1][::-1], rc[mid:]  # from the middle to a, to b
-        for key, (x, y, q) in list(self.segs.items()):
-            for node, lead in ((a, to_a), (b, to_b)):
-                if x == node:
-                    q = _without_detours(np.concatenate([lead, q[1:]]))
-                    x = -1
-                if y == node:
-                    q = _without_detours(np.concatenate([q, lead[::-1][1:]]))
-                    y = -1
-            self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
-        self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
-        del self.nodes[b]
-
-    def drop_spurs(self, length: LengthOf, limit: float) -> None:
-        """Remove leaf segments shorter than ``limit`` at branch nodes, shortest first.
-
-        One at a time: where thinning forks at a blunt tip, dropping the shorter prong
-        dissolves the fork and the longer one becomes the cable's end, as it should.
-        """
-        while True:
-            deg = self.degrees()
-            spurs = [
-                (length(p), k)
-                for k, (a, b, p) in self.segs.items()
-                if (deg[a] == 1) != (deg[b] == 1) and max(deg[a], deg[b]) >= 3
-            ]
-            spurs = [sk for sk in spurs if sk[0] < limit]
-            if not spurs:
-                return
-            self.remove_leaf(min(spurs)[1])
-
-    def remove_leaf(self, key: int) -> None:
-        a, b, _ = self.segs.pop(key)
-        deg = self.degrees()
-        for node in (a, b):
-            if deg.get(node, 0) == 0:
-                self.nodes.pop(node, None)
-        for node in (a, b):
-            if deg.get(node, 0) == 2:
-                self._dissolve(node)
-
-    def _dissolve(self, node: int) -> None:
-        """Join the two segments at a node of degree 2 into one."""
-        (k1, (a1, b1, p1)), (k2, (a2, b2, p2)) = [
-            (k, v) for k, v in self.segs.items() if node in (v[0], v[1])
-        ]
-        if k1 == k2:
-            return
-        p1, p2 = self._as_rc(p1), self._as_rc(p2)
-        if b1 != node:  # make the first end at node
-            a1, b1, p1 = b1, a1, p1[::-1]
-        if a2 != node:  # make the second start at node
-            a2, b2, p2 = b2, a2, p2[::-1]
-        del self.segs[k1], self.segs[k2]
-        self.segs[self._next] = (a1, b2, np.concatenate([p1, p2[1:]]))
-        self._next += 1
-        del self.nodes[node]
-
-    @staticmethod
-    def _as_rc(path: NDArray[np.intp]) -> NDArray[np.intp]:
-        return path
-
-    def freeze(
-        self, shape: tuple[int, int], border_px: int
-    ) -> tuple[dict[int, tuple[int, int]], tuple[TreeSegment, ...]]:
-        h, w = shape
-        renumber = {old: new for new, old in enumerate(sorted(self.nodes))}
-        segments = []
-        for a, b, p in self.segs.values():
-            rc = np.array(p, dtype=np.intp)
-            cut = bool(
-                (rc[:, 0] < border_px).any()
-                or (rc[:, 1] < border_px).any()
-                or (rc[:, 0] >= h - border_px).any()
-                or (rc[:, 1] >= w - border_px).any()
-            )
-            rc.setflags(write=False)
-            segments.append(TreeSegment(renumber[a], renumber[b], rc, cut))
-        nodes = {renumber[k]: v for k, v in self.nodes.items()}
-        return nodes, tuple(segments)
+def _refrozen(tree: SkeletonTree, work: PathTree) -> SkeletonTree:
+    """``tree`` with the edited paths of ``work`` in place of its own."""
+    nodes, segments = _frozen(work, tree.shape, tree.border_px)
+    return replace(tree, nodes=nodes, segments=segments)

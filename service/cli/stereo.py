@@ -70,7 +70,7 @@ def _write_png(path: Path, image: Any) -> None:
 
 
 def run_synth(args: argparse.Namespace, settings: Settings) -> None:
-    from perception.synthetic.scenes import SynthKnobs, write_synthetic_set
+    from perception.synthetic import SynthKnobs, write_synthetic_set
     from service.cli.eval.instances import progress_bar
 
     topology = _design(args.topology, settings)

@@ -162,7 +162,7 @@ def labd(loom_data: Path) -> tuple[Path, list]:
 
 
 def _dense(routes: list) -> np.ndarray:
-    from perception.scene.fusion import resample
+    from perception.scene.path3d import resample
 
     return np.concatenate([resample(np.asarray(r.polyline), 0.005) for r in routes])
 

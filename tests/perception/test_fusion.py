@@ -1,5 +1,5 @@
 """path3Ds: B-spline fit (Eq. 9), adjacency runs (Eq. 10), cross-view merging, the choice
-among ray hits, and triangulation without a surface (perception.scene.fusion)."""
+among ray hits, and triangulation without a surface (perception.scene.path3d, projection, merge)."""
 
 from __future__ import annotations
 
@@ -9,18 +9,17 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from perception.scene.fusion import (
+from perception.scene.merge import find_overlap, merge_path3ds
+from perception.scene.path3d import (
     STEP,
     CarriedEnd,
     Path3D,
     control_count,
-    find_overlap,
     fit_bspline,
     locate,
-    merge_path3ds,
     resample,
-    smoothest_hits,
 )
+from perception.scene.projection import smoothest_hits
 
 
 def _curve(n: int = 400, length: float = 1.0) -> np.ndarray:

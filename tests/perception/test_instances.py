@@ -1,4 +1,4 @@
-"""Routes and route masks of CVF-DLO §III (perception.instances.pipeline) on drawn images and
+"""Routes and route masks of CVF-DLO §III (perception.instances) on drawn images and
 BWH."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from numpy.typing import NDArray
 
 from perception.image.io import InvalidImage
-from perception.instances.pipeline import Instances, segment_instances
+from perception.instances import Instances, LoomOptions, segment_instances
 from schemas.graph import ObservedGraphSpec
 
 WIDTH = 9
@@ -106,7 +106,7 @@ def test_size_mismatch_names_both_sizes() -> None:
 def test_unknown_option() -> None:
     img, m = _canvas()
     with pytest.raises(TypeError):
-        segment_instances(img, m, bogus=1)
+        segment_instances(img, m, options=LoomOptions(bogus=1))  # type: ignore[call-arg]
 
 
 def test_bwh_images(loom_data: Path) -> None:
@@ -145,6 +145,6 @@ def test_shallow_crossing_of_unbranched_cables_is_one_crossing() -> None:
     cables = [first > 0, second > 0]
     best = [max(_iou(r.mask, c) for r in found.routes) for c in cables]
     assert min(best) > 0.8, best
-    paper = segment_instances(image, mask, branched=False, crossing_merge=0)
+    paper = segment_instances(image, mask, branched=False, options=LoomOptions(crossing_merge=0))
     assert [i.degree for i in paper.skeleton.intersections] == [3, 3]  # the paper's V turns
     assert [i.degree for i in found.skeleton.intersections] == [4]

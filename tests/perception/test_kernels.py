@@ -9,13 +9,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from perception.dlo.skeleton import (
-    _OFFSETS,
-    _components,
-    _cut_discs,
-    _neighbour_table,
-    _row_starts,
-)
+from perception.dlo._skeleton_kernels import OFFSETS as _OFFSETS
+from perception.dlo._skeleton_kernels import components as _components
+from perception.dlo._skeleton_kernels import cut_discs as _cut_discs
+from perception.dlo._skeleton_kernels import neighbour_table as _neighbour_table
+from perception.dlo._skeleton_kernels import row_starts as _row_starts
 from perception.image.clean import clean_mask_fast
 from perception.image.masks import clean_mask
 from perception.instances.route_masks import _blank_labels, _draw_segments, _grow

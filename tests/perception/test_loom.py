@@ -11,8 +11,9 @@ from skimage.morphology import skeletonize
 from perception.dlo.pairing import greedy_pairs
 from perception.dlo.skeleton import skeletonize_mask
 from perception.image.thinning import thin
-from perception.instances.cleanup import best_matching, simplify_skeleton
-from perception.instances.pipeline import METHODS, segment_instances
+from perception.instances import METHODS, FaithfulOptions, LoomOptions, segment_instances
+from perception.instances.cleanup import simplify_skeleton
+from perception.instances.end_matching import best_matching
 from perception.instances.route_masks import ElementMasks
 
 WIDTH = 9
@@ -224,9 +225,10 @@ def test_method_and_options_are_checked() -> None:
     cv2.line(m, (20, 100), (180, 100), 1, WIDTH)
     with pytest.raises(ValueError, match="method"):
         segment_instances(img, m, method="nope")  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="unknown option"):
-        segment_instances(img, m, method="loom", orphans=False)  # a faithful-only option
-    assert len(segment_instances(img, m, method="faithful", orphans=False).routes) == 1
+    with pytest.raises(TypeError, match="LoomOptions"):  # a faithful-only option
+        segment_instances(img, m, method="loom", options=FaithfulOptions(orphans=False))
+    faithful = FaithfulOptions(orphans=False)
+    assert len(segment_instances(img, m, method="faithful", options=faithful).routes) == 1
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -267,7 +269,9 @@ def test_a_broken_cable_is_bridged() -> None:
     whole = np.zeros_like(m)
     cv2.line(whole, (20, 100), (180, 100), 1, WIDTH)
     assert max(_iou(r.mask, (m > 0) & (whole > 0)) for r in out.routes) > 0.95
-    apart = segment_instances(img, m, branched=False, method="loom", max_gap=0, junction_gap=0)
+    apart = segment_instances(
+        img, m, branched=False, method="loom", options=LoomOptions(max_gap=0, junction_gap=0)
+    )
     assert len(apart.routes) == 3
 
 
@@ -278,10 +282,14 @@ def test_a_cable_broken_at_a_crossing_joins_the_crossing() -> None:
     cv2.line(b, (10, 100), (190, 100), 1, WIDTH)
     b[:, 89:95] = 0  # the lower cable's mask breaks just before the top one
     img[b > 0], img[a > 0] = (220, 0, 0), (0, 0, 220)
-    out = segment_instances(img, a | b, branched=False, method="loom", max_gap=0)
+    out = segment_instances(
+        img, a | b, branched=False, method="loom", options=LoomOptions(max_gap=0)
+    )
     assert len(out.routes) == 2
     assert min(_best_ious([r.mask for r in out.routes], [a > 0, (b > 0) & (a == 0)])) > 0.9
-    apart = segment_instances(img, a | b, branched=False, method="loom", junction_gap=0)
+    apart = segment_instances(
+        img, a | b, branched=False, method="loom", options=LoomOptions(junction_gap=0)
+    )
     assert len(apart.routes) == 3
 
 
@@ -296,7 +304,9 @@ def test_the_crossing_goes_to_the_cable_on_top() -> None:
     bottom = (red > 0) & ~top
     out = segment_instances(img, red | blue, branched=False, method="loom")
     ious = _best_ious([r.mask for r in out.routes], [top, bottom])
-    split = segment_instances(img, red | blue, branched=False, method="loom", top_contrast=None)
+    split = segment_instances(
+        img, red | blue, branched=False, method="loom", options=LoomOptions(top_contrast=None)
+    )
     assert min(ious) > min(_best_ious([r.mask for r in split.routes], [top, bottom]))
     assert min(ious) > 0.95
 
@@ -307,10 +317,10 @@ def test_swaps_of_parallel_cables_are_dropped_in_branched_images() -> None:
     cv2.polylines(red, [np.array([(10, 30), (100, 76), (200, 76), (290, 30)])], False, 1, 7)
     cv2.polylines(blue, [np.array([(10, 130), (100, 84), (200, 84), (290, 130)])], False, 1, 7)
     img[red > 0], img[blue > 0] = (0, 0, 220), (220, 0, 0)
-    every = segment_instances(img, red | blue, method="loom", swap_ratio=0)
+    every = segment_instances(img, red | blue, method="loom", options=LoomOptions(swap_ratio=0))
     assert len(every.routes) > 2  # the two cables and the swaps between them
-    for options in ({}, {"select_branched": True}):
-        chosen = segment_instances(img, red | blue, method="loom", **options)
+    for options in (LoomOptions(), LoomOptions(select_branched=True)):
+        chosen = segment_instances(img, red | blue, method="loom", options=options)
         assert len(chosen.routes) == 2
         assert min(_best_ious([r.mask for r in chosen.routes], [red > 0, blue > 0])) > 0.8
 
@@ -322,7 +332,9 @@ def test_swaps_are_kept_where_the_cables_share_a_colour() -> None:
     cv2.polylines(blue, [np.array([(10, 130), (100, 84), (200, 84), (290, 130)])], False, 1, 7)
     img[(red | blue) > 0] = (0, 0, 220)  # nothing tells which way each cable goes
     found = segment_instances(img, red | blue, method="loom")
-    assert len(found.routes) == len(segment_instances(img, red | blue, swap_ratio=0).routes)
+    assert len(found.routes) == len(
+        segment_instances(img, red | blue, options=LoomOptions(swap_ratio=0)).routes
+    )
 
 
 def _fork(
@@ -339,7 +351,7 @@ def _fork(
 
 def test_near_a_fork_each_route_keeps_its_own_side() -> None:
     img, red, blue = _fork()
-    whole = segment_instances(img, red | blue, method="loom", fork_lanes=False)
+    whole = segment_instances(img, red | blue, method="loom", options=LoomOptions(fork_lanes=False))
     lanes = segment_instances(img, red | blue, method="loom")
     assert len(lanes.routes) == len(whole.routes) == 2
     truth = [red > 0, blue > 0]
@@ -353,7 +365,9 @@ def test_near_a_fork_each_route_keeps_its_own_side() -> None:
 
 def test_fork_lanes_leave_unbranched_images_alone() -> None:
     img, red, blue = _fork()
-    plain = segment_instances(img, red | blue, branched=False, method="loom", fork_lanes=False)
+    plain = segment_instances(
+        img, red | blue, branched=False, method="loom", options=LoomOptions(fork_lanes=False)
+    )
     lanes = segment_instances(img, red | blue, branched=False, method="loom")
     assert all(
         np.array_equal(a.mask, b.mask) for a, b in zip(plain.routes, lanes.routes, strict=True)

@@ -28,13 +28,12 @@ from perception.image.masks import (
     MAX_HOLE_AREA,
     MIN_AREA,
     SBHC_HSV_RANGES,
-    ModelError,
-    OnnxMaskModel,
     background_mask,
     clean_mask,
     color_mask,
     given_mask,
 )
+from perception.image.model import ModelError, OnnxMaskModel
 from schemas.errors import LoomError
 
 if TYPE_CHECKING:

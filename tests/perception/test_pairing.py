@@ -11,16 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
+from perception.dlo.features import EndFeature, end_features, hsv_point
 from perception.dlo.pairing import (
-    EndFeature,
     Pairing,
     connection_hue_cost,
     cost_matrix,
     curvature_cost,
     direction_cost,
-    end_features,
     greedy_pairs,
-    hsv_point,
     hue_cost,
     pair_ends,
     pairing_cost,

@@ -1,4 +1,4 @@
-"""Many views → scene route network → designed cables identified (perception.scene.network).
+"""Many views → scene route network → designed cables identified (perception.scene).
 
 A synthetic scene stands in for a cabin: a Y harness (two cables sharing a trunk) laid on a
 flat wall 1 m in front of two cameras that each see a part of it, junction included. The
@@ -15,18 +15,18 @@ import numpy as np
 import pytest
 
 from perception.dlo.pairing import Pairing
-from perception.scene.camera import GL_TO_CV, PinholeCamera
-from perception.scene.fusion import resample
-from perception.scene.network import (
+from perception.scene import (
     SceneView,
     build_network,
     extract_view,
     failed_view,
     identify,
     run_scene,
-    scene_pairs,
     to_schema,
 )
+from perception.scene.camera import GL_TO_CV, PinholeCamera
+from perception.scene.carry import scene_pairs
+from perception.scene.path3d import resample
 from perception.scene.surfaces import Surfaces, plane_mesh
 from schemas.scene import DesignedRoute, SceneResult
 
@@ -186,7 +186,7 @@ def test_bad_views_are_reported_and_the_rest_is_processed() -> None:
 
 
 def test_no_usable_view_is_an_error() -> None:
-    from perception.scene.network import SceneError
+    from perception.scene import SceneError
 
     with pytest.raises(SceneError, match="broken"):
         build_network([failed_view("broken", "unreadable image")])

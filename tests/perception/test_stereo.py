@@ -7,15 +7,18 @@ import numpy as np
 import pytest
 
 from graphs.topology import build_topology
-from perception.stereo.graph import (
+from perception.stereo import (
     InvalidDisparity,
+    StereoSample,
     farthest_point_length,
+    judge,
+    match_overlay,
+    match_sample,
     polyline_length,
     stereo_graph,
+    true_segments,
 )
-from perception.stereo.match import judge, match_overlay, match_sample, true_segments
-from perception.stereo.sample import StereoSample
-from perception.synthetic.scenes import SynthKnobs, synthesize
+from perception.synthetic import SynthKnobs, synthesize
 from schemas.sample import StereoCalibration
 from tests.factories import paper_harness
 
@@ -111,7 +114,7 @@ def test_synthesized_paper_harness_samples_are_matched_right(seed: int) -> None:
 def test_window_medians_equal_numpys_nanmedian() -> None:
     import warnings
 
-    from perception.stereo.graph import _nan_median_windows
+    from perception.stereo.depth import _nan_median_windows
 
     rng = np.random.default_rng(0)
     values = rng.normal(size=(50, 60)).astype(np.float32)

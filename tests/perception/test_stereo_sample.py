@@ -13,7 +13,7 @@ import tifffile
 
 from graphs.examples import paper_harness
 from perception.image.io import EmptyMask, InvalidImage
-from perception.stereo.sample import (
+from perception.stereo import (
     InvalidCalibration,
     InvalidSample,
     StereoSample,
@@ -27,7 +27,7 @@ from perception.stereo.sample import (
     stereo_calibration,
     write_sample,
 )
-from perception.synthetic.scenes import SynthKnobs, synthesize
+from perception.synthetic import SynthKnobs, synthesize
 from schemas.errors import LoomError
 from schemas.sample import ATTACHMENT_LABEL, SampleTruth, StereoCalibration
 from schemas.station import StationCalibration

@@ -13,8 +13,8 @@ from graphs.examples import paper_harness
 from graphs.formats import read_topology
 from graphs.topology import build_topology
 from perception.image.masks import background_mask
-from perception.stereo.sample import StereoSample, backproject, read_sample
-from perception.synthetic.scenes import SynthesisError, SynthKnobs, synthesize, write_synthetic_set
+from perception.stereo import StereoSample, backproject, read_sample
+from perception.synthetic import SynthesisError, SynthKnobs, synthesize, write_synthetic_set
 from schemas.sample import ATTACHMENT_LABEL
 from schemas.topology import HarnessTopology
 

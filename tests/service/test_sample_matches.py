@@ -13,7 +13,7 @@ from fastapi.testclient import TestClient
 
 from graphs.topology import build_topology
 from perception.stereo.sample import write_sample
-from perception.synthetic.scenes import SynthKnobs, synthesize
+from perception.synthetic import SynthKnobs, synthesize
 from service.settings import Settings
 from tests.factories import paper_harness
 

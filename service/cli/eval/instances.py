@@ -2,7 +2,7 @@
 
 Time per image is mask in → routes and their masks out (file reading excluded),
 after one warm-up image; scores are the authors' PQ_dlo, the standard PQ and
-DICE (``perception/metrics.py``), means over images, per tier and per image.
+DICE (:mod:`perception.evaluation.metrics`), means over images, per tier and per image.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any, TextIO, cast
 
@@ -20,7 +21,14 @@ import numpy as np
 from perception.evaluation.datasets import Sample, open_dataset, read_soft_mask
 from perception.evaluation.metrics import ImageScores, mean_by_tier, mean_scores, score_image
 from perception.image.masks import SBHC_HSV_RANGES, color_mask, given_mask
-from perception.instances.pipeline import METHODS, Instances, Method, segment_instances
+from perception.instances import (
+    METHODS,
+    FaithfulOptions,
+    Instances,
+    LoomOptions,
+    Method,
+    segment_instances,
+)
 from schemas.errors import LoomError
 
 __all__ = ["MASK_CHOICES", "evaluate_instances", "progress_bar"]
@@ -101,13 +109,36 @@ def evaluate_instances(
     progress: Callable[[int, int, str], None] | None = None,
     method: str = "loom",
     repeat: int = 1,
-    **options: Any,
+    options: FaithfulOptions | LoomOptions | None = None,
 ) -> dict[str, Any]:
     """Score the instance pipeline on every image of ``root``; the keys of ``--json``.
 
-    ``method`` and ``options`` go to :func:`~perception.instances.pipeline.segment_instances`. Each
-    image is timed ``repeat`` times and its fastest run kept (``ms``), so that other work on
-    the machine, which only ever slows a run down, moves the figures less.
+    Parameters
+    ----------
+    dataset : str
+        ``bwh``, ``ewd``, ``sbhc`` or ``labd``
+        (:func:`~perception.evaluation.datasets.open_dataset`); ``bwh`` and ``labd`` are
+        branched.
+    root : Path
+        The set's own folder.
+    mask : str, optional
+        One of :data:`MASK_CHOICES`: where the cable mask comes from.
+    overlays : Path, optional
+        A folder to write each image's routes to, drawn over it.
+    progress : callable, optional
+        Called ``(done, total, name)`` after each image.
+    method : str, optional
+        ``method=`` of :func:`~perception.instances.segment_instances`.
+    repeat : int, optional
+        Each image is timed ``repeat`` times and its fastest run kept (``ms``), so that other
+        work on the machine, which only ever slows a run down, moves the figures less.
+    options : FaithfulOptions or LoomOptions, optional
+        The options of ``method``; ``None``: its defaults.
+
+    Returns
+    -------
+    dict
+        The report: overall, per-tier and per-image scores and times.
     """
     if repeat < 1:
         raise ValueError(f"repeat must be at least 1, got {repeat!r}")
@@ -128,14 +159,20 @@ def evaluate_instances(
     for i, sample in enumerate(data):
         foreground = _mask_of(sample, mask)
         if i == 0:  # warm-up: caches, lazy imports, first allocations
-            segment_instances(sample.image, foreground, branched=branched, method=chosen, **options)
-        ms = math.inf
-        for _ in range(repeat):
-            start = time.perf_counter()
-            found = segment_instances(
-                sample.image, foreground, branched=branched, method=chosen, **options
+            segment_instances(
+                sample.image, foreground, branched=branched, method=chosen, options=options
             )
-            ms = min(ms, (time.perf_counter() - start) * 1e3)
+        found, ms = _fastest(
+            repeat,
+            partial(
+                segment_instances,
+                sample.image,
+                foreground,
+                branched=branched,
+                method=chosen,
+                options=options,
+            ),
+        )
         routes = [r.mask for r in found.routes]
         score = score_image(
             routes,
@@ -162,6 +199,29 @@ def evaluate_instances(
             cv2.imwrite(str(overlays / f"{sample.name}.png"), _overlay(sample, found))
         if progress is not None:
             progress(i + 1, len(data), sample.name)
+    return _report(dataset, mask, method, repeat, scores, times, per_image)
+
+
+def _fastest(repeat: int, run: Callable[[], Instances]) -> tuple[Instances, float]:
+    """The last result of ``repeat`` runs and the fastest run's time (ms)."""
+    ms = math.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        found = run()
+        ms = min(ms, (time.perf_counter() - start) * 1e3)
+    return found, ms
+
+
+def _report(
+    dataset: str,
+    mask: str,
+    method: str,
+    repeat: int,
+    scores: list[ImageScores],
+    times: list[float],
+    per_image: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """The ``--json`` report of :func:`evaluate_instances`."""
     overall = mean_scores(scores)
     return {
         "dataset": dataset.lower(),

@@ -1,17 +1,23 @@
 """``loom eval scene``: many views → scene route network → designed cables, on LABD-Syn.
 
-The run of CVF-DLO §IV-D: every view of ``--root`` (``imgs/``, ``masks/``, ``json/``
+The run of [CVF-DLO]_ §IV-D: every view of ``--root`` (``imgs/``, ``masks/``, ``json/``
 poses) is projected onto the chosen laying surface, the path3Ds are fused across views, the
 route search gives the candidate routes, and each designed cable of ``--design``
-(``W0x_y.json``) is assigned one candidate (:func:`perception.scene.network.identify`).
+(``W0x_y.json``) is assigned one candidate (:func:`perception.scene.identify`).
 
 Keys (``--json``): ``views``, ``candidate_routes``, ``cables_designed``,
 ``cables_identified`` (the assigned route lies within 30 mm of ≥ 80 % of the designed
 centreline, and no other cable has it), ``route_error_median_m`` / ``route_error_p90_m``
 (200 points spread along each identified route, distance to the nearest point of its
-designed centreline, pooled over the cables, as the paper's Fig. 8), ``per_cable``,
+designed centreline, pooled over the cables, as [CVF-DLO]_ Fig. 8), ``per_cable``,
 ``seconds`` (the whole run, reading and imports done inside included), plus ``surface``,
 ``principal_point`` and ``problems`` (one line per view that was left out or stands alone).
+
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ __all__ = [
 
 #: ``--surface`` choices besides a mesh file.
 SURFACE_CHOICES = ("ribbon", "cylinder", "none")
-#: The paper's LABD figures (§IV-D).
+#: The LABD figures of [CVF-DLO]_ §IV-D.
 ANCHORS = {"candidate_routes": 84, "cables": 14, "error": "mostly < 20 mm (Fig. 8)"}
 
 
@@ -58,12 +64,11 @@ def read_labd_views(
     """LABD's views: ``imgs/{stem}.png``, ``masks/{stem}.png``, ``json/{stem}.json``.
 
     A view whose files are missing or broken, or whose pose is not rigid, comes back as a
-    failed view (:func:`perception.scene.network.failed_view`) with the reason; the others as
-    :class:`perception.scene.network.SceneView`, in natural order of their stems.
+    failed view (:func:`perception.scene.failed_view`) with the reason; the others as
+    :class:`perception.scene.SceneView`, in natural order of their stems.
     """
     from perception.image.io import read_image, read_mask
-    from perception.scene.camera import read_holo_pose
-    from perception.scene.network import SceneView, failed_view
+    from perception.scene import SceneView, failed_view, read_holo_pose
 
     poses = sorted((root / "json").glob("*.json"), key=lambda p: _natural(p.stem))
     if not poses:
@@ -113,13 +118,7 @@ def load_surfaces(
     InvalidSurface
         ``ribbon`` without designed routes, or a mesh file that fails to load.
     """
-    from perception.scene.surfaces import (
-        InvalidSurface,
-        Surfaces,
-        labd_cylinder,
-        read_mesh,
-        ribbons,
-    )
+    from perception.scene import InvalidSurface, Surfaces, labd_cylinder, read_mesh, ribbons
 
     if surface == "none":
         return None
@@ -149,9 +148,7 @@ def evaluate_scene(
 ) -> dict[str, Any]:
     """Run the scene pipeline on a LABD-style folder and score it; the keys of ``--json``."""
     start = time.perf_counter()
-    from perception.scene.design_routes import read_design_dir
-    from perception.scene.network import route_error, run_scene, view_reports
-    from perception.scene.plot import scene_png
+    from perception.scene import read_design_dir, run_scene, scene_png, view_reports
 
     if not Path(design).is_dir():
         raise MissingScene(f"no such design folder: {design}", field="design", location="query")
@@ -160,6 +157,35 @@ def evaluate_scene(
     surfaces = load_surfaces(surface, designed=designed, orientation=orientation)
     net, found = run_scene(views, surfaces, designed=designed, refine=refine)
     assert found is not None
+    per_cable, pooled = _per_cable(net, found, designed)
+    errors_all = np.concatenate(pooled) if pooled else np.empty(0)
+    reports = view_reports(net)
+    problems = [f"{v.name}: {v.problem}" for v in reports if v.problem]
+    seconds = time.perf_counter() - start
+    if plot is not None:  # drawing is output, not part of the timed run
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        plot.write_bytes(scene_png(net, found, designed))
+    return {
+        "views": len(views),
+        "surface": surface,
+        "principal_point": principal_point,
+        "candidate_routes": len(net.routes),
+        "cables_designed": len(designed),
+        "cables_identified": sum(c.identified for c in found),
+        "route_error_median_m": float(np.median(errors_all)) if len(errors_all) else None,
+        "route_error_p90_m": float(np.percentile(errors_all, 90)) if len(errors_all) else None,
+        "per_cable": per_cable,
+        "problems": problems,
+        "seconds": seconds,
+    }
+
+
+def _per_cable(
+    net: Any, found: Sequence[Any], designed: Sequence[Any]
+) -> tuple[list[dict[str, Any]], list[Any]]:
+    """The ``per_cable`` rows, and the route errors of the identified cables to pool."""
+    from perception.scene import route_error
+
     by_route = {r.id: r for r in net.routes}
     design_line = {d.id: np.asarray(d.polyline, float) for d in designed}
     pooled = []
@@ -182,26 +208,7 @@ def evaluate_scene(
                 "excursions": [[round(a, 3), round(b, 3), round(m, 4)] for a, b, m in c.excursions],
             }
         )
-    errors_all = np.concatenate(pooled) if pooled else np.empty(0)
-    reports = view_reports(net)
-    problems = [f"{v.name}: {v.problem}" for v in reports if v.problem]
-    seconds = time.perf_counter() - start
-    if plot is not None:  # drawing is output, not part of the timed run
-        plot.parent.mkdir(parents=True, exist_ok=True)
-        plot.write_bytes(scene_png(net, found, designed))
-    return {
-        "views": len(views),
-        "surface": surface,
-        "principal_point": principal_point,
-        "candidate_routes": len(net.routes),
-        "cables_designed": len(designed),
-        "cables_identified": sum(c.identified for c in found),
-        "route_error_median_m": float(np.median(errors_all)) if len(errors_all) else None,
-        "route_error_p90_m": float(np.percentile(errors_all, 90)) if len(errors_all) else None,
-        "per_cable": per_cable,
-        "problems": problems,
-        "seconds": seconds,
-    }
+    return per_cable, pooled
 
 
 def print_scene_report(report: dict[str, Any], stream: TextIO = sys.stdout) -> None:

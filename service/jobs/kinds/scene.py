@@ -58,8 +58,8 @@ def run_scene(
 ) -> tuple[dict[str, Any], bytes | None]:
     """Build the scene route network (and identify the designed cables); content and a PNG
     of the designed and estimated routes (``None`` without a design)."""
-    from perception.scene.network import SceneView, failed_view, to_schema
-    from perception.scene.network import run_scene as scene_pipeline
+    from perception.scene import SceneView, failed_view, to_schema
+    from perception.scene import run_scene as scene_pipeline
 
     designed = designed_routes(document, request)
     surfaces, label = _surfaces(request, files, designed)
@@ -87,7 +87,7 @@ def _view(
 ) -> tuple[Any, ...]:
     from perception.image.io import read_image
     from perception.image.masks import color_mask, given_mask
-    from perception.scene.camera import read_holo_pose
+    from perception.scene import read_holo_pose
 
     name = entry["name"]
     image = read_image(files[entry["image"]], field=f"{name}.image")
@@ -110,13 +110,7 @@ def _view(
 def _surfaces(
     request: dict[str, Any], files: dict[str, bytes], designed: list[DesignedRoute]
 ) -> tuple[Any, str]:
-    from perception.scene.surfaces import (
-        InvalidSurface,
-        Surfaces,
-        labd_cylinder,
-        read_mesh,
-        ribbons,
-    )
+    from perception.scene import InvalidSurface, Surfaces, labd_cylinder, read_mesh, ribbons
 
     kind = request.get("surface", "ribbon")
     if kind == "none":
@@ -155,6 +149,6 @@ def _surfaces(
 
 
 def _plot(net: Any, found: Any, designed: list[DesignedRoute]) -> bytes:
-    from perception.scene.plot import scene_png
+    from perception.scene import scene_png
 
     return scene_png(net, found, designed)

@@ -1,0 +1,336 @@
+"""The exact dynamic programme of :func:`graphs.optimal.match` over the observed tree.
+
+Instead of enumerating the solution space of [Topo23]_ (Algorithms 1–2), the observed tree G is
+rooted and, for every (observed node g, design node t, design segment arriving at t), the
+cheapest embedding of g's sub-tree with g ↦ t is memoised (:meth:`Problem.entry`). At each node
+the children are assigned to the design branches by a rectangular min-cost assignment
+(``scipy.optimize.linear_sum_assignment``); each child's chain is paired with the design path
+it runs along by :func:`graphs.cost.align_chain` (the cost f(X) of Eqs. 1 and 4). The same tree
+walk, with counts for costs, gives the size of the partial-view solution space
+(:meth:`Problem.count`).
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from graphs._match_views import Chain, DesignView, JointClasses, ObservedView, centre_of
+from graphs.cost import Block, CostWeights, align_chain
+from graphs.topology import Segment
+from schemas.errors import Unmatchable
+
+__all__ = ["BIG", "ChildChoice", "Entry", "Key", "Problem", "Solution", "assign"]
+
+BIG = 1e18  # a forbidden pairing in an assignment matrix
+
+
+Key = tuple[str, str, str | None]  # (observed node, design node, arriving design segment)
+Entry = tuple[float, tuple["ChildChoice", ...]]
+
+
+@dataclass(frozen=True, slots=True)
+class ChildChoice:
+    """How one child chain of an observed node is embedded: its design path and blocks."""
+
+    chain: Chain
+    far: str  # observed node
+    target: str  # design node
+    via: Segment  # last design segment of the path
+    branch: str  # first design segment of the path: the branch taken at the parent
+    blocks: tuple[Block, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Solution:
+    """A correspondence as the state of every visible observed node."""
+
+    cost: float
+    states: Mapping[str, Key]  # observed node -> its key
+    choices: Mapping[str, tuple[ChildChoice, ...]]  # observed node -> its children's choices
+
+    @property
+    def node_map(self) -> tuple[tuple[str, str], ...]:
+        """``(observed node, design node)`` pairs, in observed BFS order."""
+        return tuple((g, key[1]) for g, key in self.states.items())
+
+    @property
+    def blocks(self) -> tuple[Block, ...]:
+        """Every matched block of the correspondence."""
+        return tuple(b for cs in self.choices.values() for c in cs for b in c.blocks)
+
+
+class Problem:
+    """One matching problem: the two graphs, the view and the weights.
+
+    ``entry`` is the dynamic programme, memoised per scale;
+    :func:`graphs._match_alternatives.partitions` produces the Lawler–Murty
+    children of a solution from that memo.
+    """
+
+    def __init__(
+        self,
+        design: DesignView,
+        observed: ObservedView,
+        *,
+        full: bool,
+        max_hidden: int,
+        weights: CostWeights,
+    ) -> None:
+        self.design = design
+        self.observed = observed
+        self.full = full
+        self.max_hidden = max_hidden
+        self.weights = weights
+        self.root = self._observed_root()
+        self.parent: dict[str, str | None] = self._observed_parents()
+        if full:
+            self.classes = JointClasses(design, observed, self.root)
+        self._memo: dict[Key, Entry] = {}
+        self._memo_scale: float | None = None
+
+    # -- set-up -------------------------------------------------------------- #
+    def _observed_root(self) -> str:
+        """The observed centre (full view) or a well-anchored visible node."""
+        obs = self.observed
+        if self.full:
+            return centre_of(obs)[0]
+        branches = [n for n in obs.visible if obs.graph.degree(n) >= 3]
+        if branches:
+            return max(branches, key=lambda n: (obs.graph.degree(n), n))
+        leaves = [
+            n for n in obs.visible if not any(obs.truncated_leaf(n, c) for c, _ in obs.chains[n])
+        ]
+        if not leaves:
+            raise Unmatchable(
+                "every end of the observed graph is truncated: nothing anchors it to the design",
+                field="graph",
+            )
+        return min(leaves)
+
+    def _observed_parents(self) -> dict[str, str | None]:
+        """Parent of each visible observed node from the root (and ``self.order``, BFS)."""
+        parent: dict[str, str | None] = {self.root: None}
+        order = [self.root]
+        for node in order:
+            for _, far in self.observed.chains[node]:
+                if far not in parent:
+                    parent[far] = node
+                    order.append(far)
+        self.order = order
+        return parent
+
+    def children(self, g: str) -> list[tuple[Chain, str]]:
+        """The chains from ``g`` away from its parent, each with its far visible node."""
+        parent = self.parent[g]
+        out = [(c, far) for c, far in self.observed.chains[g] if far != parent]
+        if parent is not None and len(out) == len(self.observed.chains[g]):
+            # Two chains between g and its parent cannot happen in a tree.
+            raise AssertionError("observed chains are inconsistent")
+        return out
+
+    def root_candidates(self) -> list[str]:
+        """Design nodes the observed root may map to in this view."""
+        g = self.root
+        if self.full:
+            return [t for t in self.classes.design_roots if self.classes.same(g, t, None)]
+        deg = self.observed.graph.degree(g)
+        if deg == 1:
+            return [t for t in self.design.topology.nodes if self.design.degree(t) != 2]
+        return [t for t in self.design.topology.nodes if self.design.degree(t) >= deg]
+
+    def feasible(self) -> bool:
+        """Whether the observed root has any candidate image."""
+        return bool(self.root_candidates())
+
+    def initial_scale(self) -> float:
+        """px per metre to start the alternation from (see :func:`graphs.optimal._fit_scale`)."""
+        observed = [e.length for e in self.observed.graph.segments]
+        design = [s.length for s in self.design.topology.segments if s.length is not None]
+        if not design:
+            raise Unmatchable("a pixel graph needs design lengths to fit a scale", field="graph")
+        if self.full:
+            return sum(observed) / sum(design)
+        return float(np.median(observed) / np.median(design))
+
+    # -- solving ------------------------------------------------------------- #
+    def entry(self, g: str, t: str, via: Segment | None, scale: float) -> Entry:
+        """Min cost of g's observed sub-tree with g ↦ t, arriving at t through ``via``."""
+        if self._memo_scale != scale:
+            self._memo, self._memo_scale = {}, scale
+        key = (g, t, None if via is None else via.id)
+        hit = self._memo.get(key)
+        if hit is None:
+            hit = self._embed(g, t, via, scale)
+            self._memo[key] = hit
+        return hit
+
+    def solve(self, *, scale: float) -> Solution | None:
+        """The best correspondence at this scale."""
+        return self.best_root(scale, exclude=frozenset())
+
+    def best_root(self, scale: float, *, exclude: frozenset[str]) -> Solution | None:
+        """The best correspondence with the observed root off ``exclude``, or ``None``."""
+        best: tuple[float, str] | None = None
+        for t in self.root_candidates():
+            if t in exclude:
+                continue
+            cost, _ = self.entry(self.root, t, None, scale)
+            if cost < BIG and (best is None or cost < best[0]):
+                best = (cost, t)
+        if best is None:
+            return None
+        states: dict[str, Key] = {}
+        choices: dict[str, tuple[ChildChoice, ...]] = {}
+        self.unfold((self.root, best[1], None), scale, states, choices)
+        return Solution(best[0], self.ordered(states), choices)
+
+    def ordered(self, states: Mapping[str, Key]) -> dict[str, Key]:
+        """``states`` in observed BFS order."""
+        return {g: states[g] for g in self.order if g in states}
+
+    def unfold(
+        self,
+        key: Key,
+        scale: float,
+        states: dict[str, Key],
+        choices: dict[str, tuple[ChildChoice, ...]],
+    ) -> None:
+        """Write the optimal states below ``key`` (from the memo) into the dicts."""
+        stack = [key]
+        while stack:
+            g, t, via_id = stack.pop()
+            states[g] = (g, t, via_id)
+            via = None if via_id is None else self.design.topology.segment(via_id)
+            _, picked = self.entry(g, t, via, scale)
+            choices[g] = picked
+            stack.extend((c.far, c.target, c.via.id) for c in picked)
+
+    def _embed(self, g: str, t: str, via: Segment | None, scale: float) -> Entry:
+        """One memo entry: g's children assigned to t's branches at least cost."""
+        kids = self.children(g)
+        if not kids:
+            return 0.0, ()
+        branches = self.branches(t, via)
+        if len(kids) > len(branches) or (self.full and len(kids) != len(branches)):
+            return BIG, ()
+        options = [
+            [self.best_path(chain, far, t, b, scale) for b in branches] for chain, far in kids
+        ]
+        return assign(options)
+
+    def branches(self, t: str, via: Segment | None) -> list[Segment]:
+        """Design segments at ``t`` other than the arriving ``via``."""
+        return [s for s, _ in self.design.adjacency[t] if via is None or s.id != via.id]
+
+    def best_path(
+        self,
+        chain: Chain,
+        far: str,
+        t: str,
+        first: Segment,
+        scale: float,
+        exclude: frozenset[str] = frozenset(),
+    ) -> tuple[float, ChildChoice | None]:
+        """Cheapest image of one observed chain entering design branch ``first`` at t."""
+        obs = self.observed
+        truncated = obs.truncated_leaf(far, chain)
+        far_degree = obs.graph.degree(far)
+        best: tuple[float, ChildChoice | None] = (BIG, None)
+        for path, y, _ in self.design.paths(t, first, 0 if self.full else self.max_hidden):
+            if y in exclude:
+                continue
+            y_degree = self.design.degree(y)
+            if self.full:
+                if y_degree == 2 or not self.classes.same(far, y, path[-1][0]):
+                    continue
+            elif truncated:
+                pass
+            elif far_degree == 1:
+                if y_degree == 2:  # an end seen at a leaf, or at a branch whose rest is unseen
+                    continue
+            elif y_degree < far_degree:
+                continue
+            sub, _ = self.entry(far, y, path[-1][0], scale)
+            if sub >= best[0]:
+                continue
+            cost, blocks = align_chain(
+                path, chain, truncated_end=truncated, scale=scale, weights=self.weights
+            )
+            total = cost + sub
+            if total < best[0]:
+                best = (total, ChildChoice(chain, far, y, path[-1][0], first.id, blocks))
+        return best
+
+    # -- counting ------------------------------------------------------------- #
+    def count(self) -> int:
+        """Number of embeddings (partial view), regardless of cost."""
+        memo: dict[tuple[str, str, str | None], int] = {}
+
+        def n_embed(g: str, t: str, via: Segment | None) -> int:
+            key = (g, t, None if via is None else via.id)
+            if key in memo:
+                return memo[key]
+            kids = self.children(g)
+            branches = [s for s, _ in self.design.adjacency[t] if via is None or s.id != via.id]
+            counts = [[n_paths(chain, far, t, b) for b in branches] for chain, far in kids]
+            memo[key] = _injective_assignments(counts, len(branches))
+            return memo[key]
+
+        def n_paths(chain: Chain, far: str, t: str, b: Segment) -> int:
+            obs = self.observed
+            truncated = obs.truncated_leaf(far, chain)
+            far_degree = obs.graph.degree(far)
+            total = 0
+            for path, y, _ in self.design.paths(t, b, self.max_hidden):
+                y_degree = self.design.degree(y)
+                if truncated or (far_degree == 1 and y_degree != 2):
+                    total += 1
+                elif far_degree >= 3 and y_degree >= far_degree:
+                    total += n_embed(far, y, path[-1][0])
+            return total
+
+        return sum(n_embed(self.root, t, None) for t in self.root_candidates())
+
+
+def assign(options: Sequence[Sequence[tuple[float, ChildChoice | None]]]) -> Entry:
+    """Rectangular min-cost assignment of rows (children) to columns (branches)."""
+    if not options:
+        return 0.0, ()
+    cost_matrix = np.array([[c for c, _ in row] for row in options])
+    if cost_matrix.shape[1] < cost_matrix.shape[0]:
+        return BIG, ()
+    rows, cols = linear_sum_assignment(cost_matrix)
+    total = float(cost_matrix[rows, cols].sum())
+    if total >= BIG:
+        return BIG, ()
+    picked = [options[r][c][1] for r, c in zip(rows, cols, strict=True)]
+    return total, tuple(c for c in picked if c is not None)
+
+
+def _injective_assignments(counts: Sequence[Sequence[int]], n_cols: int) -> int:
+    """Σ over injective maps rows → columns of Π counts[r][map(r)] (a permanent)."""
+    n_rows = len(counts)
+    if n_rows == 0:
+        return 1
+    if n_rows > n_cols:
+        return 0
+    # dp over subsets of rows already placed, columns taken one at a time.
+    dp: dict[int, int] = {0: 1}
+    for col in range(n_cols):
+        nxt = dict(dp)
+        for mask, ways in dp.items():
+            for r in range(n_rows):
+                if not mask >> r & 1 and counts[r][col]:
+                    key = mask | 1 << r
+                    nxt[key] = nxt.get(key, 0) + ways * counts[r][col]
+        dp = nxt
+    return dp.get((1 << n_rows) - 1, 0)

@@ -1,0 +1,358 @@
+"""What a disparity map means in metres: depth and 3-D points of a rectified pinhole camera.
+
+A stereo matcher marks invalid pixels in several ways (0 for Nerian's cameras, −1 or
+``minDisparity − 1`` for OpenCV's SGBM, NaN); :func:`clean_disparity` makes every one NaN, so
+everything downstream tests validity with ``np.isfinite`` alone and never divides by zero.
+Depth is ``z = fx·B/d`` and a pixel ``(row, col)`` back-projects to
+``((col − cx)·z/fx, (row − cy)·z/fy, z)`` in the OpenCV camera frame (x right, y down, z
+forward): the 3D reconstruction of [Topo23]_ §II-C.
+
+Along a skeleton tree (:class:`TreeDepth`) two rules make that robust:
+
+* **Disparity at a skeleton pixel** is the median of the valid disparities of the cable's
+  pixels in a window of half a cable width: the skeleton runs along the top of the tube,
+  and the median ignores the invalid pixels and the outliers of stereo matching.
+* **Invalid disparity is bridged along the tree**, never placed at infinity: a gap in a
+  segment is interpolated linearly in arc length between its valid neighbours; a segment
+  with no valid pixel at all takes the disparities of its end nodes (or, failing those, the
+  harness's median).
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import gaussian_filter1d
+
+from perception.stereo.tree import SkeletonTree, polyline_length
+from schemas.sample import StereoCalibration
+
+__all__ = ["TreeDepth", "backproject", "clean_disparity", "disparity_to_depth"]
+
+
+def clean_disparity(disparity: ArrayLike) -> NDArray[np.float32]:
+    """A float32 copy with every invalid value (0, negative, ±inf, NaN) as NaN.
+
+    Stereo matchers mark invalid pixels with 0 (Nerian), −1 or ``minDisparity − 1``
+    (OpenCV's SGBM) or NaN; downstream code tests ``np.isfinite`` only.
+
+    Parameters
+    ----------
+    disparity : array_like of float
+        Any shape, pixels.
+
+    Returns
+    -------
+    ndarray of float32
+        Same shape; finite and > 0, or NaN.
+
+    Examples
+    --------
+    >>> clean_disparity([2.5, 0.0, -1.0, np.inf])
+    array([2.5, nan, nan, nan], dtype=float32)
+    """
+    values = np.array(disparity, dtype=np.float32, copy=True)
+    with np.errstate(invalid="ignore"):
+        values[~(np.isfinite(values) & (values > 0))] = np.nan
+    return values
+
+
+def disparity_to_depth(disparity: ArrayLike, calibration: StereoCalibration) -> NDArray[np.float32]:
+    """Depth ``z = fx · baseline / d`` in metres (rectified pinhole); NaN where ``d`` is invalid.
+
+    Parameters
+    ----------
+    disparity : array_like of float
+        Any shape, pixels.
+    calibration : StereoCalibration
+        ``fx`` (px) and ``baseline_m``.
+
+    Returns
+    -------
+    z : ndarray of float32
+        Same shape.
+
+    Examples
+    --------
+    >>> cal = StereoCalibration(width=4, height=2, fx=1400.0, fy=1400.0, cx=1.5, cy=0.5,
+    ...                         baseline_m=0.25)
+    >>> disparity_to_depth(np.array([350.0, 0.0]), cal)
+    array([ 1., nan], dtype=float32)
+    """
+    d = clean_disparity(disparity)
+    return np.asarray(np.float32(calibration.fx * calibration.baseline_m) / d, dtype=np.float32)
+
+
+def backproject(
+    rows: ArrayLike,
+    cols: ArrayLike,
+    disparity: ArrayLike,
+    calibration: StereoCalibration,
+) -> NDArray[np.float64]:
+    """3D points (metres, OpenCV camera frame: x right, y down, z forward) of pixels.
+
+    Parameters
+    ----------
+    rows, cols : (N,) array_like
+        Pixel coordinates (row = v, col = u); may be fractional when ``disparity`` is given
+        per point.
+    disparity : (H, W) or (N,) array_like
+        The disparity map, sampled at ``(rows, cols)`` (integers, in bounds), or one
+        disparity per point.
+    calibration : StereoCalibration
+        The intrinsics and the baseline.
+
+    Returns
+    -------
+    points : (N, 3) ndarray of float64
+        ``x = (u − cx)·z/fx``, ``y = (v − cy)·z/fy``, ``z = fx·B/d``; rows of NaN where the
+        disparity is invalid.
+
+    Raises
+    ------
+    ValueError
+        Mismatched lengths, or map coordinates that are not integers inside the map.
+    """
+    r = np.asarray(rows).ravel()
+    c = np.asarray(cols).ravel()
+    if r.shape != c.shape:
+        raise ValueError(f"rows and cols differ in length: {r.size} and {c.size}")
+    d = np.asarray(disparity)
+    if d.ndim == 2:
+        if r.size and not (
+            np.issubdtype(r.dtype, np.integer) and np.issubdtype(c.dtype, np.integer)
+        ):
+            raise ValueError("rows and cols must be integers to sample a disparity map")
+        if r.size and (
+            r.min() < 0 or c.min() < 0 or r.max() >= d.shape[0] or c.max() >= d.shape[1]
+        ):
+            raise ValueError(f"pixel coordinates outside the {d.shape} disparity map")
+        d = d[r, c]
+    elif d.shape != r.shape:
+        raise ValueError(f"{r.size} pixels but {d.size} disparities")
+    z = disparity_to_depth(d, calibration).astype(np.float64)
+    x = (c.astype(np.float64) - calibration.cx) * z / calibration.fx
+    y = (r.astype(np.float64) - calibration.cy) * z / calibration.fy
+    return np.stack([x, y, z], axis=1)
+
+
+class TreeDepth:
+    """Disparity of the tree's pixels, bridged and smoothed; 3D points and lengths.
+
+    Window medians are computed once per pixel and 3D points once per path, so the pruning
+    steps, which measure the same paths again and again, stay cheap.
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+        Its width sets the median window; its nodes get their disparities once.
+    fg : (H, W) ndarray of bool
+        The harness mask: only its pixels' disparities count.
+    disparity : (H, W) ndarray of float32
+        Pixels, NaN = invalid; at least one valid pixel on ``fg``.
+    calib : StereoCalibration
+        The intrinsics and the baseline.
+    smooth_px : float
+        σ (px along the path) of the disparity smoothing; 0 for none.
+    """
+
+    def __init__(
+        self,
+        tree: SkeletonTree,
+        fg: NDArray[np.bool_],
+        disparity: NDArray[np.float32],
+        calib: StereoCalibration,
+        *,
+        smooth_px: float,
+    ) -> None:
+        self.calib = calib
+        self.smooth_px = smooth_px
+        self.dist = np.asarray(
+            cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
+        )
+        valid = fg & np.isfinite(disparity) & (disparity > 0)
+        self._disp = np.where(valid, disparity, np.nan).astype(np.float32)
+        self._half = max(1, round(tree.width_px / 4))
+        self._global = float(np.median(disparity[valid]))
+        self._cache: dict[bytes, NDArray[np.float64]] = {}
+        self._median: NDArray[np.float64] | None = None
+        self._known: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
+        self._node_disp = self._nodes(tree)
+
+    def _window_median(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+        """The median valid disparity in each pixel's window (NaN where none), computed once
+        per pixel: later paths (pruned, joined, extended) reuse the same pixels."""
+        if self._median is None:
+            self._median = np.full(self._disp.shape, np.nan, dtype=np.float64)
+            self._known = np.zeros(self._disp.shape, dtype=bool)
+        todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
+        if len(todo):
+            todo = np.unique(todo, axis=0)
+            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
+            self._known[todo[:, 0], todo[:, 1]] = True
+        return self._median[rc[:, 0], rc[:, 1]]
+
+    def _nodes(self, tree: SkeletonTree) -> dict[tuple[int, int], float]:
+        """Each node's disparity: its window, else the nearest valid along its segments."""
+        values: dict[tuple[int, int], list[float]] = {}
+        for seg in tree.segments:
+            d = self._window_median(seg.pixels)
+            for end, seq in ((tuple(seg.pixels[0]), d), (tuple(seg.pixels[-1]), d[::-1])):
+                finite = np.flatnonzero(np.isfinite(seq))
+                if finite.size:
+                    values.setdefault(end, []).append(float(seq[finite[0]]))
+        return {k: float(np.median(v)) for k, v in values.items()}
+
+    def disparity_along(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Bridged, smoothed disparity of an ordered path (ends pinned to the nodes').
+
+        Parameters
+        ----------
+        rc : (N, 2) ndarray of intp
+            An ordered pixel path ``(row, col)`` from node to node.
+
+        Returns
+        -------
+        (N,) ndarray of float64
+            Pixels, all finite.
+        """
+        d = self._window_median(rc)
+        ends = [self._node_disp.get(tuple(rc[0])), self._node_disp.get(tuple(rc[-1]))]
+        finite = np.isfinite(d)
+        if not finite.any():  # a segment wholly invalid: between its nodes, else the harness
+            a = ends[0] if ends[0] is not None else self._global
+            b = ends[1] if ends[1] is not None else self._global
+            return np.linspace(a, b, len(rc))
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rc, axis=0), axis=1))]
+        d = np.asarray(np.interp(s, s[finite], d[finite]), dtype=np.float64)
+        if len(d) >= 3 and self.smooth_px > 0:
+            d = gaussian_filter1d(d, self.smooth_px, mode="nearest")
+        for i, e in ((0, ends[0]), (-1, ends[1])):
+            if e is not None:
+                d[i] = e
+        return d
+
+    def points(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+        """3D points of an ordered path, smoothed (pixels at σ = 2 px, disparity as above).
+
+        Parameters
+        ----------
+        rc : (N, 2) ndarray of intp
+            An ordered pixel path ``(row, col)``.
+
+        Returns
+        -------
+        (N, 3) ndarray of float64
+            Metres, OpenCV camera frame; the same array for the same path.
+        """
+        key = rc.tobytes()
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        d = self.disparity_along(rc)
+        xy = rc.astype(np.float64)
+        if len(xy) >= 3:
+            inner = gaussian_filter1d(xy, 2.0, axis=0, mode="nearest")
+            xy = np.vstack([xy[:1], inner[1:-1], xy[-1:]])
+        pts = backproject(xy[:, 0], xy[:, 1], d, self.calib)
+        self._cache[key] = pts
+        return pts
+
+    def tip_m(self, rc: NDArray[np.intp], z: float) -> float:
+        """From the path's last pixel to where the cable ends, along its end direction (m).
+
+        The direction is the mean over the last cable width of the path; the tip is where
+        that ray leaves the mask, capped at twice the local radius (a ray that runs along
+        the cable at a bend would otherwise overshoot).
+
+        Parameters
+        ----------
+        rc : (N, 2) ndarray of intp
+            An ordered pixel path ending at the leaf.
+        z : float
+            Depth of the tip (m), to turn pixels into metres.
+
+        Returns
+        -------
+        float
+            Metres.
+        """
+        end = rc[-1].astype(np.float64)
+        radius = float(self.dist[rc[-1][0], rc[-1][1]])
+        back = rc[max(0, len(rc) - 1 - max(3, round(2 * radius)))].astype(np.float64)
+        u = end - back
+        norm = float(np.hypot(u[0], u[1]))
+        if norm == 0:
+            return radius * z / self.calib.fx
+        u /= norm
+        h, w = self.dist.shape
+        t = 0.0
+        while t < 2 * radius + 1:
+            r, c = np.rint(end + (t + 0.5) * u).astype(int)
+            if not (0 <= r < h and 0 <= c < w) or self.dist[r, c] <= 0:
+                break
+            t += 0.5
+        return min(t, 2 * radius) * z / self.calib.fx
+
+    def length(self, rc: NDArray[np.intp]) -> float:
+        """3D length of an ordered path along its smoothed points.
+
+        Parameters
+        ----------
+        rc : (N, 2) ndarray of intp
+            An ordered pixel path ``(row, col)``.
+
+        Returns
+        -------
+        float
+            Metres (:func:`perception.stereo.tree.polyline_length`).
+        """
+        return polyline_length(self.points(rc))
+
+    def node_disparity(self, pixel: NDArray[np.intp]) -> float:
+        """A node's disparity: as found for it, else its window's, else the harness's.
+
+        Parameters
+        ----------
+        pixel : (2,) ndarray of intp
+            The node's ``(row, col)``.
+
+        Returns
+        -------
+        float
+            Pixels.
+        """
+        key = (int(pixel[0]), int(pixel[1]))
+        if key in self._node_disp:
+            return self._node_disp[key]
+        value = float(self._window_median(np.asarray([key], dtype=np.intp))[0])
+        return value if np.isfinite(value) else self._global
+
+
+def _nan_median_windows(
+    values: NDArray[np.float32], rc: NDArray[np.intp], half: int
+) -> NDArray[np.float64]:
+    """Median of the finite values in the (2·half + 1)² window of each pixel; NaN if none.
+
+    Sorting puts NaN last, so the median of the k finite values of a row is the mean of its
+    ⌊(k − 1)/2⌋-th and ⌊k/2⌋-th sorted values (faster than ``np.nanmedian``).
+    """
+    h, w = values.shape
+    off = np.arange(-half, half + 1)
+    rr = np.clip(rc[:, 0, None, None] + off[None, :, None], 0, h - 1)
+    cc = np.clip(rc[:, 1, None, None] + off[None, None, :], 0, w - 1)
+    patch = np.sort(values[rr, cc].reshape(len(rc), -1), axis=1)
+    k = np.isfinite(patch).sum(axis=1)
+    rows = np.arange(len(rc))
+    last = patch.shape[1] - 1
+    lo = patch[rows, np.clip((k - 1) // 2, 0, last)].astype(np.float64)
+    hi = patch[rows, np.clip(k // 2, 0, last)].astype(np.float64)
+    out = 0.5 * (lo + hi)
+    out[k == 0] = np.nan
+    return out

@@ -1,0 +1,226 @@
+"""A mutable tree of pixel paths: the edits that turn a thinned skeleton into the harness.
+
+The skeleton tree is built and pruned by a handful of edits on node-to-node pixel paths:
+contract a short segment into one node (thinning splits a junction of degree 4–7 into several
+degree-3 nodes close together), drop a leaf segment, and join the two segments left at a node
+of degree 2. :class:`PathTree` holds the paths while they are edited; :mod:`perception.stereo.tree`
+decides which edits to make and freezes the result. Paths are ``(row, col)`` pixel arrays, each
+ordered from its first node to its second.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["LengthOf", "PathTree"]
+
+#: A function giving the length of a segment from its ordered pixels.
+LengthOf = Callable[[NDArray[np.intp]], float]
+
+
+class PathTree:
+    """A mutable tree of pixel paths for the merge and prune steps.
+
+    Parameters
+    ----------
+    nodes : dict of int to (int, int)
+        Node id → pixel ``(row, col)``.
+    segs : list of (int, int, (N, 2) ndarray of intp)
+        The segments: first node, second node, and the pixel path from the first to the
+        second. They are keyed by their index here; a joined segment gets a new key.
+    """
+
+    def __init__(
+        self,
+        nodes: dict[int, tuple[int, int]],
+        segs: list[tuple[int, int, NDArray[np.intp]]],
+    ) -> None:
+        self.nodes = {k: (int(v[0]), int(v[1])) for k, v in nodes.items()}
+        self.segs: dict[int, tuple[int, int, NDArray[np.intp]]] = dict(enumerate(segs))
+        self._next = len(segs)
+
+    def degrees(self) -> dict[int, int]:
+        """The degree of every node.
+
+        Returns
+        -------
+        dict of int to int
+            Node id → number of segments at it.
+        """
+        deg = dict.fromkeys(self.nodes, 0)
+        for a, b, _ in self.segs.values():
+            deg[a] += 1
+            deg[b] += 1
+        return deg
+
+    def merge_junctions(
+        self, length: LengthOf, limit: Callable[[tuple[int, int], tuple[int, int]], float]
+    ) -> None:
+        """Contract short segments between two branch nodes (one node of true degree).
+
+        Shortest first, one at a time, until none is shorter than its limit.
+
+        Parameters
+        ----------
+        length : callable
+            Segment length from its pixels.
+        limit : callable
+            ``limit(pixel_a, pixel_b)``: the longest segment between branch nodes at these
+            pixels that is contracted, in the units of ``length``.
+        """
+        while True:
+            deg = self.degrees()
+            short = [
+                (length(p), k)
+                for k, (a, b, p) in self.segs.items()
+                if a != b
+                and deg[a] >= 3
+                and deg[b] >= 3
+                and length(p) < limit(self.nodes[a], self.nodes[b])
+            ]
+            if not short:
+                return
+            self.contract(min(short)[1])
+
+    def contract(self, k: int) -> None:
+        """Merge the two ends of segment ``k`` into one node, in the segment's middle.
+
+        Parameters
+        ----------
+        k : int
+            The segment's key.
+        """
+        a, b, rc = self.segs.pop(k)  # rc runs a → b
+        # the merged node sits at the middle of the contracted path; every segment of
+        # a and of b is extended to it along that path (not one side by all of it)
+        mid = len(rc) // 2
+        to_a, to_b = rc[: mid + 1][::-1], rc[mid:]  # from the middle to a, to b
+        for key, (x, y, q) in list(self.segs.items()):
+            for node, lead in ((a, to_a), (b, to_b)):
+                if x == node:
+                    q = _without_detours(np.concatenate([lead, q[1:]]))
+                    x = -1
+                if y == node:
+                    q = _without_detours(np.concatenate([q, lead[::-1][1:]]))
+                    y = -1
+            self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
+        self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
+        del self.nodes[b]
+
+    def drop_spurs(self, length: LengthOf, limit: float) -> None:
+        """Remove leaf segments shorter than ``limit`` at branch nodes, shortest first.
+
+        One at a time: where thinning forks at a blunt tip, dropping the shorter prong
+        dissolves the fork and the longer one becomes the cable's end, as it should.
+
+        Parameters
+        ----------
+        length : callable
+            Segment length from its pixels.
+        limit : float
+            In the units of ``length``.
+        """
+        while True:
+            deg = self.degrees()
+            spurs = [
+                (length(p), k)
+                for k, (a, b, p) in self.segs.items()
+                if (deg[a] == 1) != (deg[b] == 1) and max(deg[a], deg[b]) >= 3
+            ]
+            spurs = [sk for sk in spurs if sk[0] < limit]
+            if not spurs:
+                return
+            self.remove_leaf(min(spurs)[1])
+
+    def remove_leaf(self, key: int) -> None:
+        """Drop a leaf segment; a node left with two segments joins them into one.
+
+        Parameters
+        ----------
+        key : int
+            The segment's key.
+        """
+        a, b, _ = self.segs.pop(key)
+        deg = self.degrees()
+        for node in (a, b):
+            if deg.get(node, 0) == 0:
+                self.nodes.pop(node, None)
+        for node in (a, b):
+            if deg.get(node, 0) == 2:
+                self._dissolve(node)
+
+    def _dissolve(self, node: int) -> None:
+        """Join the two segments at a node of degree 2 into one."""
+        (k1, (a1, b1, p1)), (k2, (a2, b2, p2)) = [
+            (k, v) for k, v in self.segs.items() if node in (v[0], v[1])
+        ]
+        if k1 == k2:
+            return
+        if b1 != node:  # make the first end at node
+            a1, b1, p1 = b1, a1, p1[::-1]
+        if a2 != node:  # make the second start at node
+            a2, b2, p2 = b2, a2, p2[::-1]
+        del self.segs[k1], self.segs[k2]
+        self.segs[self._next] = (a1, b2, np.concatenate([p1, p2[1:]]))
+        self._next += 1
+        del self.nodes[node]
+
+    def freeze(
+        self, shape: tuple[int, int], border_px: int
+    ) -> tuple[dict[int, tuple[int, int]], list[tuple[int, int, NDArray[np.intp], bool]]]:
+        """The tree, its nodes numbered 0, 1, … in the order of their ids.
+
+        Parameters
+        ----------
+        shape : (int, int)
+            Image height and width.
+        border_px : int
+            A segment with a pixel this close to the image border is truncated.
+
+        Returns
+        -------
+        nodes : dict of int to (int, int)
+            New node id → pixel ``(row, col)``.
+        segments : list of (int, int, (N, 2) ndarray of intp, bool)
+            First node, second node, the read-only pixel path, and whether it is truncated.
+        """
+        h, w = shape
+        renumber = {old: new for new, old in enumerate(sorted(self.nodes))}
+        segments = []
+        for a, b, p in self.segs.values():
+            rc = np.array(p, dtype=np.intp)
+            cut = bool(
+                (rc[:, 0] < border_px).any()
+                or (rc[:, 1] < border_px).any()
+                or (rc[:, 0] >= h - border_px).any()
+                or (rc[:, 1] >= w - border_px).any()
+            )
+            rc.setflags(write=False)
+            segments.append((renumber[a], renumber[b], rc, cut))
+        nodes = {renumber[k]: v for k, v in self.nodes.items()}
+        return nodes, segments
+
+
+def _without_detours(path: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The path with every excursion that comes back to a pixel it left cut out.
+
+    Extending a segment along a contracted junction path can make it run out and back
+    over the same pixels (where the segment left the junction on the far side); lengths
+    would count that twice.
+    """
+    keys = path[:, 0].astype(np.int64) * 1_000_003 + path[:, 1]
+    out: list[int] = []
+    seen: dict[int, int] = {}
+    for i, key in enumerate(keys.tolist()):
+        j = seen.get(key)
+        if j is not None:
+            for dropped in out[j + 1 :]:
+                seen.pop(int(keys[dropped]), None)
+            del out[j + 1 :]
+            continue
+        seen[key] = len(out)
+        out.append(i)
+    return path[out]

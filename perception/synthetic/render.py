@@ -1,0 +1,567 @@
+"""The renderer: a scene → the image, the background, the disparity and the label map.
+
+Step 5 of :mod:`perception.synthetic`. Centrelines are projected and rasterized; one distance
+transform gives, per pixel, the nearest centreline and the distance to it, so the tube (radius
+r·fx/Z px) is drawn with anti-aliased, jittered edges and shaded by its surface normal. The
+silhouette wobbles independently in the image and in the disparity (a stereo matcher fattens
+edges its own way), and a cable ends flat at its leaf node: the design length is to the end of
+the cable. Disparity is ``fx·B/Z`` everywhere, with the tube's top surface on the harness,
+Gaussian noise and invalid blobs (on the harness, and on textureless spots of the surface).
+Attachments (boxes or discs glued to a cable's side, in view and clear of the other cables) are
+drawn last, labelled :data:`schemas.sample.ATTACHMENT_LABEL`. The work surface is lit by a
+linear gradient, textured, and may carry a cutting mat's grid and a few marks, in the image and
+the background alike; sensor noise differs between them.
+
+The random draws come in a fixed order (lighting, surface, the two silhouettes, cable colours,
+grain, attachments, sensor noise, disparity noise, invalid blobs): changing it changes every
+sample of a seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from perception.synthetic.design import SynthKnobs
+from perception.synthetic.grow import Layout
+from perception.synthetic.layout import Scene
+from perception.synthetic.palette import ATTACHMENT_COLOURS, HIGHLIGHT, SURFACES, cable_colours, lab
+from perception.synthetic.station import Camera, Plane
+from schemas.sample import ATTACHMENT_LABEL
+
+__all__ = ["Attachment", "Rendering", "render"]
+
+
+@dataclass(slots=True)
+class Attachment:
+    """A connector or clip glued to a cable's side, in plane coordinates (metres)."""
+
+    segment: int  # index of the segment it is glued to
+    shape: str
+    size: float
+    centre_ab: NDArray[np.float64]
+    height: float
+    polygon_ab: NDArray[np.float64] | None  # box corners; None for a disc
+    colour: tuple[int, int, int]
+
+
+@dataclass(frozen=True, slots=True)
+class Rendering:
+    """What the renderer drew: a sample's arrays and the attachments it placed.
+
+    Attributes
+    ----------
+    image : (H, W, 3) ndarray of uint8
+        BGR, with sensor noise.
+    background : (H, W, 3) ndarray of uint8
+        The same surface without the harness (BGR), with its own sensor noise.
+    disparity : (H, W) ndarray of float32
+        Pixels; NaN in the invalid blobs.
+    segments : (H, W) ndarray of int32
+        0 off the harness, ``k + 1`` on segment ``k``, ``ATTACHMENT_LABEL`` on attachments.
+    attachments : list of Attachment
+    """
+
+    image: NDArray[np.uint8]
+    background: NDArray[np.uint8]
+    disparity: NDArray[np.float32]
+    segments: NDArray[np.int32]
+    attachments: list[Attachment]
+
+
+@dataclass(frozen=True, slots=True)
+class _Tube:
+    """The pixels near a cable: where each lies, which segment it shows, how far off its axis."""
+
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+    seg: NDArray[np.int32]  # 1..S, the nearest centreline's label
+    r_m: NDArray[np.float32]  # the segment's radius (m)
+    r_px: NDArray[np.float32]  # the same in pixels at the surface's depth there
+    dd: NDArray[np.float32]  # distance to the nearest centreline pixel (px)
+
+
+def render(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> Rendering:
+    """Draw a scene as a stereo camera sees it (see the module notes).
+
+    Parameters
+    ----------
+    scene : Scene
+        The design laid out on the surface (:func:`perception.synthetic.layout.lay_out`).
+    knobs : SynthKnobs
+        Noise, jitter, lighting, attachments and clutter.
+    rng : numpy.random.Generator
+        Every random draw, in the order the module notes give.
+
+    Returns
+    -------
+    Rendering
+    """
+    camera = scene.camera
+    h, w = camera.height, camera.width
+    denom, offset = _surface_depth(camera, scene.plane)
+    z_plane = offset / denom
+
+    gain = _lighting(camera, knobs, rng)
+    surface, surface_palette = _surface(camera, scene.plane, knobs, rng, gain)
+    tube = _tube(scene, knobs, z_plane)
+    edge_image, edge_depth = _silhouettes(tube, knobs, (h, w), rng)
+    colours = cable_colours(scene.design, surface_palette, rng)
+    image_f, labels = _draw_cables(tube, edge_image, colours, surface, gain, rng)
+    height = _heights(tube, edge_depth, (h, w))
+
+    attachments = _attachments(scene, knobs, rng, surface_palette)
+    _draw_attachments(scene, attachments, image_f, labels, height, gain, rng)
+
+    noise = np.float32(knobs.sensor_noise)
+    image = _to_uint8(image_f + noise * rng.standard_normal(image_f.shape, np.float32))
+    background = _to_uint8(surface + noise * rng.standard_normal(surface.shape, np.float32))
+    disparity = _disparity(camera, denom, offset, height, labels, knobs, rng)
+    return Rendering(
+        image=image,
+        background=background,
+        disparity=disparity.astype(np.float32),
+        segments=labels,
+        attachments=attachments,
+    )
+
+
+def _surface_depth(camera: Camera, plane: Plane) -> tuple[NDArray[np.float32], np.float32]:
+    """Per-pixel geometry of the bare surface: ``ray · m`` (H, W) and the plane's offset.
+
+    A point ``height`` metres above the surface seen at a pixel has depth
+    ``z = (offset − height) / (ray · m)`` (float32, as the disparity is computed).
+    """
+    w, h = camera.width, camera.height
+    u = (np.arange(w, dtype=np.float32) - np.float32(camera.cx)) / np.float32(camera.fx)
+    v = (np.arange(h, dtype=np.float32) - np.float32(camera.cy)) / np.float32(camera.fx)
+    m = plane.m.astype(np.float32)
+    denom = m[0] * u[None, :] + m[1] * v[:, None] + m[2]
+    return denom, np.float32(plane.offset)
+
+
+def _tube(scene: Scene, knobs: SynthKnobs, z_plane: NDArray[np.float32]) -> _Tube:
+    """The pixels within reach of a centreline, each with its segment and distance to it.
+
+    Strategy: rasterize every centreline with its label; one distance transform then gives
+    for each pixel the nearest centreline pixel (→ its segment) and the distance to it. The
+    band kept is the widest tube plus its jitter; pixels past a leaf end are dropped.
+    """
+    camera, design = scene.camera, scene.design
+    h, w = camera.height, camera.width
+    centrelines = scene.centrelines_px()
+    labels_cl = np.zeros((h, w), np.uint16)
+    for k, uv in enumerate(centrelines):
+        pts = np.round(uv * 16).astype(np.int32)
+        cv2.polylines(labels_cl, [pts], False, k + 1, 1, cv2.LINE_8, 4)
+    features = labels_cl > 0
+    dist, nearest = cv2.distanceTransformWithLabels(
+        np.where(features, 0, 255).astype(np.uint8),
+        cv2.DIST_L2,
+        5,
+        labelType=cv2.DIST_LABEL_PIXEL,
+    )
+    lut = np.zeros(int(nearest.max()) + 1, np.int32)
+    lut[nearest[features]] = labels_cl[features]
+    radius_px_max = float(design.radii.max()) * camera.fx / float(z_plane.min())
+    band = dist <= radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0
+    rows, cols = np.nonzero(band)
+    seg = lut[nearest[rows, cols]]  # 1..k
+    # A cable ends at its leaf node, cut flat: the design length is to the end of the cable,
+    # so the tube must not run on past the node as a rounded cap.
+    beyond = _past_leaf_ends(
+        scene.layout,
+        centrelines,
+        rows,
+        cols,
+        seg,
+        radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0,
+    )
+    rows, cols, seg = rows[~beyond], cols[~beyond], seg[~beyond]
+    radii = np.concatenate([[0.0], design.radii]).astype(np.float32)
+    r_m = radii[seg]
+    r_px = r_m * np.float32(camera.fx) / z_plane[rows, cols]
+    return _Tube(
+        rows=rows,
+        cols=cols,
+        seg=seg,
+        r_m=r_m,
+        r_px=r_px,
+        dd=np.asarray(dist[rows, cols], np.float32),
+    )
+
+
+def _silhouettes(
+    tube: _Tube, knobs: SynthKnobs, shape: tuple[int, int], rng: np.random.Generator
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The tube's edge radius (px) at each of its pixels, in the image and in the disparity.
+
+    The silhouette wobbles by up to ``mask_jitter_px`` (never thinner than 60 % of the tube),
+    independently in the image and in the disparity (the matcher's edge fattening).
+    """
+    jitter = knobs.mask_jitter_px
+    limit = np.minimum(np.float32(jitter), 0.4 * tube.r_px)
+    rows, cols = tube.rows, tube.cols
+    edge_image = tube.r_px + np.clip(
+        _smooth_noise(shape, 0.6 * jitter, 8.0, rng)[rows, cols], -limit, limit
+    )
+    edge_depth = tube.r_px + np.clip(
+        _smooth_noise(shape, 0.6 * jitter, 8.0, rng)[rows, cols], -limit, limit
+    )
+    return edge_image, edge_depth
+
+
+def _draw_cables(
+    tube: _Tube,
+    edge_image: NDArray[np.float32],
+    colours: NDArray[np.float32],
+    surface: NDArray[np.float32],
+    gain: NDArray[np.float32],
+    rng: np.random.Generator,
+) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
+    """The cables over the surface (float BGR, anti-aliased) and the label map under them.
+
+    Lambert shading across the tube, a narrow highlight along its top, a little grain.
+    """
+    rows, cols, seg, dd = tube.rows, tube.cols, tube.seg, tube.dd
+    cover = edge_image - dd
+    alpha = np.clip(cover + 0.5, 0.0, 1.0)
+    on_cable = cover >= 0
+    q = np.clip(dd / np.maximum(edge_image, 1e-3), 0.0, 1.0)
+    nz = np.sqrt(1.0 - q * q)
+    shade = (0.45 + 0.55 * nz) * (1.0 + 0.04 * rng.standard_normal(len(rows), np.float32))
+    cable = colours[seg] * shade[:, None] + (HIGHLIGHT * nz**16)[:, None]
+    cable *= gain[rows, cols][:, None]
+    image_f = surface.copy()
+    image_f[rows, cols] = image_f[rows, cols] * (1 - alpha[:, None]) + cable * alpha[:, None]
+    labels = np.zeros(surface.shape[:2], np.int32)
+    labels[rows[on_cable], cols[on_cable]] = seg[on_cable]
+    return image_f, labels
+
+
+def _heights(
+    tube: _Tube, edge_depth: NDArray[np.float32], shape: tuple[int, int]
+) -> NDArray[np.float32]:
+    """Heights above the surface seen by the stereo matcher: the tube's top, r + √(r² − x²)."""
+    rows, cols, dd, r_px, r_m = tube.rows, tube.cols, tube.dd, tube.r_px, tube.r_m
+    height = np.zeros(shape, np.float32)
+    depth_cover = edge_depth - dd >= 0
+    lateral = np.clip(dd / np.maximum(r_px, 1e-3), 0.0, 1.0)
+    top = np.where(dd <= r_px, r_m * (1.0 + np.sqrt(1.0 - lateral * lateral)), r_m)
+    height[rows[depth_cover], cols[depth_cover]] = top[depth_cover]
+    return height
+
+
+def _draw_attachments(
+    scene: Scene,
+    attachments: list[Attachment],
+    image_f: NDArray[np.float32],
+    labels: NDArray[np.int32],
+    height: NDArray[np.float32],
+    gain: NDArray[np.float32],
+    rng: np.random.Generator,
+) -> None:
+    """Paint the attachments into the image, the label map and the heights, in place."""
+    camera = scene.camera
+    att_mask = np.zeros((camera.height, camera.width), np.uint8)
+    for i, att in enumerate(attachments):
+        _draw_attachment(att_mask, att, i + 1, camera, scene.plane)
+    if attachments:
+        ar, ac = np.nonzero(att_mask)
+        which = att_mask[ar, ac].astype(np.int64) - 1
+        colour = np.array([a.colour for a in attachments], np.float32)[which]
+        colour *= (0.92 + 0.05 * rng.standard_normal(len(ar), np.float32))[:, None]
+        image_f[ar, ac] = colour * gain[ar, ac][:, None]
+        labels[ar, ac] = ATTACHMENT_LABEL
+        height[ar, ac] = np.array([a.height for a in attachments], np.float32)[which]
+
+
+def _disparity(
+    camera: Camera,
+    denom: NDArray[np.float32],
+    offset: np.float32,
+    height: NDArray[np.float32],
+    labels: NDArray[np.int32],
+    knobs: SynthKnobs,
+    rng: np.random.Generator,
+) -> NDArray[np.float32]:
+    """``fx·B/Z`` of what each pixel sees, with Gaussian noise and NaN blobs."""
+    z = (offset - height) / denom
+    disparity = np.float32(camera.fx * camera.baseline) / z
+    disparity += np.float32(knobs.disparity_noise_px) * rng.standard_normal(
+        height.shape, np.float32
+    )
+    harness = labels > 0
+    invalid = _blobs(harness, knobs.invalid_fraction, (1.5, 5.0), rng)
+    bare = ~harness & (height == 0)
+    invalid |= _blobs(bare, knobs.surface_invalid_fraction, (3.0, 12.0), rng)
+    disparity[invalid] = np.nan
+    return disparity
+
+
+def _past_leaf_ends(
+    layout: Layout,
+    centrelines: list[NDArray[np.float64]],
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    seg: NDArray[np.int32],
+    reach: float,
+) -> NDArray[np.bool_]:
+    """Pixels of a leaf segment that lie beyond its leaf node, along its end direction."""
+    out = np.zeros(len(rows), dtype=bool)
+    # a path end is a leaf end where no other path ends (told from the geometry itself)
+    tips = np.array([p[i] for p in layout.paths for i in (0, -1)])
+    owner = np.repeat(np.arange(len(layout.paths)), 2)
+    for k, uv in enumerate(centrelines):
+        if len(uv) < 2:
+            continue
+        mine = seg == k + 1
+        for end in (0, -1):
+            here = layout.paths[k][end]
+            near = np.linalg.norm(tips - here, axis=1) < 1e-4
+            if (near & (owner != k)).any():
+                continue  # a branch node (or an inliner): the cable goes on
+            tip = uv[end]
+            back = uv[min(len(uv) - 1, 3)] if end == 0 else uv[max(0, len(uv) - 4)]
+            direction = tip - back
+            norm = float(np.hypot(*direction))
+            if norm == 0:
+                continue
+            direction /= norm
+            dx, dy = cols - tip[0], rows - tip[1]
+            along = dx * direction[0] + dy * direction[1]
+            # only the cap itself: the half-plane beyond the tip, near the tip (a bent
+            # cable may come back past the same line further along)
+            out |= mine & (along > 0) & (dx * dx + dy * dy <= reach * reach)
+    return out
+
+
+def _surface(
+    camera: Camera,
+    plane: Plane,
+    knobs: SynthKnobs,
+    rng: np.random.Generator,
+    gain: NDArray[np.float32],
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The lit, textured, empty work surface (float BGR) and its mean colour."""
+    h, w = camera.height, camera.width
+    base = np.array(SURFACES[rng.integers(len(SURFACES))], np.float32)
+    base *= np.float32(rng.uniform(0.9, 1.08))
+    texture = (
+        1.0
+        + _smooth_noise((h, w), 0.035, 120.0, rng)
+        + _smooth_noise((h, w), 0.02, 12.0, rng)
+        + 0.015 * rng.standard_normal((h, w), np.float32)
+    )
+    marks = np.ones((h, w), np.float32)
+    if rng.random() < 0.5:  # a cutting mat: a 50 mm grid drawn on the surface
+        _draw_grid(marks, camera, plane, rng)
+    for _ in range(knobs.clutter):
+        centre = (int(rng.integers(w)), int(rng.integers(h)))
+        axes = (int(rng.integers(4, 40)), int(rng.integers(2, 14)))
+        tone = float(rng.uniform(0.85, 1.1))
+        cv2.ellipse(marks, centre, axes, float(rng.uniform(0, 180)), 0, 360, tone, -1, cv2.LINE_AA)
+    surface = base[None, None, :] * (texture * marks * gain)[..., None]
+    return surface.astype(np.float32), base
+
+
+def _lighting(camera: Camera, knobs: SynthKnobs, rng: np.random.Generator) -> NDArray[np.float32]:
+    """Gain 1 ± ``lighting``: a linear gradient across the frame in a random direction."""
+    angle = float(rng.uniform(0, 2 * math.pi))
+    h, w = camera.height, camera.width
+    x = np.linspace(-1, 1, w, dtype=np.float32)[None, :]
+    y = np.linspace(-1, 1, h, dtype=np.float32)[:, None] * np.float32(h / w)
+    ramp = np.float32(math.cos(angle)) * x + np.float32(math.sin(angle)) * y
+    ramp /= np.abs(ramp).max()
+    return (1.0 + np.float32(knobs.lighting) * ramp).astype(np.float32)
+
+
+def _smooth_noise(
+    shape: tuple[int, int], sigma: float, scale: float, rng: np.random.Generator
+) -> NDArray[np.float32]:
+    """Gaussian noise of standard deviation ``sigma`` correlated over about ``scale`` pixels."""
+    h, w = shape
+    coarse = rng.standard_normal(
+        (max(2, math.ceil(h / scale) + 1), max(2, math.ceil(w / scale) + 1)), np.float32
+    )
+    fine = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
+    spread = float(fine.std())
+    return (fine * np.float32(sigma / spread if spread > 0 else 0.0)).astype(np.float32)
+
+
+def _draw_grid(
+    marks: NDArray[np.float32], camera: Camera, plane: Plane, rng: np.random.Generator
+) -> None:
+    """Faint lines every 50 mm on the surface, seen in perspective."""
+    tone = float(rng.uniform(0.9, 0.95))
+    corners = np.array(
+        [
+            [0, 0],
+            [camera.width - 1, 0],
+            [0, camera.height - 1],
+            [camera.width - 1, camera.height - 1],
+        ],
+        np.float64,
+    )
+    ab = plane.from_rays(camera.rays(corners))
+    lo, hi = ab.min(axis=0) - 0.05, ab.max(axis=0) + 0.05
+    spacing = 0.05
+    phase = rng.uniform(0, spacing, size=2)
+    for axis in (0, 1):
+        other = 1 - axis
+        for value in np.arange(lo[axis] + phase[axis], hi[axis], spacing):
+            ends = np.zeros((2, 2))
+            ends[:, axis] = value
+            ends[:, other] = (lo[other], hi[other])
+            uv = camera.project(plane.to_camera(ends))
+            p0, p1 = (tuple(round(c * 16) for c in point) for point in uv)
+            cv2.line(marks, p0, p1, tone, 1, cv2.LINE_AA, 4)
+
+
+def _attachments(
+    scene: Scene, knobs: SynthKnobs, rng: np.random.Generator, surface: NDArray[np.float32]
+) -> list[Attachment]:
+    """Connectors and clips glued to a cable's side, in view and clear of the other cables."""
+    if knobs.attachments == 0:
+        return []
+    design, layout = scene.design, scene.layout
+    candidates = _attachment_sites(scene, knobs)
+    weights = np.asarray([float(len(idx)) for idx in candidates])
+    if weights.sum() == 0:
+        return []
+    weights /= weights.sum()
+    everything = np.concatenate(layout.paths)
+    owner = np.concatenate([np.full(len(p), k) for k, p in enumerate(layout.paths)])
+    radius_of = design.radii[owner]
+    surface_lab = lab(surface[None, :])
+    colours = [
+        c
+        for c in ATTACHMENT_COLOURS
+        if np.linalg.norm(lab(np.array([c], np.float32)) - surface_lab) >= 30
+    ] or [(60, 60, 60)]
+    out: list[Attachment] = []
+    lo, hi = knobs.attachment_size_m
+    for _ in range(knobs.attachments):
+        for _ in range(40):
+            k = int(rng.choice(len(weights), p=weights))
+            i = int(rng.choice(candidates[k]))
+            path = layout.paths[k]
+            r = float(design.radii[k])
+            tangent = path[i + 1] - path[i - 1]
+            tangent /= np.linalg.norm(tangent)
+            side = np.array([-tangent[1], tangent[0]]) * (1.0 if rng.random() < 0.5 else -1.0)
+            size = float(rng.uniform(lo, hi))
+            centre = path[i] + side * (0.5 * r + 0.5 * size)
+            # Clear of the other cables and of the other attachments.
+            others = owner != k
+            gap = np.linalg.norm(everything[others] - centre, axis=1) - radius_of[others]
+            if gap.size and gap.min() < size + 0.006:
+                continue
+            if any(np.linalg.norm(a.centre_ab - centre) < a.size + size for a in out):
+                continue
+            shape = "box" if rng.random() < 0.6 else "disc"
+            polygon = None
+            if shape == "box":
+                depth = size / 2
+                width = size * float(rng.uniform(0.6, 1.2)) / 2
+                polygon = np.array(
+                    [
+                        centre + sx * depth * side + sy * width * tangent
+                        for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+                    ]
+                )
+            out.append(
+                Attachment(
+                    segment=k,
+                    shape=shape,
+                    size=size,
+                    centre_ab=centre,
+                    height=size * float(rng.uniform(0.5, 0.9)),
+                    polygon_ab=polygon,
+                    colour=colours[int(rng.integers(len(colours)))],
+                )
+            )
+            break
+    return out
+
+
+def _attachment_sites(scene: Scene, knobs: SynthKnobs) -> list[NDArray[np.intp]]:
+    """Per segment, the indices of its centreline points an attachment may sit at.
+
+    In view (20 px inside the margin), 2 cm from either end, never a path's first or last point.
+    """
+    camera, plane, design = scene.camera, scene.plane, scene.design
+    candidates = []
+    for k, path in enumerate(scene.layout.paths):
+        r = float(design.radii[k])
+        uv = camera.project(plane.to_camera(path, r))
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(steps)])
+        keep = camera.in_frame(uv, margin=knobs.margin_px + 20) & (s > 0.02) & (s < s[-1] - 0.02)
+        idx = np.nonzero(keep)[0]
+        idx = idx[(idx > 0) & (idx < len(path) - 1)]
+        candidates.append(idx)
+    return candidates
+
+
+def _draw_attachment(
+    canvas: NDArray[np.uint8], att: Attachment, value: int, camera: Camera, plane: Plane
+) -> None:
+    """Fill the attachment's outline with ``value`` (1/16 px precision, as the tubes)."""
+    if att.polygon_ab is not None:
+        uv = camera.project(plane.to_camera(att.polygon_ab, att.height))
+        cv2.fillConvexPoly(canvas, np.round(uv * 16).astype(np.int32), value, cv2.LINE_8, 4)
+        return
+    centre = plane.to_camera(att.centre_ab[None, :], att.height)
+    uv = camera.project(centre)[0]
+    radius = 0.5 * att.size * camera.fx / float(centre[0, 2])
+    cv2.circle(
+        canvas,
+        (round(uv[0] * 16), round(uv[1] * 16)),
+        round(radius * 16),
+        value,
+        -1,
+        cv2.LINE_8,
+        4,
+    )
+
+
+def _blobs(
+    where: NDArray[np.bool_],
+    fraction: float,
+    radius: tuple[float, float],
+    rng: np.random.Generator,
+) -> NDArray[np.bool_]:
+    """Discs centred on ``where`` until they cover ``fraction`` of its pixels (±a small disc).
+
+    Batches of discs approach the goal while much is missing; near it, single discs no larger
+    than what is missing finish the job, so small harnesses get their share too.
+    """
+    out = np.zeros(where.shape, np.uint8)
+    goal = fraction * int(where.sum())
+    rows, cols = np.nonzero(where)
+    mean_area = math.pi * ((radius[0] + radius[1]) / 2) ** 2
+    covered = 0
+    for _ in range(256):
+        missing = goal - covered
+        if missing < 3:  # a disc of radius 1 covers 5 pixels
+            break
+        if missing > 4 * mean_area:
+            batch = int(0.5 * missing / mean_area)  # discs overlap: approach the goal
+            sizes = rng.uniform(*radius, size=batch)
+        else:
+            sizes = np.array([min(rng.uniform(*radius), max(1.0, math.sqrt(missing / math.pi)))])
+        for j, rad in zip(rng.integers(len(rows), size=len(sizes)), sizes, strict=True):
+            centre = (int(cols[j]) * 16, int(rows[j]) * 16)
+            cv2.circle(out, centre, int(rad * 16), 1, -1, cv2.LINE_8, 4)
+        covered = int(np.count_nonzero((out > 0) & where))
+    return out > 0
+
+
+def _to_uint8(values: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """Rounded and clipped to 8-bit levels."""
+    return np.clip(np.rint(values), 0, 255).astype(np.uint8)
