@@ -21,6 +21,7 @@ from service.cli import scene as cli_scene
 from service.cli import stereo as cli_stereo
 from service.cli.args import require_folder, tolerance, whole_number
 from service.cli.eval.instances import MASK_CHOICES
+from service.jobs.requests import MATCH_VIEWS, MAX_HIDDEN, VIEWS, K
 from service.settings import Settings, get_settings
 from service.version import VERSION
 
@@ -29,27 +30,40 @@ __all__ = ["main"]
 
 _tolerance = tolerance
 _count = whole_number(0)
+_XSD_HELP = "folder of KBL/VEC XSDs to validate against (LOOM_XSD_DIR)"
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The ``loom`` argument parser: one builder per command group, in ``loom -h`` order."""
     parser = argparse.ArgumentParser(prog="loom", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"loom {VERSION}")
     commands = parser.add_subparsers(dest="command", required=True)
+    _add_serve(commands)
+    _add_topology(commands)
+    _add_match(commands)
+    _add_eval(commands)
+    cli_stereo.add_parsers(commands)
+    return parser
 
+
+def _add_serve(commands: Any) -> None:
+    """``loom serve``."""
     serve = commands.add_parser("serve", help="run the HTTP service (OpenAPI at /docs)")
     serve.add_argument("--host", help="interface to bind (LOOM_HOST, default 127.0.0.1)")
     serve.add_argument("--port", type=int, help="port (LOOM_PORT, default 8000)")
     serve.add_argument("--database-url", help="SQLAlchemy URL (LOOM_DATABASE_URL)")
     serve.add_argument("--data-dir", type=Path, help="embedded database folder (LOOM_DATA_DIR)")
 
+
+def _add_topology(commands: Any) -> None:
+    """``loom topology show|uniqueness|convert``."""
     topology = commands.add_parser("topology", help="read and score harness designs")
     sub = topology.add_subparsers(dest="action", required=True)
-    xsd_help = "folder of KBL/VEC XSDs to validate against (LOOM_XSD_DIR)"
 
     show = sub.add_parser("show", help="counts of a design")
     show.add_argument("file", type=Path)
     show.add_argument("--json", action="store_true", help="print JSON")
-    show.add_argument("--xsd-dir", type=Path, help=xsd_help)
+    show.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
 
     uniq = sub.add_parser("uniqueness", help="topological (and feature-aware) uniqueness")
     uniq.add_argument("file", type=Path)
@@ -57,8 +71,16 @@ def _parser() -> argparse.ArgumentParser:
     uniq.add_argument("--length-rel-tol", type=_tolerance, metavar="R", help="relative, fraction")
     uniq.add_argument("--diameter-tol", type=_tolerance, metavar="M", help="absolute, metres")
     uniq.add_argument("--json", action="store_true", help="print JSON")
-    uniq.add_argument("--xsd-dir", type=Path, help=xsd_help)
+    uniq.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
 
+    convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
+    convert.add_argument("file", type=Path)
+    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
+    convert.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
+
+
+def _add_match(commands: Any) -> None:
+    """``loom match`` (its defaults and lower limits: :mod:`service.jobs.requests`)."""
     match = commands.add_parser("match", help="which observed segment is which design segment")
     match.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
     observed = match.add_mutually_exclusive_group(required=True)
@@ -67,7 +89,12 @@ def _parser() -> argparse.ArgumentParser:
     match.add_argument(
         "--overlay", type=Path, metavar="OUT.png", help="with --sample: segments by design segment"
     )
-    match.add_argument("--k", type=_count, default=3, help="alternatives to rank (default 3)")
+    match.add_argument(
+        "--k",
+        type=whole_number(K.low),
+        default=K.default,
+        help=f"alternatives to rank (default {K.default})",
+    )
     match.add_argument(
         "--enumerate", action="store_true", help="also list every solution (Algorithms 1-2)"
     )
@@ -76,19 +103,23 @@ def _parser() -> argparse.ArgumentParser:
     )
     match.add_argument(
         "--view",
-        choices=("auto", "full", "partial"),
+        choices=VIEWS,
         default="auto",
         help="auto: full view if the graph is the design as seen, else partial",
     )
     match.add_argument(
         "--max-hidden",
-        type=_count,
-        default=2,
-        help="partial views: unseen-branch nodes one observed chain may pass (default 2)",
+        type=whole_number(MAX_HIDDEN.low),
+        default=MAX_HIDDEN.default,
+        help="partial views: unseen-branch nodes one observed chain may pass "
+        f"(default {MAX_HIDDEN.default})",
     )
     match.add_argument("--json", action="store_true", help="print JSON")
-    match.add_argument("--xsd-dir", type=Path, help=xsd_help)
+    match.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
 
+
+def _add_eval(commands: Any) -> None:
+    """``loom eval instances|stereo|scene``."""
     evaluate = commands.add_parser("eval", help="evaluate a pipeline on a public data set")
     eval_sub = evaluate.add_subparsers(dest="action", required=True)
     inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
@@ -112,13 +143,6 @@ def _parser() -> argparse.ArgumentParser:
     )
     cli_stereo.add_eval_parser(eval_sub)
     cli_scene.add_scene_eval_parser(eval_sub)
-    cli_stereo.add_parsers(commands)
-
-    convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
-    convert.add_argument("file", type=Path)
-    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
-    convert.add_argument("--xsd-dir", type=Path, help=xsd_help)
-    return parser
 
 
 def _settings(args: argparse.Namespace) -> Settings:
@@ -216,7 +240,7 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     imported = read_topology_file(args.topology, settings=settings, field="topology")
     topology = build_topology(imported.topology)
     graph = read_graph_file(args.graph, settings=settings)
-    view = {"auto": None, "full": False, "partial": True}[args.view]
+    view = MATCH_VIEWS[args.view]
     weights = CostWeights()
     result = match(
         topology, graph, k=args.k, partial=view, max_hidden=args.max_hidden, weights=weights

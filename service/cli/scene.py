@@ -1,4 +1,5 @@
-"""``loom eval scene``: the argparse part (hooked into :mod:`service.cli.main` by the lead).
+"""``loom eval scene``: its arguments and the printing; the evaluation is
+:mod:`service.cli.eval.scene` (kept apart so ``loom -h`` does not import the scene pipeline).
 
 ``loom eval scene --root DIR --design DIR [--surface ribbon|cylinder|none|MESHFILE]
 [--principal-point file|center] [--no-refine] [--plot OUT.png] [--json]``

@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from schemas.errors import LoomError
 from service.jobs.pool import problem_of
 from service.store import storage
-from service.store.db import Job, Result, utcnow
+from service.store.db import Job, JobSpec, Result, utcnow
 
 __all__ = ["run_inline"]
 
@@ -24,17 +24,17 @@ __all__ = ["run_inline"]
 def run_inline(
     *,
     session: Session,
-    job_fields: dict[str, Any],
+    spec: JobSpec,
     lease_s: float,
     work: Callable[[Job], tuple[dict[str, Any], bytes | None]],
 ) -> Result | Job:
-    """Create the job leased to this request, run ``work(job)`` → (content, overlay PNG).
+    """Create the job ``spec`` leased to this request, run ``work(job)`` → (content, overlay PNG).
 
     Returns the stored result, or the job when the lease ran out and a worker has it
     now (the caller answers 202). A Loom error marks the job failed and propagates.
     """
     owner = f"request:{uuid.uuid4().hex}"
-    job = storage.create_job(session=session, **job_fields, owner=owner, lease_s=lease_s)
+    job = storage.create_job(session=session, spec=spec, owner=owner, lease_s=lease_s)
     started = utcnow()
     try:
         content, overlay = work(job)

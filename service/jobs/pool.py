@@ -24,6 +24,7 @@ from schemas.errors import LoomError
 from service.jobs.kinds.match import run_match
 from service.jobs.kinds.sample_match import run_sample_match
 from service.jobs.kinds.scene import run_scene
+from service.jobs.requests import MatchRequest, SampleMatchRequest, SceneRequest
 from service.store import storage
 from service.store.db import Job, utcnow
 
@@ -37,12 +38,13 @@ Work = Callable[
     [dict[str, Any], dict[str, Any], dict[str, bytes]], tuple[dict[str, Any], bytes | None]
 ]
 
-#: Job kind → the function that does it. A kind absent here runs only inside its
-#: request (see :mod:`service.jobs.inline`); a worker that finds one fails it clearly.
+#: Job kind → the function that does it. A kind absent here (``instances``) runs only
+#: inside its request (see :mod:`service.jobs.inline`); a worker that finds one fails it
+#: clearly.
 WORKS: dict[str, Work] = {
-    "match": run_match,
-    "sample_match": run_sample_match,
-    "scene": run_scene,
+    MatchRequest.KIND: run_match,
+    SampleMatchRequest.KIND: run_sample_match,
+    SceneRequest.KIND: run_scene,
 }
 
 

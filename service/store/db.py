@@ -3,10 +3,13 @@
 Designs are *recipes* with immutable versions; a match request is a *job*; its
 outcome is a *result* that names the job, the design version, the caller's
 ``part_id`` and ``measurement_id`` (OPC 40100 Machine Vision's model).
+:class:`JobSpec` is what a new job row is made of, so that creating one names each
+column once instead of passing a dozen keywords along.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
@@ -30,6 +33,7 @@ __all__ = [
     "Base",
     "Job",
     "JobFile",
+    "JobSpec",
     "Result",
     "Station",
     "StationVersion",
@@ -147,6 +151,26 @@ class Job(Base):
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
     __table_args__ = (Index("ix_jobs_claim", "state", "lease_expires_at", "created_at"),)
+
+
+@dataclass(frozen=True, slots=True)
+class JobSpec:
+    """A job to create: what it is, the request its work reads, and what its result will name.
+
+    The lease (who runs it, for how long) is not part of it: see
+    :func:`service.store.storage.create_job`.
+    """
+
+    tenant: str  # whose job (and result) it is
+    kind: str  # which work runs it (``service.jobs.pool.WORKS``)
+    request: dict[str, Any]  # the stored request (JSON): a job request's ``to_json()``
+    topology_id: str | None = None  # the design matched against, if any
+    topology_version: int | None = None  # and its version
+    part_id: str | None = None  # the caller's part, recorded on the result
+    measurement_id: str | None = None  # the caller's measurement, recorded on the result
+    station_id: str | None = None  # the camera station named, if any
+    station_version: int | None = None  # and its version
+    files: dict[str, bytes] | None = None  # uploads the work needs, kept until the job ends
 
 
 class JobFile(Base):

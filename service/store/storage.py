@@ -17,6 +17,7 @@ from schemas.errors import Conflict, NotFound
 from service.store.db import (
     Job,
     JobFile,
+    JobSpec,
     Result,
     Station,
     StationVersion,
@@ -269,40 +270,27 @@ def delete_topology(*, session: Session, tenant: str, topology_id: str, force: b
 
 
 def create_job(
-    *,
-    session: Session,
-    tenant: str,
-    kind: str,
-    request: dict[str, Any],
-    topology_id: str | None,
-    topology_version: int | None,
-    part_id: str | None,
-    measurement_id: str | None,
-    owner: str | None = None,
-    lease_s: float = 0.0,
-    station_id: str | None = None,
-    station_version: int | None = None,
-    files: dict[str, bytes] | None = None,
+    *, session: Session, spec: JobSpec, owner: str | None = None, lease_s: float = 0.0
 ) -> Job:
     """Commit a new job; with ``owner`` it is created already claimed (a synchronous
     request runs it itself, and a worker takes over only if that lease runs out).
 
-    ``files`` (uploads the work needs) are committed with the job, so no worker can
+    ``spec.files`` (uploads the work needs) are committed with the job, so no worker can
     claim a job whose input is not there yet.
     """
     now = utcnow()
     job = Job(
         id=new_id(),
-        tenant=tenant,
-        kind=kind,
+        tenant=spec.tenant,
+        kind=spec.kind,
         state="processing",
-        request=request,
-        topology_id=topology_id,
-        topology_version=topology_version,
-        part_id=part_id,
-        measurement_id=measurement_id,
-        station_id=station_id,
-        station_version=station_version,
+        request=spec.request,
+        topology_id=spec.topology_id,
+        topology_version=spec.topology_version,
+        part_id=spec.part_id,
+        measurement_id=spec.measurement_id,
+        station_id=spec.station_id,
+        station_version=spec.station_version,
         attempts=0 if owner is None else 1,
         lease_owner=owner,
         lease_expires_at=None if owner is None else now + timedelta(seconds=lease_s),
@@ -311,7 +299,7 @@ def create_job(
     )
     session.add(job)
     session.flush()  # the job row first: its files refer to it
-    for name, data in (files or {}).items():
+    for name, data in (spec.files or {}).items():
         session.add(JobFile(job_id=job.id, name=name, data=data))
     session.commit()
     return job

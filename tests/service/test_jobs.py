@@ -9,7 +9,7 @@ from collections import Counter
 import pytest
 
 from service.store import storage
-from service.store.db import make_engine, make_sessionmaker
+from service.store.db import JobSpec, make_engine, make_sessionmaker
 from service.store.migrate import upgrade
 
 
@@ -27,14 +27,16 @@ def new_job(sessions, *, kind: str = "match", files: dict[str, bytes] | None = N
     with sessions() as s:
         return storage.create_job(
             session=s,
-            tenant="default",
-            kind=kind,
-            request={},
-            topology_id=None,
-            topology_version=None,
-            part_id=None,
-            measurement_id=None,
-            files=files,
+            spec=JobSpec(
+                tenant="default",
+                kind=kind,
+                request={},
+                topology_id=None,
+                topology_version=None,
+                part_id=None,
+                measurement_id=None,
+                files=files,
+            ),
         ).id
 
 

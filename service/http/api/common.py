@@ -1,4 +1,8 @@
-"""Pieces the routers share: error responses for OpenAPI, body reading, conversions."""
+"""Pieces the routers share: error responses for OpenAPI, body reading, conversions.
+
+Kept in one place so every route documents the same problem responses, refuses the same
+media types the same way, and turns stored rows into the same public models.
+"""
 
 from __future__ import annotations
 
@@ -13,15 +17,20 @@ from service.store.db import Job, Result
 
 __all__ = [
     "ERRORS",
+    "LABEL_MAX",
     "MAX_INT",
     "UnsupportedMediaType",
+    "check_label_lengths",
     "job_public",
+    "media_type",
     "read_body",
     "result_public",
 ]
 
 #: Largest integer a query parameter may carry (a 32-bit signed column on every backend).
 MAX_INT = 2**31 - 1
+#: Longest ``part_id`` / ``measurement_id`` (their columns' width).
+LABEL_MAX = 200
 
 
 def _problem(description: str) -> dict[str, Any]:
@@ -50,9 +59,14 @@ class UnsupportedMediaType(LoomError):
     title = "Unsupported media type"
 
 
+def media_type(request: Request) -> str:
+    """The request's media type, lower case, without parameters (``""`` without one)."""
+    return request.headers.get("content-type", "").split(";")[0].strip().lower()
+
+
 async def read_body(request: Request, *, accepted: tuple[str, ...]) -> bytes:
     """The raw body, if its media type is one of ``accepted``."""
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    media = media_type(request)
     if media not in accepted:
         raise UnsupportedMediaType(
             f"content type {media or 'none'!r} is not accepted here; use one of "
@@ -63,7 +77,15 @@ async def read_body(request: Request, *, accepted: tuple[str, ...]) -> bytes:
     return await request.body()
 
 
+def check_label_lengths(text: dict[str, str], error: type[LoomError]) -> None:
+    """Refuse a ``part_id`` or ``measurement_id`` form field over :data:`LABEL_MAX`."""
+    for key in ("part_id", "measurement_id"):
+        if len(text.get(key, "")) > LABEL_MAX:
+            raise error(f"{key} is longer than {LABEL_MAX} characters", field=key, location="form")
+
+
 def job_public(job: Job) -> JobPublic:
+    """The public view of a job row."""
     return JobPublic(
         id=job.id,
         kind=job.kind,
@@ -83,6 +105,7 @@ def job_public(job: Job) -> JobPublic:
 
 
 def result_public(result: Result) -> ResultPublic:
+    """The public view of a result row (with its overlay's URL, where it has one)."""
     return ResultPublic(
         id=result.id,
         job_id=result.job_id,

@@ -1,9 +1,15 @@
-"""Match requests: which observed segment is which design segment (sync or as a job)."""
+"""``POST /v1/topologies/{id}/matches``: which observed segment is which design segment.
+
+The body is an observed graph (JSON) or what a station sends (multipart: a stereo sample or
+one image). The route parses, hands the work to :mod:`service.jobs.submit` (run now, or
+queued as a job) and answers: 200 with the result, or 202 with the job to poll.
+"""
 
 from __future__ import annotations
 
-import time
-from typing import Annotated, Any, Literal
+from collections.abc import Callable
+from functools import partial
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
@@ -11,20 +17,28 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.datastructures import UploadFile
 
-from graphs.json_input import decode_json
-from graphs.observed import build_observed
-from graphs.topology import build_topology
-from schemas.errors import InvalidGraph, MalformedGraph
 from schemas.graph import ObservedGraphSpec
 from schemas.service import STATE_CODES, JobState, ResultPublic
-from schemas.topology import HarnessTopology
-from schemas.validation import validate_as
-from service.http.api.common import ERRORS, MAX_INT, read_body, result_public
+from service.http.api.common import (
+    ERRORS,
+    LABEL_MAX,
+    MAX_INT,
+    check_label_lengths,
+    media_type,
+    read_body,
+    result_public,
+)
 from service.http.deps import PoolDep, SessionDep, SettingsDep, TenantDep
-from service.jobs.inline import run_inline
-from service.jobs.kinds.match import match_size, run_match
-from service.jobs.kinds.sample_match import PARTS, MissingPart, run_sample_match
-from service.store import storage
+from service.jobs.kinds.sample_match import PARTS, MissingPart
+from service.jobs.requests import MAX_HIDDEN, SAMPLE_MASK_SOURCES, K, MatchOptions, View
+from service.jobs.submit import (
+    Caller,
+    Labels,
+    MatchSubmission,
+    Runner,
+    submit_match,
+    submit_sample_match,
+)
 from service.store.db import Job, Result
 
 __all__ = ["router"]
@@ -57,9 +71,9 @@ _SAMPLE_FORM = {
         },
         "background": {"type": "string", "format": "binary"},
         "mask": {"type": "string", "format": "binary"},
-        "mask_source": {"type": "string", "enum": ["given", "background", "color"]},
-        "part_id": {"type": "string", "maxLength": 200},
-        "measurement_id": {"type": "string", "maxLength": 200},
+        "mask_source": {"type": "string", "enum": list(SAMPLE_MASK_SOURCES)},
+        "part_id": {"type": "string", "maxLength": LABEL_MAX},
+        "measurement_id": {"type": "string", "maxLength": LABEL_MAX},
     },
     "required": ["image"],
 }
@@ -94,13 +108,12 @@ async def _sample_form(request: Request) -> tuple[dict[str, bytes], dict[str, st
             text[key] = raw.decode("utf-8", errors="replace")
     if "calibration" in text:
         files["calibration"] = text.pop("calibration").encode()
-    for key in ("part_id", "measurement_id"):
-        if len(text.get(key, "")) > 200:
-            raise MissingPart(f"{key} is longer than 200 characters", field=key, location="form")
+    check_label_lengths(text, MissingPart)
     return files, text
 
 
 def _wants_async(prefer: str | None) -> bool:
+    """Whether the ``Prefer`` header asks for ``respond-async`` (RFC 7240)."""
     return prefer is not None and any(
         p.strip().lower() == "respond-async" for p in prefer.split(",")
     )
@@ -121,89 +134,41 @@ async def create_match(
     settings: SettingsDep,
     pool: PoolDep,
     tenant: TenantDep,
-    part_id: Annotated[str | None, Query(max_length=200)] = None,
-    measurement_id: Annotated[str | None, Query(max_length=200)] = None,
-    k: Annotated[int, Query(ge=0, le=50, description="alternatives to rank")] = 3,
-    view: Literal["auto", "full", "partial"] = "auto",
-    max_hidden: Annotated[int, Query(ge=0, le=10)] = 2,
+    part_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
+    measurement_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
+    k: Annotated[int, Query(ge=K.low, le=K.high, description="alternatives to rank")] = K.default,
+    view: View = "auto",
+    max_hidden: Annotated[int, Query(ge=MAX_HIDDEN.low, le=MAX_HIDDEN.high)] = MAX_HIDDEN.default,
     version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
     station_id: Annotated[
         str | None, Query(max_length=36, description="the camera station (recorded)")
     ] = None,
     prefer: Annotated[str | None, Header()] = None,
 ) -> Any:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    if media == "multipart/form-data":
+    submit: Callable[..., Result | Job]
+    if media_type(request) == "multipart/form-data":
         files, text = await _sample_form(request)
-        query = {"k": k, "view": view, "max_hidden": max_hidden, "version": version}
-        ids = {
-            "part_id": text.get("part_id", part_id),
-            "measurement_id": text.get("measurement_id", measurement_id),
-            "station_id": station_id,
-        }
-        status, outcome = await run_in_threadpool(
-            _sample_match,
-            session=session,
-            settings=settings,
-            pool=pool,
-            tenant=tenant,
-            topology_id=topology_id,
-            files=files,
-            mask_source=text.get("mask_source"),
-            query=query,
-            ids=ids,
-            wants_async=_wants_async(prefer),
-            metrics=request.app.state.metrics,
-        )
-        return _answer(status, outcome, response)
-    body = await read_body(request, accepted=("application/json", "multipart/form-data"))
-    metrics = request.app.state.metrics
-
-    def work() -> tuple[int, Any]:
-        data = decode_json(body, error=MalformedGraph)
-        spec = validate_as(ObservedGraphSpec, data, InvalidGraph)
-        build_observed(spec)  # structural errors now, not in a job
-        _, row = storage.get_version(
-            session=session, tenant=tenant, topology_id=topology_id, version=version
-        )
-        build_topology(HarnessTopology.model_validate(row.document))  # a cycle: 422 now
-        station_version = None
-        if station_id is not None:
-            _, station_row = storage.get_station_version(
-                session=session, tenant=tenant, station_id=station_id
-            )
-            station_version = station_row.version
-        job_request = {
-            "graph": spec.model_dump(by_alias=True, exclude_none=True),
-            "k": k,
-            "view": view,
-            "max_hidden": max_hidden,
-        }
-        common = {
-            "session": session,
-            "tenant": tenant,
-            "kind": "match",
-            "request": job_request,
-            "topology_id": topology_id,
-            "topology_version": row.version,
-            "part_id": part_id,
-            "measurement_id": measurement_id,
-            "station_id": station_id,
-            "station_version": station_version,
-        }
-        size = match_size(row.document, job_request["graph"])
-        if _wants_async(prefer) or size > settings.async_threshold:
-            job = storage.create_job(**common)
-            pool.notify()
-            return 202, job
-        return _run_now(common, row.document, settings.request_timeout_s, metrics)
-
-    status, outcome = await run_in_threadpool(work)
-    return _answer(status, outcome, response)
+        part_id = text.get("part_id", part_id)
+        measurement_id = text.get("measurement_id", measurement_id)
+        submit = partial(submit_sample_match, files=files, mask_source=text.get("mask_source"))
+    else:
+        body = await read_body(request, accepted=("application/json", "multipart/form-data"))
+        submit = partial(submit_match, body=body)
+    asked = MatchSubmission(
+        topology_id=topology_id,
+        version=version,
+        labels=Labels(part_id, measurement_id, station_id),
+        options=MatchOptions(k=k, view=view, max_hidden=max_hidden),
+        wants_async=_wants_async(prefer),
+    )
+    runner = Runner(pool, settings, request.app.state.metrics)
+    outcome = await run_in_threadpool(submit, Caller(session, tenant), runner, asked)
+    return _answer(outcome, response)
 
 
-def _answer(status: int, outcome: Any, response: Response) -> Any:
-    if status == 202:
+def _answer(outcome: Result | Job, response: Response) -> Any:
+    """200 with the result (``Location`` its URL), or 202 with the job to poll."""
+    if isinstance(outcome, Job):
         location = f"/v1/jobs/{outcome.id}"
         accepted = JobAccepted(
             job_id=outcome.id,
@@ -216,90 +181,3 @@ def _answer(status: int, outcome: Any, response: Response) -> Any:
         )
     response.headers["Location"] = f"/v1/results/{outcome.id}"
     return result_public(outcome)
-
-
-def _sample_match(
-    *,
-    session: Any,
-    settings: Any,
-    pool: Any,
-    tenant: str,
-    topology_id: str,
-    files: dict[str, bytes],
-    mask_source: str | None,
-    query: dict[str, Any],
-    ids: dict[str, str | None],
-    wants_async: bool,
-    metrics: Any,
-) -> tuple[int, Any]:
-    """A stereo sample or an image: checked now, run now (small) or as a job (202)."""
-    _, row = storage.get_version(
-        session=session, tenant=tenant, topology_id=topology_id, version=query["version"]
-    )
-    build_topology(HarnessTopology.model_validate(row.document))  # a cycle: 422 now
-    job_request: dict[str, Any] = {
-        "k": query["k"],
-        "view": query["view"],
-        "max_hidden": query["max_hidden"],
-        "mask_source": mask_source,
-    }
-    station_version = None
-    if ids["station_id"] is not None:
-        _, station = storage.get_station_version(
-            session=session, tenant=tenant, station_id=ids["station_id"]
-        )
-        station_version = station.version
-        job_request["calibration"] = station.calibration
-        job_request["mask_source"] = mask_source or station.mask_source
-        if station.background_png is not None and "background" not in files:
-            files = {**files, "background": station.background_png}
-    if job_request["mask_source"] not in (None, "given", "background", "color"):
-        raise MissingPart(
-            f"mask_source must be given, background or color, got {job_request['mask_source']!r}",
-            field="mask_source",
-            location="form",
-        )
-    common = {
-        "session": session,
-        "tenant": tenant,
-        "kind": "sample_match",
-        "request": job_request,
-        "topology_id": topology_id,
-        "topology_version": row.version,
-        "part_id": ids["part_id"],
-        "measurement_id": ids["measurement_id"],
-        "station_id": ids["station_id"],
-        "station_version": station_version,
-        "files": files,
-    }
-    if wants_async:
-        job = storage.create_job(**common)
-        pool.notify()
-        return 202, job
-
-    def work(job: Job) -> tuple[dict[str, Any], bytes | None]:
-        clock = time.perf_counter()
-        content, overlay = run_sample_match(row.document, job.request, files)
-        metrics.observe_work("sample_match", time.perf_counter() - clock, content)
-        return content, overlay
-
-    fields = {k: v for k, v in common.items() if k != "session"}
-    outcome = run_inline(
-        session=session, job_fields=fields, lease_s=settings.request_timeout_s, work=work
-    )
-    return (200, outcome) if isinstance(outcome, Result) else (202, outcome)
-
-
-def _run_now(
-    common: dict[str, Any], document: dict[str, Any], timeout_s: float, metrics: Any
-) -> tuple[int, Any]:
-    """Run a small match in the request (see :mod:`service.jobs.inline`); 202 if it outlived
-    its lease of ``LOOM_REQUEST_TIMEOUT_S`` and a worker has it now."""
-
-    def work(job: Job) -> tuple[dict[str, Any], None]:
-        with metrics.match_seconds.time():
-            return run_match(document, job.request)
-
-    fields = {k: v for k, v in common.items() if k != "session"}
-    outcome = run_inline(session=common["session"], job_fields=fields, lease_s=timeout_s, work=work)
-    return (200, outcome) if isinstance(outcome, Result) else (202, outcome)

@@ -8,7 +8,7 @@ from fastapi import APIRouter, Query, Response
 
 from schemas.errors import NotFound
 from schemas.service import ResultPublic, ResultsPublic
-from service.http.api.common import ERRORS, MAX_INT, result_public
+from service.http.api.common import ERRORS, LABEL_MAX, MAX_INT, result_public
 from service.http.deps import SessionDep, TenantDep
 from service.store import storage
 
@@ -21,7 +21,7 @@ router = APIRouter(prefix="/results", tags=["results"], responses=ERRORS)
 def list_results(
     session: SessionDep,
     tenant: TenantDep,
-    part_id: Annotated[str | None, Query(max_length=200)] = None,
+    part_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
     topology_id: Annotated[str | None, Query(max_length=36)] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=MAX_INT)] = 0,

@@ -14,13 +14,16 @@ Multipart form (see docs/SCENES.md):
 
 Query ``principal_point=file|center``. The answer is 202 with ``Location: /v1/jobs/{id}``;
 the job's result holds the network, the identification and an overlay (3-D plot).
+
+The route reads the form into a :class:`~service.jobs.requests.SceneRequest` (which stored
+file is which view's what) and :func:`service.jobs.submit.submit_scene` checks and queues it.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import PurePath
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
@@ -29,20 +32,33 @@ from pydantic import BaseModel
 from starlette.datastructures import UploadFile
 
 from schemas.service import STATE_CODES, JobState
-from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType
+from service.http.api.common import (
+    ERRORS,
+    LABEL_MAX,
+    MAX_INT,
+    UnsupportedMediaType,
+    check_label_lengths,
+    media_type,
+)
 from service.http.deps import PoolDep, SessionDep, TenantDep
-from service.jobs.kinds.scene import SceneInputError, designed_routes
-from service.store import storage
+from service.jobs.kinds.scene import SceneInputError
+from service.jobs.requests import (
+    SURFACES,
+    PrincipalPoint,
+    SceneRequest,
+    SceneSurfaceFile,
+    SceneViewFiles,
+)
+from service.jobs.submit import Caller, Labels, submit_scene
 
 __all__ = ["KIND", "SceneAccepted", "router"]
 
 router = APIRouter(tags=["scenes"], responses=ERRORS)
 
 #: The job kind (``WORKS[KIND] = service.jobs.kinds.scene.run_scene``).
-KIND = "scene"
+KIND = SceneRequest.KIND
 _FILE_PARTS = ("image", "pose", "mask", "mesh")
 _TEXT_PARTS = ("surface", "routes", "part_id", "measurement_id")
-_SURFACES = ("ribbon", "cylinder", "none", "mesh")
 
 _FORM = {
     "requestBody": {
@@ -56,10 +72,10 @@ _FORM = {
                         "pose": {"type": "array", "items": {"type": "string", "format": "binary"}},
                         "mask": {"type": "array", "items": {"type": "string", "format": "binary"}},
                         "mesh": {"type": "array", "items": {"type": "string", "format": "binary"}},
-                        "surface": {"type": "string", "enum": list(_SURFACES)},
+                        "surface": {"type": "string", "enum": list(SURFACES)},
                         "routes": {"type": "string", "description": "JSON [DesignedRoute]"},
-                        "part_id": {"type": "string", "maxLength": 200},
-                        "measurement_id": {"type": "string", "maxLength": 200},
+                        "part_id": {"type": "string", "maxLength": LABEL_MAX},
+                        "measurement_id": {"type": "string", "maxLength": LABEL_MAX},
                     },
                     "required": ["image", "pose"],
                 }
@@ -93,49 +109,27 @@ async def create_scene(
     tenant: TenantDep,
     topology_id: Annotated[str | None, Query(max_length=36)] = None,
     version: Annotated[int | None, Query(ge=1, le=MAX_INT)] = None,
-    principal_point: Literal["file", "center"] = "file",
+    principal_point: PrincipalPoint = "file",
 ) -> Any:
     files, text = await _form(request)
     job_request, stored = _manifest(files, text, principal_point)
-
-    def commit() -> Any:
-        topology_version = None
-        document: dict[str, Any] = {}
-        if topology_id is not None:
-            _, row = storage.get_version(
-                session=session, tenant=tenant, topology_id=topology_id, version=version
-            )
-            topology_version, document = row.version, row.document
-        routes = designed_routes(document, job_request)  # bad routes: 422 now, not in the job
-        if job_request["surface"] == "ribbon" and not routes:
-            raise SceneInputError(
-                "surface 'ribbon' needs designed routes: send 'routes' or a topology_id whose "
-                "design carries them",
-                field="surface",
-                location="form",
-            )
-        job = storage.create_job(
-            session=session,
-            tenant=tenant,
-            kind=KIND,
-            request=job_request,
-            topology_id=topology_id,
-            topology_version=topology_version,
-            part_id=text.get("part_id"),
-            measurement_id=text.get("measurement_id"),
-            files=stored,
-        )
-        pool.notify()
-        return job
-
-    job = await run_in_threadpool(commit)
+    job = await run_in_threadpool(
+        submit_scene,
+        Caller(session, tenant),
+        pool,
+        topology_id=topology_id,
+        version=version,
+        labels=Labels(text.get("part_id"), text.get("measurement_id")),
+        request=job_request,
+        files=stored,
+    )
     location = f"/v1/jobs/{job.id}"
     body = SceneAccepted(
         job_id=job.id,
         state=JobState.PROCESSING,
         state_code=STATE_CODES["processing"],
         location=location,
-        views=len(job_request["views"]),
+        views=len(job_request.views),
     )
     return JSONResponse(
         body.model_dump(mode="json"), status_code=202, headers={"Location": location}
@@ -143,7 +137,7 @@ async def create_scene(
 
 
 async def _form(request: Request) -> tuple[dict[str, list[tuple[str, bytes]]], dict[str, str]]:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    media = media_type(request)
     if media != "multipart/form-data":
         raise UnsupportedMediaType(
             f"content type {media or 'none'!r} is not accepted; send multipart/form-data with "
@@ -172,7 +166,7 @@ async def _form(request: Request) -> tuple[dict[str, list[tuple[str, bytes]]], d
 
 def _manifest(
     files: dict[str, list[tuple[str, bytes]]], text: dict[str, str], principal_point: str
-) -> tuple[dict[str, Any], dict[str, bytes]]:
+) -> tuple[SceneRequest, dict[str, bytes]]:
     """The job request (which stored file is which view's what) and the files to store."""
     images, poses, masks, meshes = (files[k] for k in _FILE_PARTS)
     if not images:
@@ -191,29 +185,54 @@ def _manifest(
             field="mask",
             location="form",
         )
-    for key in ("part_id", "measurement_id"):
-        if len(text.get(key, "")) > 200:
-            raise SceneInputError(
-                f"{key} is longer than 200 characters", field=key, location="form"
-            )
+    check_label_lengths(text, SceneInputError)
     surface = text.get("surface") or ("mesh" if meshes else "ribbon")
-    if surface not in _SURFACES:
+    if surface not in SURFACES:
         raise SceneInputError(
-            f"surface must be one of {', '.join(_SURFACES)}, got {surface!r}",
+            f"surface must be one of {', '.join(SURFACES)}, got {surface!r}",
             field="surface",
             location="form",
         )
     if surface == "mesh" and not meshes:
         raise SceneInputError("surface 'mesh' needs 'mesh' files", field="mesh", location="form")
-    routes = None
-    if "routes" in text:
-        try:
-            routes = json.loads(text["routes"])
-        except json.JSONDecodeError as exc:
-            raise SceneInputError(
-                f"routes is not JSON: {exc.msg} at {exc.pos}", field="routes", location="form"
-            ) from None
+    routes = _routes(text)
     stored: dict[str, bytes] = {}
+    views = _views(images, poses, masks, stored)
+    surfaces = []
+    for k, (name, data) in enumerate(meshes):
+        key = f"mesh{k}"
+        stored[key] = data
+        surfaces.append(SceneSurfaceFile(name=PurePath(name).name or f"mesh{k}.obj", file=key))
+    request = SceneRequest(
+        views=views,
+        surfaces=tuple(surfaces),
+        surface=surface,
+        principal_point=principal_point,
+        routes=routes,
+    )
+    return request, stored
+
+
+def _routes(text: dict[str, str]) -> Any:
+    """The ``routes`` form field, decoded (None when absent)."""
+    if "routes" not in text:
+        return None
+    try:
+        return json.loads(text["routes"])
+    except json.JSONDecodeError as exc:
+        raise SceneInputError(
+            f"routes is not JSON: {exc.msg} at {exc.pos}", field="routes", location="form"
+        ) from None
+
+
+def _views(
+    images: list[tuple[str, bytes]],
+    poses: list[tuple[str, bytes]],
+    masks: list[tuple[str, bytes]],
+    stored: dict[str, bytes],
+) -> tuple[SceneViewFiles, ...]:
+    """Each view's files, added to ``stored``; a view is named after its image's file stem
+    (``stem~2`` for the second of the same name)."""
     views = []
     seen: dict[str, int] = {}
     for k, (name, data) in enumerate(images):
@@ -227,17 +246,5 @@ def _manifest(
         stored[pose_key] = poses[k][1]
         if mask_key is not None:
             stored[mask_key] = masks[k][1]
-        views.append({"name": stem, "image": image_key, "pose": pose_key, "mask": mask_key})
-    surfaces = []
-    for k, (name, data) in enumerate(meshes):
-        key = f"mesh{k}"
-        stored[key] = data
-        surfaces.append({"name": PurePath(name).name or f"mesh{k}.obj", "file": key})
-    request = {
-        "views": views,
-        "surfaces": surfaces,
-        "surface": surface,
-        "principal_point": principal_point,
-        "routes": routes,
-    }
-    return request, stored
+        views.append(SceneViewFiles(name=stem, image=image_key, pose=pose_key, mask=mask_key))
+    return tuple(views)

@@ -13,7 +13,7 @@ from graphs.json_input import decode_json
 from schemas.errors import LoomError, NotFound
 from schemas.station import MASK_SOURCES, StationCalibration, StationPublic, StationsPublic
 from schemas.validation import validate_as
-from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType
+from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType, media_type
 from service.http.deps import SessionDep, TenantDep
 from service.store import storage
 from service.store.db import Station, StationVersion
@@ -70,7 +70,7 @@ class _Upload:
 
 
 async def _read_station(request: Request) -> _Upload:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    media = media_type(request)
     background = None
     if media in ("multipart/form-data", "application/x-www-form-urlencoded"):
         form = await request.form()

@@ -16,7 +16,7 @@ from schemas.errors import InvalidTopology, LoomError
 from schemas.service import TopologiesPublic, TopologyCreated, TopologyListItem, TopologyPublic
 from schemas.topology import HarnessTopology
 from schemas.uniqueness import TopologySummaryReport, UniquenessReport
-from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType
+from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType, media_type
 from service.http.deps import SessionDep, SettingsDep, TenantDep
 from service.jobs.kinds.match import summary_of
 from service.reports import uniqueness_report
@@ -54,7 +54,7 @@ class MissingFile(LoomError):
 
 
 async def _design_upload(request: Request) -> tuple[bytes, str | None]:
-    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    media = media_type(request)
     if media == "multipart/form-data":
         form = await request.form()
         upload = form.get("file")

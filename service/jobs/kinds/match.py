@@ -1,4 +1,5 @@
-"""The work behind the endpoints, the same in a request thread and in a job worker."""
+"""The ``match`` job: an observed graph against a stored design, the same in a request
+thread and in a job worker (``WORKS["match"]``)."""
 
 from __future__ import annotations
 
@@ -13,15 +14,14 @@ from schemas.errors import InvalidGraph, InvalidTopology
 from schemas.graph import ObservedGraphSpec
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
+from service.jobs.requests import MATCH_VIEWS, MatchRequest
 from service.reports import match_report, summary_report
 
 __all__ = ["MATCH_VIEWS", "match_size", "run_match", "summary_of"]
 
-#: ``view`` parameter → the matcher's ``partial`` argument.
-MATCH_VIEWS: dict[str, bool | None] = {"auto": None, "full": False, "partial": True}
-
 
 def summary_of(imported: ImportResult) -> dict[str, Any]:
+    """The stored summary of an imported design (counts, lengths, warnings)."""
     return summary_report(imported).model_dump()
 
 
@@ -33,16 +33,18 @@ def match_size(document: dict[str, Any], graph: dict[str, Any]) -> int:
 def run_match(
     document: dict[str, Any], request: dict[str, Any], files: dict[str, bytes] | None = None
 ) -> tuple[dict[str, Any], bytes | None]:
-    """Match the observed graph of ``request`` against a stored design document."""
+    """Match the observed graph of ``request`` (a stored :class:`MatchRequest`) against a
+    stored design document; the report, and no overlay."""
     spec = validate_as(HarnessTopology, document, InvalidTopology)
     topology = build_topology(spec)
-    graph = build_observed(validate_as(ObservedGraphSpec, request["graph"], InvalidGraph))
+    job = MatchRequest.from_json(request)
+    graph = build_observed(validate_as(ObservedGraphSpec, job.graph, InvalidGraph))
     result = match(
         topology,
         graph,
-        k=request.get("k", 3),
-        partial=MATCH_VIEWS[request.get("view", "auto")],
-        max_hidden=request.get("max_hidden", 2),
+        k=job.options.k,
+        partial=job.options.partial,
+        max_hidden=job.options.max_hidden,
         weights=CostWeights(),
     )
     return match_report(result).model_dump(exclude={"solutions"}), None

@@ -33,10 +33,10 @@ from schemas.sample import StereoCalibration
 from schemas.station import StationCalibration
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
-from service.jobs.kinds.match import MATCH_VIEWS
+from service.jobs.requests import MatchOptions, SampleMatchRequest
 from service.reports import match_report
 
-__all__ = ["MissingPart", "run_sample_match"]
+__all__ = ["PARTS", "MissingPart", "run_sample_match"]
 
 #: Upload parts a sample match takes (the stereo sample contract's names).
 PARTS = ("image", "disparity", "background", "mask", "calibration")
@@ -54,11 +54,12 @@ def run_sample_match(
 ) -> tuple[dict[str, Any], bytes | None]:
     """Perceive the uploaded sample, match it to the design; content and overlay PNG.
 
-    Errors name the form part (``disparity``, ``calibration.fx``), not a body path.
+    ``request`` is a stored :class:`~service.jobs.requests.SampleMatchRequest`. Errors name
+    the form part (``disparity``, ``calibration.fx``), not a body path.
     """
     topology = build_topology(validate_as(HarnessTopology, document, InvalidTopology))
     try:
-        return _run(topology, request, files)
+        return _run(topology, SampleMatchRequest.from_json(request), files)
     except LoomError as exc:
         if exc.location == "body":
             exc.location = "form"
@@ -66,19 +67,14 @@ def run_sample_match(
 
 
 def _run(
-    topology: Any, request: dict[str, Any], files: dict[str, bytes]
+    topology: Any, request: SampleMatchRequest, files: dict[str, bytes]
 ) -> tuple[dict[str, Any], bytes | None]:
     if "image" not in files:
         raise MissingPart("send the photo as the part 'image'", field="image", location="form")
-    source = request.get("mask_source") or ("given" if "mask" in files else "background")
-    options = {
-        "k": request.get("k", 3),
-        "partial": MATCH_VIEWS[request.get("view", "auto")],
-        "max_hidden": request.get("max_hidden", 2),
-    }
+    source = request.mask_source or ("given" if "mask" in files else "background")
     if "disparity" in files:
-        return _stereo(topology, request, files, source, options)
-    return _image(topology, files, source, options)
+        return _stereo(topology, request, files, source)
+    return _image(topology, files, source, request.options)
 
 
 def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray:
@@ -105,10 +101,10 @@ def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray
     )
 
 
-def _calibration(request: dict[str, Any], files: dict[str, bytes]) -> StereoCalibration | None:
+def _calibration(request: SampleMatchRequest, files: dict[str, bytes]) -> StereoCalibration | None:
     if "calibration" in files:
         return None  # the uploaded part is read (and checked) with the sample
-    station = request.get("calibration")
+    station = request.calibration
     if station is None:
         raise MissingPart(
             "a stereo sample needs its calibration: the part 'calibration' or a station_id",
@@ -119,11 +115,7 @@ def _calibration(request: dict[str, Any], files: dict[str, bytes]) -> StereoCali
 
 
 def _stereo(
-    topology: Any,
-    request: dict[str, Any],
-    files: dict[str, bytes],
-    source: str,
-    options: dict[str, Any],
+    topology: Any, request: SampleMatchRequest, files: dict[str, bytes], source: str
 ) -> tuple[dict[str, Any], bytes]:
     calibration = _calibration(request, files)
     needed = {"given": "mask", "background": "background"}.get(source)
@@ -139,14 +131,22 @@ def _stereo(
     )
     # "given" is the sample's own mask (stereo_graph uses it); the others are made here
     mask = None if source == "given" else _mask(sample.image, files, source)
-    found = match_sample(topology, sample, mask=mask, **options)
+    options = request.options
+    found = match_sample(
+        topology,
+        sample,
+        mask=mask,
+        k=options.k,
+        partial=options.partial,
+        max_hidden=options.max_hidden,
+    )
     content = _content(found.result, found.graph.spec, "stereo", source, found.graph.warnings)
     content["timings_ms"] = {**content["timings_ms"], **found.timings_ms}
     return content, _png(match_overlay(sample.image, found))
 
 
 def _image(
-    topology: Any, files: dict[str, bytes], source: str, options: dict[str, Any]
+    topology: Any, files: dict[str, bytes], source: str, options: MatchOptions
 ) -> tuple[dict[str, Any], bytes]:
     image = read_image(files["image"], field="image")
     mask = _mask(image, files, source)
@@ -178,7 +178,14 @@ def _image(
             ],
         }
     )
-    result = match(topology, build_observed(spec), weights=CostWeights(), **options)
+    result = match(
+        topology,
+        build_observed(spec),
+        weights=CostWeights(),
+        k=options.k,
+        partial=options.partial,
+        max_hidden=options.max_hidden,
+    )
     labels: dict[str, str | None] = {f"o{i}": None for i in range(len(tree.segments))}
     for item in result.best.assignment:
         for observed in item.observed:

@@ -1,0 +1,127 @@
+"""The ``instances`` job: one image (+ mask) → DLO instance routes ([CVF-DLO]_), with an overlay.
+
+It runs only inside its request (``POST /v1/instances``): the uploaded images are not kept
+with the job, so it is not in ``WORKS`` and a worker that finds one whose request died fails
+it saying so. The mask comes from the form (``mask_source``: the mask sent, the background
+difference, or the colour rule); :func:`perception.instances.segment_instances`
+finds the routes, and this module turns them into the result's content (the one place the
+instances pipeline's output becomes JSON) and a PNG overlay with a colour per route.
+
+Perception and OpenCV are imported when the work runs, not when the service starts.
+
+References
+----------
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from schemas.errors import LoomError
+
+__all__ = ["MissingInput", "run_instances"]
+
+
+class MissingInput(LoomError):
+    """A form field the chosen mask source needs is absent."""
+
+    status = 422
+    title = "Missing input"
+
+
+def run_instances(
+    files: dict[str, bytes], mask_source: str | None, *, branched: bool
+) -> tuple[dict[str, Any], bytes]:
+    """Segment the uploaded image into DLO instances; the content and a PNG overlay.
+
+    ``files`` holds the form's ``image`` and, as the mask source needs, ``mask`` or
+    ``background``; ``mask_source`` None means ``given`` with a mask, else ``color``.
+    Errors name form fields.
+    """
+    from perception.image.io import InvalidImage
+
+    try:
+        return _segment(files, mask_source, branched)
+    except InvalidImage as exc:
+        exc.location = "form"  # the fields named are form fields, not body paths
+        raise
+
+
+def _segment(
+    files: dict[str, bytes], mask_source: str | None, branched: bool
+) -> tuple[dict[str, Any], bytes]:
+    from perception.image.io import read_image
+    from perception.instances import segment_instances
+
+    if "image" not in files:
+        raise MissingInput(
+            "send the photo in the form field 'image'", field="image", location="form"
+        )
+    image = read_image(files["image"], field="image")
+    source = mask_source or ("given" if "mask" in files else "color")
+    mask = _mask(image, files, source)
+    found = segment_instances(image, mask, branched=branched)
+    return _content(found, source), _overlay(image, found.routes)
+
+
+def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray:
+    """The cable mask from ``source``: the mask sent, the background difference, the colours."""
+    from perception.image.io import read_image
+    from perception.image.masks import background_mask, color_mask, given_mask
+
+    if source == "given":
+        if "mask" not in files:
+            raise MissingInput(
+                "mask_source 'given' needs the form field 'mask'", field="mask", location="form"
+            )
+        return given_mask(files["mask"], shape=image.shape[:2], allow_empty=True, field="mask")
+    if source == "background":
+        if "background" not in files:
+            raise MissingInput(
+                "mask_source 'background' needs the form field 'background'",
+                field="background",
+                location="form",
+            )
+        background = read_image(files["background"], field="background")
+        return background_mask(image, background, allow_empty=True)
+    if source == "color":
+        return color_mask(image, allow_empty=True)
+    raise MissingInput(f"unknown mask_source {source!r}", field="mask_source", location="form")
+
+
+def _content(found: Any, source: str) -> dict[str, Any]:
+    """The result's content: the mask source, each route and the observed graph."""
+    return {
+        "mask_source": source,
+        "reason": found.reason,
+        "routes": [
+            {
+                "pixels": np.asarray(r.pixels).tolist(),
+                "area_px": int(np.count_nonzero(r.mask)),
+                "closed": r.closed,
+                "intersections": list(r.intersections),
+                "cost": r.cost,
+            }
+            for r in found.routes
+        ],
+        "graph": found.graph.model_dump(by_alias=True, exclude_none=True),
+    }
+
+
+def _overlay(image: np.ndarray, routes: Any) -> bytes:
+    """The image darkened, each route's mask in its own colour (seeded: the same each time)."""
+    import cv2
+
+    overlay = (image * 0.4).astype(np.uint8)
+    rng = np.random.default_rng(0)
+    for r in routes:
+        colour = rng.integers(60, 256, size=3)
+        overlay[r.mask] = (0.4 * overlay[r.mask] + 0.6 * colour).astype(np.uint8)
+    ok, png = cv2.imencode(".png", overlay)
+    assert ok
+    return png.tobytes()
