@@ -198,3 +198,19 @@ class SceneRequest:
             "principal_point": self.principal_point,
             "routes": self.routes,
         }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> SceneRequest:
+        """A stored ``scene`` request; the default for each absent key (``ribbon``, ``file``)."""
+        return cls(
+            views=tuple(
+                SceneViewFiles(v["name"], v["image"], v["pose"], v.get("mask"))
+                for v in data.get("views", [])
+            ),
+            surfaces=tuple(
+                SceneSurfaceFile(s["name"], s["file"]) for s in data.get("surfaces", [])
+            ),
+            surface=data.get("surface", "ribbon"),
+            principal_point=data.get("principal_point", "file"),
+            routes=data.get("routes"),
+        )

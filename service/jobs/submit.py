@@ -199,7 +199,7 @@ def submit_scene(
         )
         topology_version, document = row.version, row.document
     stored = request.to_json()
-    routes = designed_routes(document, stored)  # bad routes: 422 now, not in the job
+    routes = designed_routes(document, request)  # bad routes: 422 now, not in the job
     if request.surface == "ribbon" and not routes:
         raise SceneInputError(
             "surface 'ribbon' needs designed routes: send 'routes' or a topology_id whose "

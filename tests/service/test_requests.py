@@ -58,7 +58,19 @@ def test_scene_and_instances_requests_are_stored_as_before() -> None:
         "principal_point": "file",
         "routes": None,
     }
+    assert SceneRequest.from_json(scene.to_json()) == scene
     assert InstancesRequest(branched=False).to_json() == {"branched": False}
+
+
+def test_a_scene_request_without_options_takes_the_defaults() -> None:
+    read = SceneRequest.from_json({"views": [{"name": "a", "image": "i", "pose": "p"}]})
+    assert read.views == (SceneViewFiles(name="a", image="i", pose="p", mask=None),)
+    assert (read.surfaces, read.surface, read.principal_point, read.routes) == (
+        (),
+        "ribbon",
+        "file",
+        None,
+    )
 
 
 def test_views_are_the_matcher_views() -> None:

@@ -19,6 +19,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from schemas.errors import LoomError
 from schemas.scene import DesignedRoute
+from service.jobs.requests import SceneRequest, SceneViewFiles
 
 __all__ = ["SceneInputError", "designed_routes", "run_scene"]
 
@@ -32,7 +33,7 @@ class SceneInputError(LoomError):
     title = "Invalid scene input"
 
 
-def designed_routes(document: dict[str, Any], request: dict[str, Any]) -> list[DesignedRoute]:
+def designed_routes(document: dict[str, Any], request: SceneRequest) -> list[DesignedRoute]:
     """The designed routes: those sent with the request, else the topology version's.
 
     Raises
@@ -40,7 +41,7 @@ def designed_routes(document: dict[str, Any], request: dict[str, Any]) -> list[D
     SceneInputError
         Routes that do not validate as ``[DesignedRoute, …]``.
     """
-    raw = request.get("routes")
+    raw = request.routes
     if raw is None:
         raw = document.get("routes") or []
     try:
@@ -61,13 +62,14 @@ def run_scene(
     from perception.scene import SceneView, failed_view, to_schema
     from perception.scene import run_scene as scene_pipeline
 
-    designed = designed_routes(document, request)
-    surfaces, label = _surfaces(request, files, designed)
+    scene = SceneRequest.from_json(request)
+    designed = designed_routes(document, scene)
+    surfaces, label = _surfaces(scene, files, designed)
     views: list[Any] = []
-    for entry in request.get("views", []):
-        name = entry["name"]
+    for entry in scene.views:
+        name = entry.name
         try:
-            views.append(SceneView(name, *_view(entry, files, request)))
+            views.append(SceneView(name, *_view(entry, files, scene.principal_point)))
         except LoomError as exc:
             views.append(failed_view(name, str(exc)))
     if not views:
@@ -82,25 +84,23 @@ def run_scene(
     return result.model_dump(mode="json"), overlay
 
 
-def _view(
-    entry: dict[str, Any], files: dict[str, bytes], request: dict[str, Any]
-) -> tuple[Any, ...]:
+def _view(entry: SceneViewFiles, files: dict[str, bytes], principal_point: str) -> tuple[Any, ...]:
     from perception.image.io import read_image
     from perception.image.masks import color_mask, given_mask
     from perception.scene import read_holo_pose
 
-    name = entry["name"]
-    image = read_image(files[entry["image"]], field=f"{name}.image")
+    name = entry.name
+    image = read_image(files[entry.image], field=f"{name}.image")
     camera = read_holo_pose(
-        files[entry["pose"]],
+        files[entry.pose],
         width=image.shape[1],
         height=image.shape[0],
-        principal_point=request.get("principal_point", "file"),
+        principal_point=principal_point,
         field=f"{name}.pose",
     )
-    if entry.get("mask"):
+    if entry.mask:
         mask = given_mask(
-            files[entry["mask"]], shape=image.shape[:2], allow_empty=True, field=f"{name}.mask"
+            files[entry.mask], shape=image.shape[:2], allow_empty=True, field=f"{name}.mask"
         )
     else:
         mask = color_mask(image, allow_empty=True, field=f"{name}.image")
@@ -108,11 +108,11 @@ def _view(
 
 
 def _surfaces(
-    request: dict[str, Any], files: dict[str, bytes], designed: list[DesignedRoute]
+    request: SceneRequest, files: dict[str, bytes], designed: list[DesignedRoute]
 ) -> tuple[Any, str]:
     from perception.scene import InvalidSurface, Surfaces, labd_cylinder, read_mesh, ribbons
 
-    kind = request.get("surface", "ribbon")
+    kind = request.surface
     if kind == "none":
         return None, "none"
     if kind == "cylinder":
@@ -130,11 +130,11 @@ def _surfaces(
     meshes = []
     problems = []
     with tempfile.TemporaryDirectory(prefix="loom-mesh-") as folder:
-        for entry in request.get("surfaces", []):
-            path = Path(folder) / Path(entry["name"]).name
-            path.write_bytes(files[entry["file"]])
+        for entry in request.surfaces:
+            path = Path(folder) / Path(entry.name).name
+            path.write_bytes(files[entry.file])
             try:
-                meshes.append(read_mesh(path, name=entry["name"]))
+                meshes.append(read_mesh(path, name=entry.name))
             except InvalidSurface as exc:
                 problems.append(str(exc))
     if not meshes:
