@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from graphs.json_input import decode_json
-from graphs.structure import Edge, check_structure, count_cycles
+from graphs.structure import Edge, check_structure, count_cycles, total_length
 from schemas.errors import InvalidGraph, MalformedGraph
 from schemas.graph import GRAPH_UNITS, ObservedGraphSpec
 from schemas.validation import validate_as
@@ -126,7 +126,7 @@ def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
     InvalidGraph
         Naming the offending element: no segments, duplicate ids, undefined end
         nodes, a self-loop, more than one piece, or a cycle; a polyline point
-        that is not 2 or 3 finite numbers.
+        that is not 2 or 3 finite numbers; lengths whose total overflows.
     """
     nodes = [n.id for n in spec.nodes]
     edges: list[Edge] = [(s.id, s.from_, s.to) for s in spec.segments]
@@ -146,6 +146,7 @@ def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
             field="segments",
         )
     scale = GRAPH_UNITS[spec.units] or 1.0
+    total_length([s.length for s in spec.segments], scale=scale, error=InvalidGraph)
     segments = tuple(
         ObservedEdge(
             id=seg.id,

@@ -1,12 +1,16 @@
 """Structural checks shared by designs and observed graphs.
 
 Both are lists of nodes and of segments ``(id, from, to)``; both must have
-segments, unique ids, defined end nodes, no self-loops and one connected piece.
-Each failure names the offending element, as ``segments[3].to``.
+segments, unique ids, defined end nodes, no self-loops and one connected piece,
+and lengths whose total is a finite number (each may be finite while their sum
+is not: a thousand segments of 1e308 m). Each failure names the offending
+element, as ``segments[3].to``.
 """
 
 from __future__ import annotations
 
+import math
+import sys
 from collections import Counter, defaultdict, deque
 from collections.abc import Iterable, Mapping, Sequence
 
@@ -18,6 +22,7 @@ __all__ = [
     "count_cycles",
     "degrees",
     "raise_problems",
+    "total_length",
     "tree_centre",
 ]
 
@@ -44,6 +49,52 @@ def raise_problems(problems: Sequence[tuple[str | None, str]], error: type[LoomE
     field, message = problems[0]
     more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
     raise error(message + more, field=field, problems=list(problems))
+
+
+def total_length(
+    lengths: Sequence[float | None], *, scale: float = 1.0, error: type[LoomError]
+) -> float:
+    """The sum of the known lengths, refusing a sum that is not a finite float.
+
+    Parameters
+    ----------
+    lengths : sequence of float or None
+        Each segment's length, in document order (``None`` = unknown, left out).
+    scale : float, optional
+        Factor applied to each length (document units to metres).
+    error : type of LoomError
+        The exception to raise.
+
+    Returns
+    -------
+    float
+        ``math.fsum`` of the known lengths, each times ``scale``.
+
+    Raises
+    ------
+    LoomError
+        ``error`` naming ``segments[i].length``, the first segment at which the running
+        total leaves the range of a float.
+    """
+    known = [x * scale for x in lengths if x is not None]
+    try:
+        total = math.fsum(known)
+    except OverflowError:
+        total = math.inf
+    if math.isfinite(total):
+        return total
+    running = 0.0
+    overflow_at = len(lengths) - 1
+    for i, x in enumerate(lengths):
+        running += (x or 0.0) * scale
+        if not math.isfinite(running):
+            overflow_at = i
+            break
+    raise error(
+        f"the segment lengths add up to more than a float can hold "
+        f"({sys.float_info.max:.3g}) from this segment on",
+        field=f"segments[{overflow_at}].length",
+    )
 
 
 def degrees(edges: Sequence[Edge]) -> Counter[str]:

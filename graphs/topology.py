@@ -14,17 +14,16 @@ References
 
 from __future__ import annotations
 
-import math
 from collections import Counter, defaultdict, deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
-from graphs.structure import Edge, check_structure, degrees, raise_problems
+from graphs.structure import Edge, check_structure, degrees, raise_problems, total_length
 from graphs.structure import count_cycles as _count_cycles
 from schemas.errors import InvalidTopology, NotATree
-from schemas.topology import HarnessTopology
+from schemas.topology import LENGTH_UNITS, HarnessTopology
 
 __all__ = [
     "NodeKind",
@@ -194,9 +193,11 @@ def check_topology(spec: HarnessTopology) -> list[str]:
     InvalidTopology
         Naming the offending element: no segments, duplicate node or segment
         ids, a segment referring to an undefined node, a segment from a node to
-        itself, more than one connected component, or a root that is not a leaf.
+        itself, more than one connected component, a root that is not a leaf, or
+        lengths whose total overflows (``segments[i].length``).
     """
     check_structure([n.id for n in spec.nodes], _edges(spec), error=InvalidTopology, what="design")
+    _total_length_m(spec)
     known = {n.id for n in spec.nodes}
     degree = _degrees(spec)
     if spec.root is not None:
@@ -223,6 +224,12 @@ def check_topology(spec: HarnessTopology) -> list[str]:
     if unknown:
         warnings.append(f"{unknown} of {len(spec.segments)} segment lengths are unknown")
     return warnings
+
+
+def _total_length_m(spec: HarnessTopology) -> float:
+    """The sum of the known lengths in metres; a sum that overflows is an error."""
+    lengths = [s.length for s in spec.segments]
+    return total_length(lengths, scale=LENGTH_UNITS[spec.units], error=InvalidTopology)
 
 
 def _raise(problems: list[tuple[str | None, str]]) -> None:
@@ -256,8 +263,8 @@ def summarize(spec: HarnessTopology, warnings: list[str] | tuple[str, ...] = ())
     spec = spec.in_metres()
     degree = _degrees(spec)
     kinds = Counter(_kind(degree[n.id]) for n in spec.nodes)
-    lengths = [s.length for s in spec.segments]
-    total = None if any(x is None for x in lengths) else math.fsum(x for x in lengths if x)
+    unknown = any(s.length is None for s in spec.segments)
+    total = None if unknown else _total_length_m(spec)
     return TopologySummary(
         name=spec.name,
         nodes=len(spec.nodes),

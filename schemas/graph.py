@@ -13,9 +13,11 @@ Structural rules (dangling references, one component, no cycle) are checked in
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from schemas.bounds import Features, Identifier, Label
 
 __all__ = ["GRAPH_UNITS", "ObservedGraphSpec", "ObservedNode", "ObservedSegment"]
 
@@ -32,7 +34,7 @@ class ObservedNode(BaseModel):
 
     model_config = _STRICT
 
-    id: str = Field(min_length=1)
+    id: Identifier
     position: list[float] | None = Field(
         default=None, min_length=2, max_length=3, description="2 or 3 numbers, in `frame`"
     )
@@ -43,18 +45,18 @@ class ObservedSegment(BaseModel):
 
     model_config = _STRICT
 
-    id: str = Field(min_length=1)
-    from_: str = Field(alias="from", min_length=1)
-    to: str = Field(min_length=1)
+    id: Identifier
+    from_: Identifier = Field(alias="from")
+    to: Identifier
     length: float = Field(gt=0, allow_inf_nan=False, description="In `units`")
     polyline: list[list[float]] | None = Field(default=None, description="Points in `frame`")
     diameter: float | None = Field(default=None, gt=0, allow_inf_nan=False)
-    color: str | None = None
+    color: Label | None = None
     truncated: bool = Field(
         default=False,
         description="The segment leaves the field of view: its length is a lower bound",
     )
-    features: dict[str, Any] = Field(default_factory=dict)
+    features: Features = Field(default_factory=dict)
 
 
 class ObservedGraphSpec(BaseModel):
@@ -68,4 +70,4 @@ class ObservedGraphSpec(BaseModel):
         description="image: pixels; camera: OpenCV camera frame (+Z forward); world",
     )
     nodes: list[ObservedNode]
-    segments: list[ObservedSegment]
+    segments: list[ObservedSegment] = Field(json_schema_extra={"minItems": 1})

@@ -59,6 +59,10 @@ class MatchReport(BaseModel):
     unmatched_segments: list[str] = Field(description="Design segments not seen")
     scale: float | None = Field(description="Fitted px per metre for px graphs, else null")
     timings_ms: dict[str, float]
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="Where the answer is not proven optimal, why (e.g. a very long chain)",
+    )
     solutions: list[SolutionReport] | None = Field(
         default=None, description="Every solution of Algorithms 1-2, with --enumerate"
     )

@@ -31,3 +31,7 @@ class ProblemDetail(BaseModel):
         default=None, description="The first offending field (segments[2].length), if any"
     )
     errors: list[FieldProblem] = Field(default_factory=list)
+    request_id: str | None = Field(
+        default=None,
+        description="The request's X-Request-ID, on a 500: quote it to find the logged cause",
+    )

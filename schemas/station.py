@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 __all__ = ["MASK_SOURCES", "StationCalibration", "StationPublic", "StationsPublic"]
 
@@ -13,6 +13,10 @@ __all__ = ["MASK_SOURCES", "StationCalibration", "StationPublic", "StationsPubli
 MASK_SOURCES = ("background", "given", "color", "model")
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=True)
+#: A JSON Schema integer: 640 or 640.0 (the schema says both are), never "640" or 640.5.
+_Integral = Annotated[
+    int, BeforeValidator(lambda v: int(v) if isinstance(v, float) and v.is_integer() else v)
+]
 
 
 class StationCalibration(BaseModel):
@@ -20,8 +24,8 @@ class StationCalibration(BaseModel):
 
     model_config = _STRICT
 
-    width: int = Field(gt=0, le=20000)
-    height: int = Field(gt=0, le=20000)
+    width: _Integral = Field(gt=0, le=20000)
+    height: _Integral = Field(gt=0, le=20000)
     fx: float = Field(gt=0, allow_inf_nan=False)
     fy: float = Field(gt=0, allow_inf_nan=False)
     cx: float = Field(allow_inf_nan=False)

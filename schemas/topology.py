@@ -8,8 +8,9 @@ The minimal document is accepted exactly as written::
      "root": "n0"}
 
 This module checks shape and types only (unknown fields, finite positive
-lengths); the structural rules that need the graph (dangling references, one
-component, a leaf root, cycles) live in :mod:`graphs.topology`.
+lengths, the bounds of :mod:`schemas.bounds` on names, ids and features); the
+structural rules that need the graph (dangling references, one component, a
+leaf root, cycles, a total length that overflows) live in :mod:`graphs.topology`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.bounds import Features, Identifier, Label, Name
 from schemas.scene import DesignedRoute
 
 __all__ = ["LENGTH_UNITS", "HarnessTopology", "TopologyNode", "TopologySegment"]
@@ -33,9 +35,9 @@ class TopologyNode(BaseModel):
 
     model_config = _STRICT
 
-    id: str = Field(min_length=1)
-    label: str | None = Field(default=None, description="Human name, e.g. the KBL `Id` text")
-    connector: str | None = Field(default=None, description="Connector housed at this node")
+    id: Identifier
+    label: Label | None = Field(default=None, description="Human name, e.g. the KBL `Id` text")
+    connector: Label | None = Field(default=None, description="Connector housed at this node")
 
 
 class TopologySegment(BaseModel):
@@ -43,16 +45,16 @@ class TopologySegment(BaseModel):
 
     model_config = _STRICT
 
-    id: str = Field(min_length=1)
-    from_: str = Field(alias="from", min_length=1)
-    to: str = Field(min_length=1)
+    id: Identifier
+    from_: Identifier = Field(alias="from")
+    to: Identifier
     length: float | None = Field(
         gt=0, allow_inf_nan=False, description="In `units`; null = unknown"
     )
     diameter: float | None = Field(default=None, gt=0, allow_inf_nan=False)
-    color: str | None = None
-    labels: list[str] = Field(default_factory=list)
-    features: dict[str, Any] = Field(default_factory=dict)
+    color: Label | None = None
+    labels: list[Label] = Field(default_factory=list)
+    features: Features = Field(default_factory=dict)
 
 
 class HarnessTopology(BaseModel):
@@ -60,11 +62,13 @@ class HarnessTopology(BaseModel):
 
     model_config = _STRICT
 
-    name: str = Field(min_length=1)
+    name: Name
     units: Literal["m", "mm"] = "m"
     nodes: list[TopologyNode]
-    segments: list[TopologySegment]
-    root: str | None = Field(default=None, description="A leaf node id; default: first leaf id")
+    segments: list[TopologySegment] = Field(json_schema_extra={"minItems": 1})
+    root: Identifier | None = Field(
+        default=None, description="A leaf node id; default: first leaf id"
+    )
     routes: list[DesignedRoute] = Field(
         default_factory=list,
         description="Designed cable routes (centrelines, metres, world frame) for scenes",

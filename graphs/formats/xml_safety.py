@@ -12,7 +12,11 @@ The scan has to see the characters, not just the bytes: a UTF-16 or UTF-32
 document spells ``<!DOCTYPE`` with NUL bytes in between, so wide encodings
 (recognised by their byte-order mark or by the XML declaration's first bytes)
 are decoded before scanning, and XML with NUL bytes in an encoding we cannot
-name is refused.
+name is refused. So is XML whose declaration names any other encoding than
+those the scan reads correctly — UTF-8 (and its subset US-ASCII) or
+ISO-8859-1 for byte documents, UTF-16 or UTF-32 for wide ones — because in
+UTF-7, EBCDIC or ISO-2022 a declaration is not spelt in ASCII bytes
+(UTF-7 writes ``<`` as ``+ADw-``) and the scan would be blind to it.
 """
 
 from __future__ import annotations
@@ -31,6 +35,15 @@ DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 
 _DECLARATION = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 _DECLARATION_TEXT = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+_ENCODING_DECLARED = re.compile(
+    r"\A\s*<\?xml\s[^>]*?\bencoding\s*=\s*[\"']([^\"']*)[\"']", re.IGNORECASE
+)
+# Declared encodings the scan reads correctly, by kind of document (names normalised:
+# lower case, no "-" or "_").
+_SCANNABLE: dict[bool, frozenset[str]] = {
+    False: frozenset({"utf8", "usascii", "ascii", "iso88591", "latin1"}),
+    True: frozenset({"utf16", "utf16le", "utf16be", "utf32", "utf32le", "utf32be"}),
+}
 # libxml2 appends the position to its message; we report it ourselves.
 _POSITION_SUFFIX = re.compile(r",\s*line \d+,\s*column \d+\s*$")
 
@@ -106,10 +119,12 @@ def refuse_declarations(content: bytes) -> None:
     Raises
     ------
     UnsupportedFormat
-        If the document declares a DOCTYPE or an ENTITY, or contains NUL
-        bytes in an encoding that cannot be told from its first bytes.
+        If the document declares a DOCTYPE or an ENTITY, contains NUL bytes in
+        an encoding that cannot be told from its first bytes, or declares an
+        encoding the scan cannot read (see the module notes).
     """
     encoding = wide_encoding(content)
+    _refuse_unscannable_encoding(content, encoding)
     if encoding is None:
         if b"\x00" in content:
             raise UnsupportedFormat(
@@ -133,6 +148,23 @@ def refuse_declarations(content: bytes) -> None:
         raise UnsafeDocument(
             f"XML with a {found} declaration is refused: KBL and VEC never need one, and "
             "entity declarations are how entity-expansion and external-entity attacks work",
+            field="$",
+        )
+
+
+def _refuse_unscannable_encoding(content: bytes, wide: str | None) -> None:
+    """Refuse an XML declaration naming an encoding the byte scan would misread."""
+    head = content[:1024]
+    text = head.decode(wide, errors="ignore") if wide else head.decode("latin-1")
+    match = _ENCODING_DECLARED.match(text.lstrip("\ufeff\xef\xbb\xbf"))
+    if match is None:
+        return
+    declared = match.group(1)
+    if re.sub(r"[-_\s]", "", declared).lower() not in _SCANNABLE[wide is not None]:
+        expected = "UTF-16 or UTF-32" if wide else "UTF-8 (or US-ASCII, ISO-8859-1)"
+        raise UnsupportedFormat(
+            f"XML declared as encoding {declared[:40]!r} is refused: KBL and VEC files are "
+            f"read as {expected} here, the encodings whose markup can be checked before parsing",
             field="$",
         )
 

@@ -1,8 +1,9 @@
 """Reading images and masks, and what every pipeline does to a mask first.
 
 ============  =====================================================================================
+``header``    the declared size of an image or ``.npy`` file, read before anything is decoded
 ``io``        files and uploads → checked arrays: BGR images, binarized masks (binary, soft,
-              colour-coded, palette)
+              colour-coded, palette); sizes above a pixel limit refused from the header
 ``masks``     the mask sources of a station: given, colour, background subtraction ([Topo23]_
               Eq. 2), and the clean-up every source shares (pinholes filled, specks dropped)
 ``model``     the ``"model"`` source: a segmentation network in ONNX
@@ -21,12 +22,15 @@ References
 from perception.image.clean import clean_mask_fast
 from perception.image.io import (
     BINARY_LEVEL,
+    DEFAULT_MAX_PIXELS,
     SOFT_LEVEL,
     EmptyMask,
     ImageSource,
+    ImageTooLarge,
     InvalidImage,
     as_bgr,
     binarize,
+    check_image_size,
     read_image,
     read_mask,
 )
@@ -45,6 +49,7 @@ from perception.image.thinning import thin
 
 __all__ = [
     "BINARY_LEVEL",
+    "DEFAULT_MAX_PIXELS",
     "MAX_HOLE_AREA",
     "MIN_AREA",
     "SBHC_HSV_RANGES",
@@ -52,12 +57,14 @@ __all__ = [
     "EmptyMask",
     "HsvRange",
     "ImageSource",
+    "ImageTooLarge",
     "InvalidImage",
     "ModelError",
     "OnnxMaskModel",
     "as_bgr",
     "background_mask",
     "binarize",
+    "check_image_size",
     "clean_mask",
     "clean_mask_fast",
     "color_mask",

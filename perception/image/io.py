@@ -12,6 +12,17 @@ caller sends (a path, or the bytes of an upload) into
 Broken input is refused with :class:`InvalidImage` (HTTP 422) whose ``field`` names the input,
 never with ``None`` or an OpenCV assertion.
 
+Size limit
+----------
+Every reader takes ``max_pixels`` (default :data:`DEFAULT_MAX_PIXELS`, 40 megapixels, the
+service's ``LOOM_MAX_PIXELS``) and checks it against the size the file *declares*
+(:mod:`perception.image.header`: PNG ``IHDR``, JPEG start of frame, TIFF directories, the
+``.npy`` header) before anything is decoded, so a small file that would decode to gigabytes
+is refused with :class:`ImageTooLarge` (HTTP 413) at the cost of reading a few bytes. An image
+whose size cannot be read from its header (a format other than PNG, JPEG or TIFF) is refused,
+and a ``.npy`` header must declare a 2-D (or ``(H, W, 1|3|4)``) numeric array whose data the
+file actually holds.
+
 Thresholds
 ----------
 A mask pixel is foreground where its 8-bit value is **at or above** the level:
@@ -48,16 +59,20 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from perception.image.header import ImageHeader, read_header, read_npy_header
 from schemas.errors import LoomError
 
 __all__ = [
     "BINARY_LEVEL",
+    "DEFAULT_MAX_PIXELS",
     "SOFT_LEVEL",
     "EmptyMask",
     "ImageSource",
+    "ImageTooLarge",
     "InvalidImage",
     "as_bgr",
     "binarize",
+    "check_image_size",
     "read_image",
     "read_mask",
 ]
@@ -66,6 +81,10 @@ __all__ = [
 BINARY_LEVEL: Final = 127
 #: Default level of soft (probability) masks: the CVF-DLO authors' 31 of 255.
 SOFT_LEVEL: Final = 31
+
+#: Largest image (width × height) the readers decode unless told otherwise: 40 megapixels,
+#: the default of the service's ``LOOM_MAX_PIXELS``.
+DEFAULT_MAX_PIXELS: Final = 40_000_000
 
 #: A file path or the encoded bytes of an image.
 ImageSource = str | os.PathLike[str] | bytes | bytearray | memoryview
@@ -86,7 +105,84 @@ class EmptyMask(InvalidImage):
     title = "Empty mask"
 
 
-def read_image(source: ImageSource, *, field: str = "image") -> NDArray[np.uint8]:
+class ImageTooLarge(InvalidImage):
+    """An image whose declared size is above the pixel limit: refused before decoding."""
+
+    status = 413
+    title = "Image too large"
+
+
+def check_image_size(
+    raw: bytes,
+    *,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
+    field: str = "image",
+    require_header: bool = True,
+) -> ImageHeader | None:
+    """Refuse an encoded image whose header declares more than ``max_pixels``.
+
+    Parameters
+    ----------
+    raw : bytes
+        A PNG, JPEG or TIFF file; only its header is read.
+    max_pixels : int, optional
+        Most pixels (width × height, summed over TIFF pages) accepted.
+    field : str, optional
+        Name of the input, used in error messages.
+    require_header : bool, optional
+        Refuse input without a readable PNG, JPEG or TIFF header (the default), or return
+        ``None`` for it, leaving the refusal to the reader of its format (``.npy``, JSON).
+
+    Returns
+    -------
+    ImageHeader or None
+        The declared size; ``None`` only without ``require_header``.
+
+    Raises
+    ------
+    ImageTooLarge
+        More than ``max_pixels``, or a TIFF with more than 4 samples per pixel.
+    InvalidImage
+        With ``require_header``, no readable PNG, JPEG or TIFF header: the size cannot be
+        known before decoding.
+
+    Examples
+    --------
+    >>> ok, png = cv2.imencode(".png", np.zeros((30, 40), np.uint8))
+    >>> check_image_size(png.tobytes()).pixels
+    1200
+    >>> try:
+    ...     check_image_size(png.tobytes(), max_pixels=1000)
+    ... except ImageTooLarge as exc:
+    ...     print(exc.status, exc)
+    413 image: image is 40×30 px (1,200 pixels), above the limit of 1,000 pixels
+    """
+    header = read_header(raw)
+    if header is None and not require_header:
+        return None
+    if header is None:
+        raise InvalidImage(
+            f"cannot read the size of {field} from its header ({len(raw):,} bytes starting "
+            f"{raw[:8]!r}): send a PNG, JPEG or TIFF image",
+            field=field,
+        )
+    if header.pixels > max_pixels:
+        pages = " over all its pages" if header.pixels != header.width * header.height else ""
+        raise ImageTooLarge(
+            f"{field} is {header.width}×{header.height} px ({header.pixels:,} pixels{pages}), "
+            f"above the limit of {max_pixels:,} pixels",
+            field=field,
+        )
+    if header.samples > 4:
+        raise ImageTooLarge(
+            f"{field} has {header.samples} samples per pixel; at most 4 are read", field=field
+        )
+    return header
+
+
+def read_image(
+    source: ImageSource, *, field: str = "image", max_pixels: int = DEFAULT_MAX_PIXELS
+) -> NDArray[np.uint8]:
     """Decode a colour image into ``(H, W, 3) uint8`` BGR.
 
     Parameters
@@ -95,6 +191,8 @@ def read_image(source: ImageSource, *, field: str = "image") -> NDArray[np.uint8
         A file path or the encoded bytes (PNG, JPEG, TIFF, … whatever OpenCV reads).
     field : str, optional
         Name of the input, used in error messages (``field`` of the :class:`InvalidImage`).
+    max_pixels : int, optional
+        Most pixels accepted, checked from the header before decoding.
 
     Returns
     -------
@@ -107,7 +205,10 @@ def read_image(source: ImageSource, *, field: str = "image") -> NDArray[np.uint8
     Raises
     ------
     InvalidImage
-        The file is missing or unreadable, or the bytes are not an image OpenCV can decode.
+        The file is missing or unreadable, or the bytes are not a PNG, JPEG or TIFF image
+        OpenCV can decode.
+    ImageTooLarge
+        The header declares more than ``max_pixels``.
 
     Examples
     --------
@@ -116,6 +217,7 @@ def read_image(source: ImageSource, *, field: str = "image") -> NDArray[np.uint8
     (2, 3, 3)
     """
     data = _load_bytes(source, field=field)
+    check_image_size(data.tobytes(), max_pixels=max_pixels, field=field)
     image = cv2.imdecode(data, cv2.IMREAD_COLOR)
     if image is None:
         raise InvalidImage(f"cannot decode {_describe(source)} as an image", field=field)
@@ -128,6 +230,7 @@ def read_mask(
     soft: bool = False,
     threshold: int | None = None,
     field: str = "mask",
+    max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> NDArray[np.bool_]:
     """Decode a mask image and threshold it (see the module notes for the rule).
 
@@ -142,6 +245,9 @@ def read_mask(
         8-bit level at or above which a pixel is foreground, overriding the default.
     field : str, optional
         Name of the input, used in error messages.
+    max_pixels : int, optional
+        Most pixels accepted, checked from the header (or the ``.npy`` header) before
+        decoding.
 
     Returns
     -------
@@ -153,26 +259,29 @@ def read_mask(
     ------
     InvalidImage
         Unreadable or undecodable input, or an array that is not a 2-D or colour image.
+    ImageTooLarge
+        The header declares more than ``max_pixels``.
     """
     data = _load_bytes(source, field=field)
     raw = data.tobytes()
     if raw.startswith(b"\x93NUMPY"):
-        values = _load_npy(raw, field=field)
-    elif _png_colour_type(raw) == 3:
+        values = _load_npy(raw, max_pixels=max_pixels, field=field)
+        return binarize(values, soft=soft, threshold=threshold, field=field)
+    check_image_size(raw, max_pixels=max_pixels, field=field)
+    if _png_colour_type(raw) == 3:
         return _palette_foreground(data, raw, field=field)
-    else:
-        # PNG keeps 16 bits and alpha with IMREAD_UNCHANGED (PNG carries no EXIF rotation in
-        # practice); everything else goes through ANYDEPTH|ANYCOLOR, which keeps 16 bits and
-        # applies the EXIF orientation of JPEGs.
-        flag = (
-            cv2.IMREAD_UNCHANGED
-            if raw.startswith(_PNG_MAGIC)
-            else cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR
-        )
-        decoded = cv2.imdecode(data, flag)
-        if decoded is None:
-            raise InvalidImage(f"cannot decode {_describe(source)} as an image", field=field)
-        values = np.asarray(decoded)
+    # PNG keeps 16 bits and alpha with IMREAD_UNCHANGED (PNG carries no EXIF rotation in
+    # practice); everything else goes through ANYDEPTH|ANYCOLOR, which keeps 16 bits and
+    # applies the EXIF orientation of JPEGs.
+    flag = (
+        cv2.IMREAD_UNCHANGED
+        if raw.startswith(_PNG_MAGIC)
+        else cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR
+    )
+    decoded = cv2.imdecode(data, flag)
+    if decoded is None:
+        raise InvalidImage(f"cannot decode {_describe(source)} as an image", field=field)
+    values = np.asarray(decoded)
     return binarize(values, soft=soft, threshold=threshold, field=field)
 
 
@@ -310,7 +419,8 @@ def _load_bytes(source: ImageSource, *, field: str) -> NDArray[np.uint8]:
     else:
         raise TypeError(f"{field} must be a path or bytes, got {type(source).__name__}")
     if not raw:
-        raise InvalidImage(f"{_describe(source)} is empty", field=field)
+        what = "the file" if isinstance(source, bytes | bytearray | memoryview) else str(source)
+        raise InvalidImage(f"{what} is empty (0 bytes)", field=field)
     return np.frombuffer(raw, dtype=np.uint8)
 
 
@@ -320,9 +430,32 @@ def _describe(source: ImageSource) -> str:
     return str(source)
 
 
-def _load_npy(raw: bytes, *, field: str) -> NDArray[np.generic]:
+def _load_npy(raw: bytes, *, max_pixels: int, field: str) -> NDArray[np.generic]:
+    """``np.load`` once the header has been checked against the limit and the file's size."""
     import io
 
+    header = read_npy_header(raw)
+    if header is None:
+        raise InvalidImage("cannot read the .npy header", field=field)
+    shape, dtype = header.shape, header.dtype
+    if dtype.kind not in "biuf" or dtype.fields is not None or dtype.subdtype is not None:
+        raise InvalidImage(f"a .npy mask must hold numbers, not {dtype}", field=field)
+    if len(shape) not in (2, 3) or (len(shape) == 3 and shape[2] not in (1, 3, 4)):
+        raise InvalidImage(
+            f"a .npy mask must be (H, W) or (H, W, 1|3|4), got shape {shape}", field=field
+        )
+    if shape[0] * shape[1] > max_pixels:
+        raise ImageTooLarge(
+            f"{field} is {shape[1]}×{shape[0]} px ({shape[0] * shape[1]:,} pixels), above the "
+            f"limit of {max_pixels:,} pixels",
+            field=field,
+        )
+    if header.data_bytes < header.declared_bytes:
+        raise InvalidImage(
+            f"the .npy header declares {shape} of {dtype} ({header.declared_bytes:,} bytes) but "
+            f"the file holds {header.data_bytes:,} bytes of data",
+            field=field,
+        )
     try:
         values = np.load(io.BytesIO(raw), allow_pickle=False)
     except (ValueError, OSError, EOFError) as exc:

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.image.io import (
+    DEFAULT_MAX_PIXELS,
     EmptyMask,
     ImageSource,
     InvalidImage,
@@ -146,6 +147,7 @@ def given_mask(
     min_area: int = MIN_AREA,
     allow_empty: bool = False,
     field: str = "mask",
+    max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> NDArray[np.bool_]:
     """The ``"given"`` source: a mask image sent beside the photo.
 
@@ -169,6 +171,9 @@ def given_mask(
         Return an all-``False`` mask instead of raising :class:`EmptyMask`.
     field : str, optional
         Name of the input in error messages.
+    max_pixels : int, optional
+        Most pixels an encoded mask may declare (checked before decoding; an array given
+        in memory is already decoded).
 
     Returns
     -------
@@ -178,13 +183,15 @@ def given_mask(
     ------
     InvalidImage
         Undecodable input, or a size other than ``shape``.
+    ImageTooLarge
+        An encoded mask declaring more than ``max_pixels``.
     EmptyMask
         No foreground after clean-up (unless ``allow_empty``).
     """
     if isinstance(source, np.ndarray):
         mask = binarize(source, soft=soft, threshold=threshold, field=field)
     else:
-        mask = read_mask(source, soft=soft, threshold=threshold, field=field)
+        mask = read_mask(source, soft=soft, threshold=threshold, field=field, max_pixels=max_pixels)
     if shape is not None and tuple(mask.shape) != tuple(shape[:2]):
         raise InvalidImage(
             f"mask is {mask.shape[0]}×{mask.shape[1]} (H×W) but the image is {shape[0]}×{shape[1]}",

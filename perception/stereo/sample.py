@@ -43,7 +43,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ValidationError
 
-from perception.image.io import EmptyMask, InvalidImage, read_image, read_mask
+from perception.image.io import (
+    DEFAULT_MAX_PIXELS,
+    EmptyMask,
+    InvalidImage,
+    check_image_size,
+    read_image,
+    read_mask,
+)
 from perception.stereo.depth import clean_disparity
 from schemas.errors import LoomError
 from schemas.sample import (
@@ -152,13 +159,15 @@ class StereoSample:
         return (self.calibration.height, self.calibration.width)
 
 
-def read_sample(folder: str | Path) -> StereoSample:
+def read_sample(folder: str | Path, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> StereoSample:
     """Read a sample folder (layout in the module notes; other files are ignored).
 
     Parameters
     ----------
     folder : str or Path
         The sample folder.
+    max_pixels : int, optional
+        Most pixels any image of the sample may declare, checked before decoding.
 
     Returns
     -------
@@ -187,7 +196,7 @@ def read_sample(folder: str | Path) -> StereoSample:
                 raise InvalidSample(
                     f"cannot read {root / present[0]}: {exc.strerror or exc}", field=part
                 ) from exc
-    return read_sample_files(files)
+    return read_sample_files(files, max_pixels=max_pixels)
 
 
 def read_sample_files(
@@ -195,6 +204,7 @@ def read_sample_files(
     *,
     calibration: StereoCalibration | None = None,
     background: bytes | None = None,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> StereoSample:
     """Decode and check a sample given as bytes per part (multipart field names = :data:`PARTS`).
 
@@ -208,6 +218,9 @@ def read_sample_files(
         E.g. a stored station's; an uploaded ``calibration`` part takes precedence.
     background : bytes, optional
         E.g. a stored station's background image; an uploaded ``background`` takes precedence.
+    max_pixels : int, optional
+        Most pixels each image, mask and disparity map may declare; checked from the headers
+        of them all before any is decoded.
 
     Returns
     -------
@@ -223,6 +236,8 @@ def read_sample_files(
         Calibration JSON that breaks the contract, e.g. ``field="calibration.fx"`` for fx ≤ 0.
     InvalidImage
         An undecodable image, or arrays whose size differs from the calibration's.
+    ImageTooLarge
+        A part whose header declares more than ``max_pixels``.
     EmptyMask
         A mask without a harness pixel.
     """
@@ -236,13 +251,27 @@ def read_sample_files(
     for part in ("image", "disparity"):
         if part not in files:
             raise InvalidSample(f"the sample has no {part}", field=part)
-    image = read_image(files["image"], field="image")
-    disparity = decode_disparity(files["disparity"], scale=calib.disparity_scale)
     bg_bytes = files.get("background", background)
-    bg = None if bg_bytes is None else read_image(bg_bytes, field="background")
-    mask = None if "mask" not in files else read_mask(files["mask"], field="mask")
+    for part in ("image", "disparity", "background", "mask", "segments"):
+        data = bg_bytes if part == "background" else files.get(part)
+        if data:  # every part's size, before any part is decoded
+            _check_size(data, part, max_pixels)
+    image = read_image(files["image"], field="image", max_pixels=max_pixels)
+    disparity = decode_disparity(
+        files["disparity"], scale=calib.disparity_scale, max_pixels=max_pixels
+    )
+    bg = (
+        None
+        if bg_bytes is None
+        else read_image(bg_bytes, field="background", max_pixels=max_pixels)
+    )
+    mask = (
+        None
+        if "mask" not in files
+        else read_mask(files["mask"], field="mask", max_pixels=max_pixels)
+    )
     truth = None if "truth" not in files else _parse(SampleTruth, files["truth"], "truth")
-    segments = None if "segments" not in files else _decode_segments(files["segments"])
+    segments = None if "segments" not in files else _decode_segments(files["segments"], max_pixels)
     return StereoSample(
         image=image,
         disparity=disparity,
@@ -342,7 +371,9 @@ def stereo_calibration(station: StationCalibration) -> StereoCalibration:
     return StereoCalibration.model_validate(station.model_dump())
 
 
-def decode_disparity(data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE) -> NDArray[np.float32]:
+def decode_disparity(
+    data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE, max_pixels: int = DEFAULT_MAX_PIXELS
+) -> NDArray[np.float32]:
     """Decode a float TIFF or a 16-bit PNG disparity map into float32 pixels, NaN = invalid.
 
     The format is told from the content: a TIFF must hold floats (its values are pixels); a
@@ -355,6 +386,8 @@ def decode_disparity(data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE) -> 
         The file's content.
     scale : float
         Pixels per unit of a PNG (Nerian's 1/16 by default); a TIFF ignores it.
+    max_pixels : int, optional
+        Most pixels the map may declare (over every TIFF page), checked before decoding.
 
     Returns
     -------
@@ -365,10 +398,14 @@ def decode_disparity(data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE) -> 
     ------
     InvalidSample
         Neither format, undecodable, or not a single-channel map (``field="disparity"``).
+    ImageTooLarge
+        The header declares more than ``max_pixels``.
     """
     raw = bytes(data)
     if not raw:
         raise InvalidSample("the disparity file is empty", field="disparity")
+    if raw[:4] in _TIFF_MAGIC or raw.startswith(_PNG_MAGIC):
+        _check_size(raw, "disparity", max_pixels)
     if raw[:4] in _TIFF_MAGIC:
         values = _decode_tiff(raw)
     elif raw.startswith(_PNG_MAGIC):
@@ -567,7 +604,16 @@ def _decode_tiff(raw: bytes) -> NDArray[np.float32]:
     return values.astype(np.float32, copy=False)
 
 
-def _decode_segments(raw: bytes) -> NDArray[np.int32]:
+def _check_size(data: bytes, part: str, max_pixels: int) -> None:
+    """The header check of :func:`perception.image.io.check_image_size`; a header that
+    cannot be read is left to the part's decoder to refuse in its own words."""
+    check_image_size(bytes(data), max_pixels=max_pixels, field=part, require_header=False)
+
+
+def _decode_segments(raw: bytes, max_pixels: int) -> NDArray[np.int32]:
+    if not bytes(raw).startswith(_PNG_MAGIC):
+        raise InvalidSample("segments.png must be a PNG", field="segments")
+    _check_size(raw, "segments", max_pixels)
     decoded = cv2.imdecode(np.frombuffer(bytes(raw), np.uint8), cv2.IMREAD_UNCHANGED)
     if decoded is None or decoded.ndim != 2 or decoded.dtype not in (np.uint8, np.uint16):
         raise InvalidSample(

@@ -625,3 +625,36 @@ def test_lengths_are_finite_everywhere(harness_dir: Path) -> None:
     for rel in [*KBL_FILES.values(), *(f"trackdlo/{s}.json" for s in TRACKDLO)]:
         for seg in read_topology(_read(harness_dir, rel)).topology.segments:
             assert seg.length is not None and math.isfinite(seg.length)
+
+
+# --- declared encodings the DOCTYPE scan cannot read ---------------------------------------
+
+
+def test_xml_declared_as_utf7_is_refused_before_parsing() -> None:
+    # "+ADw-" is "<" in UTF-7: the byte scan would not see this declaration
+    content = (
+        b'<?xml version="1.0" encoding="UTF-7"?>'
+        b'+ADw-!DOCTYPE KBL_container +AFs-+ADw-!ENTITY x "y"+AD4-+AF0-+AD4-'
+        b"<KBL_container/>"
+    )
+    with pytest.raises(UnsupportedFormat, match="UTF-7") as caught:
+        read_topology(content)
+    assert caught.value.field == "$" and caught.value.status == 415
+
+
+@pytest.mark.parametrize("declared", ["EBCDIC-US", "ISO-2022-JP", "utf-32"])
+def test_other_declared_byte_encodings_are_refused(declared: str) -> None:
+    content = f'<?xml version="1.0" encoding="{declared}"?><KBL_container/>'.encode()
+    with pytest.raises(UnsupportedFormat, match=declared):
+        read_topology(content)
+
+
+@pytest.mark.parametrize(
+    ("declared", "codec"),
+    [("UTF-8", "utf-8"), ("us-ascii", "utf-8"), ("ISO-8859-1", "latin-1"), ("UTF-16", "utf-16")],
+)
+def test_scannable_declared_encodings_still_parse(declared: str, codec: str) -> None:
+    text = _kbl(_segment("S1", "Node_1", "Node_2")).decode("utf-8")
+    body = re.sub(r"^<\?xml[^>]*\?>", "", text)
+    content = f'<?xml version="1.0" encoding="{declared}"?>{body}'.encode(codec)
+    assert read_topology(content).format == "kbl"

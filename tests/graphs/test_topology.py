@@ -208,3 +208,41 @@ def test_paper_harness_summary() -> None:
 def test_inliners_are_counted() -> None:
     s = summarize(design([("a", "b"), ("b", "c"), ("c", "d"), ("c", "e"), ("c", "f")]))
     assert (s.leaves, s.branches, s.inliners) == (4, 1, 1)
+
+
+# --- lengths whose sum overflows ------------------------------------------------------------
+
+
+def _chain(length: float, n: int = 3, units: str = "m") -> dict:
+    return {
+        "name": "huge",
+        "units": units,
+        "nodes": [{"id": f"n{i}"} for i in range(n + 1)],
+        "segments": [
+            {"id": f"s{i}", "from": f"n{i}", "to": f"n{i + 1}", "length": length} for i in range(n)
+        ],
+    }
+
+
+def test_lengths_whose_sum_overflows_are_refused_naming_the_segment() -> None:
+    spec = validate_as(HarnessTopology, _chain(1e308), InvalidTopology)  # each one is finite
+    with pytest.raises(InvalidTopology, match="add up to more than a float") as caught:
+        check_topology(spec)
+    assert caught.value.field == "segments[1].length"
+
+
+def test_a_large_but_finite_total_is_summarised() -> None:
+    spec = parse(_chain(1e307))
+    assert summarize(spec).total_length_m == pytest.approx(3e307)
+    assert summarize(parse(_chain(1e308, n=2, units="mm"))).total_length_m == pytest.approx(2e305)
+
+
+def test_observed_lengths_whose_sum_overflows_are_refused() -> None:
+    from graphs.observed import build_observed
+    from schemas.errors import InvalidGraph
+    from schemas.graph import ObservedGraphSpec
+
+    spec = ObservedGraphSpec.model_validate({k: _chain(1e308)[k] for k in ("nodes", "segments")})
+    with pytest.raises(InvalidGraph) as caught:
+        build_observed(spec)
+    assert caught.value.field == "segments[1].length"

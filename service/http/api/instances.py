@@ -22,7 +22,8 @@ from service.http.api.common import (
     media_type,
     result_public,
 )
-from service.http.deps import SessionDep, TenantDep
+from service.http.deps import SessionDep, SettingsDep, TenantDep
+from service.jobs.kinds.uploads import check_sizes
 from service.jobs.submit import Caller, Labels, submit_instances
 from service.store.db import Result
 
@@ -30,6 +31,9 @@ __all__ = ["router"]
 
 router = APIRouter(tags=["instances"], responses=ERRORS)
 
+_FILES = ("image", "mask", "background")
+
+_IMAGES = "image/png, image/jpeg, image/tiff"
 _FORM = {
     "requestBody": {
         "required": True,
@@ -44,7 +48,8 @@ _FORM = {
                         "background": {"type": "string", "format": "binary"},
                     },
                     "required": ["image"],
-                }
+                },
+                "encoding": {f: {"contentType": _IMAGES} for f in ("image", "background")},
             }
         },
     }
@@ -63,7 +68,7 @@ async def _files(request: Request) -> tuple[dict[str, bytes], str | None]:
         )
     form = await request.form()
     files: dict[str, bytes] = {}
-    for key in ("image", "mask", "background"):
+    for key in _FILES:
         value = form.get(key)
         if isinstance(value, UploadFile):
             files[key] = await value.read()
@@ -82,11 +87,14 @@ async def create_instances(
     response: Response,
     session: SessionDep,
     tenant: TenantDep,
+    settings: SettingsDep,
     part_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
     measurement_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
     branched: bool = True,
 ) -> Any:
     files, mask_source = await _files(request)
+    # the declared sizes, before a job is made or anything decoded (413 naming the part)
+    check_sizes(files, _FILES, max_pixels=settings.max_pixels)
     result = await run_in_threadpool(
         submit_instances,
         Caller(session, tenant),

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-import numpy as np
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
 from graphs.json_input import decode_json
+from schemas.bounds import MAX_NAME, NO_CONTROL_PATTERN, text_problem
 from schemas.errors import LoomError, NotFound
 from schemas.station import MASK_SOURCES, StationCalibration, StationPublic, StationsPublic
 from schemas.validation import validate_as
 from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType, media_type
-from service.http.deps import SessionDep, TenantDep
+from service.http.deps import SessionDep, SettingsDep, TenantDep
 from service.store import storage
 from service.store.db import Station, StationVersion
 
@@ -25,8 +25,13 @@ router = APIRouter(prefix="/stations", tags=["stations"], responses=ERRORS)
 _FORM = {
     "type": "object",
     "properties": {
-        "name": {"type": "string", "minLength": 1},
-        "calibration": {"type": "string", "description": "JSON: width, height, fx, fy, cx, cy"},
+        "name": {
+            "type": "string",
+            "minLength": 1,
+            "maxLength": MAX_NAME,
+            "pattern": NO_CONTROL_PATTERN,
+        },
+        "calibration": StationCalibration.model_json_schema(),  # a JSON part
         "mask_source": {"type": "string", "enum": list(MASK_SOURCES)},
         "background": {"type": "string", "format": "binary"},
     },
@@ -41,7 +46,12 @@ _STATION_BODY = {
                 "schema": {
                     "type": "object",
                     "properties": {
-                        "name": {"type": "string", "minLength": 1},
+                        "name": {
+                            "type": "string",
+                            "minLength": 1,
+                            "maxLength": MAX_NAME,
+                            "pattern": NO_CONTROL_PATTERN,
+                        },
                         "calibration": StationCalibration.model_json_schema(),
                         "mask_source": {"type": "string", "enum": list(MASK_SOURCES)},
                     },
@@ -63,10 +73,16 @@ class InvalidStation(LoomError):
 
 class _Upload:
     def __init__(
-        self, name: str, calibration: dict[str, Any], mask_source: str, background: bytes | None
+        self,
+        name: str,
+        calibration: dict[str, Any],
+        mask_source: str,
+        background: bytes | None,
+        location: str,
     ) -> None:
         self.name, self.calibration = name, calibration
         self.mask_source, self.background = mask_source, background
+        self.location = location  # of the fields: "form" or "body"
 
 
 async def _read_station(request: Request) -> _Upload:
@@ -105,6 +121,9 @@ async def _read_station(request: Request) -> _Upload:
     name = fields.get("name")
     if not isinstance(name, str) or not name.strip():
         raise InvalidStation("a station needs a name", field="name", location=location)
+    problem = text_problem(name.strip(), max_length=MAX_NAME)
+    if problem is not None:
+        raise InvalidStation(f"name {problem}", field="name", location=location)
     mask_source = fields.get("mask_source", "background")
     if mask_source not in MASK_SOURCES:
         raise InvalidStation(
@@ -117,13 +136,28 @@ async def _read_station(request: Request) -> _Upload:
             "a station needs its calibration", field="calibration", location=location
         )
     calibration = validate_as(StationCalibration, fields["calibration"], InvalidStation)
-    return _Upload(name.strip(), calibration.model_dump(), mask_source, background)
+    return _Upload(name.strip(), calibration.model_dump(), mask_source, background, location)
 
 
-def _checked_background(upload: _Upload) -> bytes | None:
-    """The background as PNG, checked against the calibration's image size."""
+def _checked_background(upload: _Upload, max_pixels: int) -> bytes | None:
+    """The background as PNG, checked against the calibration's image size.
+
+    The calibration's size and the background's declared size are checked against
+    ``max_pixels`` before the background is decoded; an empty or undecodable file is a 422
+    naming ``background``.
+    """
     import cv2
 
+    from perception.image.io import InvalidImage, read_image
+
+    width, height = upload.calibration["width"], upload.calibration["height"]
+    if width * height > max_pixels:
+        raise InvalidStation(
+            f"the calibration's image is {width}×{height} px ({width * height:,} pixels), "
+            f"above the limit of {max_pixels:,} pixels",
+            field="calibration",
+            location=upload.location,
+        )
     if upload.background is None:
         if upload.mask_source == "background":
             raise InvalidStation(
@@ -132,11 +166,11 @@ def _checked_background(upload: _Upload) -> bytes | None:
                 location="form",
             )
         return None
-    image = cv2.imdecode(np.frombuffer(upload.background, np.uint8), cv2.IMREAD_COLOR)
-    if image is None:
-        raise InvalidStation(
-            "background is not a readable image", field="background", location="form"
-        )
+    try:
+        image = read_image(upload.background, field="background", max_pixels=max_pixels)
+    except InvalidImage as exc:
+        exc.location = "form"
+        raise
     height, width = image.shape[:2]
     expected = (upload.calibration["width"], upload.calibration["height"])
     if (width, height) != expected:
@@ -174,11 +208,13 @@ def _public(station: Station, row: StationVersion) -> StationPublic:
     summary="Store a station",
     openapi_extra=_STATION_BODY,
 )
-async def create_station(request: Request, session: SessionDep, tenant: TenantDep) -> StationPublic:
+async def create_station(
+    request: Request, session: SessionDep, tenant: TenantDep, settings: SettingsDep
+) -> StationPublic:
     upload = await _read_station(request)
 
     def work() -> StationPublic:
-        background = _checked_background(upload)
+        background = _checked_background(upload, settings.max_pixels)
         station, row = storage.create_station(
             session=session,
             tenant=tenant,
@@ -226,13 +262,17 @@ def get_station(
     openapi_extra=_STATION_BODY,
 )
 async def put_station(
-    station_id: str, request: Request, session: SessionDep, tenant: TenantDep
+    station_id: str,
+    request: Request,
+    session: SessionDep,
+    tenant: TenantDep,
+    settings: SettingsDep,
 ) -> StationPublic:
     upload = await _read_station(request)
 
     def work() -> StationPublic:
         storage.get_station_version(session=session, tenant=tenant, station_id=station_id)
-        background = _checked_background(upload)
+        background = _checked_background(upload, settings.max_pixels)
         station, row = storage.new_station_version(
             session=session,
             tenant=tenant,

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from schemas.errors import LoomError
+from service.jobs.kinds.uploads import check_sizes, image_limit
 
 __all__ = ["MissingInput", "run_instances"]
 
@@ -35,25 +36,32 @@ class MissingInput(LoomError):
 
 
 def run_instances(
-    files: dict[str, bytes], mask_source: str | None, *, branched: bool
+    files: dict[str, bytes],
+    mask_source: str | None,
+    *,
+    branched: bool,
+    max_pixels: int | None = None,
 ) -> tuple[dict[str, Any], bytes]:
     """Segment the uploaded image into DLO instances; the content and a PNG overlay.
 
     ``files`` holds the form's ``image`` and, as the mask source needs, ``mask`` or
     ``background``; ``mask_source`` None means ``given`` with a mask, else ``color``.
-    Errors name form fields.
+    Every file's size is checked from its header against ``max_pixels`` (default: the
+    ``LOOM_MAX_PIXELS`` setting) before any is decoded. Errors name form fields.
     """
     from perception.image.io import InvalidImage
 
+    limit = image_limit(max_pixels)
     try:
-        return _segment(files, mask_source, branched)
+        check_sizes(files, ("image", "mask", "background"), max_pixels=limit)
+        return _segment(files, mask_source, branched, limit)
     except InvalidImage as exc:
         exc.location = "form"  # the fields named are form fields, not body paths
         raise
 
 
 def _segment(
-    files: dict[str, bytes], mask_source: str | None, branched: bool
+    files: dict[str, bytes], mask_source: str | None, branched: bool, max_pixels: int
 ) -> tuple[dict[str, Any], bytes]:
     from perception.image.io import read_image
     from perception.instances import segment_instances
@@ -62,14 +70,14 @@ def _segment(
         raise MissingInput(
             "send the photo in the form field 'image'", field="image", location="form"
         )
-    image = read_image(files["image"], field="image")
+    image = read_image(files["image"], field="image", max_pixels=max_pixels)
     source = mask_source or ("given" if "mask" in files else "color")
-    mask = _mask(image, files, source)
+    mask = _mask(image, files, source, max_pixels)
     found = segment_instances(image, mask, branched=branched)
     return _content(found, source), _overlay(image, found.routes)
 
 
-def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray:
+def _mask(image: np.ndarray, files: dict[str, bytes], source: str, max_pixels: int) -> np.ndarray:
     """The cable mask from ``source``: the mask sent, the background difference, the colours."""
     from perception.image.io import read_image
     from perception.image.masks import background_mask, color_mask, given_mask
@@ -79,7 +87,13 @@ def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray
             raise MissingInput(
                 "mask_source 'given' needs the form field 'mask'", field="mask", location="form"
             )
-        return given_mask(files["mask"], shape=image.shape[:2], allow_empty=True, field="mask")
+        return given_mask(
+            files["mask"],
+            shape=image.shape[:2],
+            allow_empty=True,
+            field="mask",
+            max_pixels=max_pixels,
+        )
     if source == "background":
         if "background" not in files:
             raise MissingInput(
@@ -87,7 +101,7 @@ def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray
                 field="background",
                 location="form",
             )
-        background = read_image(files["background"], field="background")
+        background = read_image(files["background"], field="background", max_pixels=max_pixels)
         return background_mask(image, background, allow_empty=True)
     if source == "color":
         return color_mask(image, allow_empty=True)

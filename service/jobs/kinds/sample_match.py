@@ -33,13 +33,16 @@ from schemas.sample import StereoCalibration
 from schemas.station import StationCalibration
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
+from service.jobs.kinds.uploads import check_sizes, image_limit
 from service.jobs.requests import MatchOptions, SampleMatchRequest
 from service.reports import match_report
 
-__all__ = ["PARTS", "MissingPart", "run_sample_match"]
+__all__ = ["IMAGE_PARTS", "PARTS", "MissingPart", "run_sample_match"]
 
 #: Upload parts a sample match takes (the stereo sample contract's names).
 PARTS = ("image", "disparity", "background", "mask", "calibration")
+#: The parts that are images, checked against the pixel limit before any is decoded.
+IMAGE_PARTS = ("image", "disparity", "background", "mask")
 
 
 class MissingPart(LoomError):
@@ -50,16 +53,24 @@ class MissingPart(LoomError):
 
 
 def run_sample_match(
-    document: dict[str, Any], request: dict[str, Any], files: dict[str, bytes]
+    document: dict[str, Any],
+    request: dict[str, Any],
+    files: dict[str, bytes],
+    *,
+    max_pixels: int | None = None,
 ) -> tuple[dict[str, Any], bytes | None]:
     """Perceive the uploaded sample, match it to the design; content and overlay PNG.
 
-    ``request`` is a stored :class:`~service.jobs.requests.SampleMatchRequest`. Errors name
-    the form part (``disparity``, ``calibration.fx``), not a body path.
+    ``request`` is a stored :class:`~service.jobs.requests.SampleMatchRequest`. Every image
+    part's size is checked from its header against ``max_pixels`` (default: the
+    ``LOOM_MAX_PIXELS`` setting) before any is decoded. Errors name the form part
+    (``disparity``, ``calibration.fx``), not a body path.
     """
     topology = build_topology(validate_as(HarnessTopology, document, InvalidTopology))
+    limit = image_limit(max_pixels)
     try:
-        return _run(topology, SampleMatchRequest.from_json(request), files)
+        check_sizes(files, IMAGE_PARTS, max_pixels=limit)
+        return _run(topology, SampleMatchRequest.from_json(request), files, limit)
     except LoomError as exc:
         if exc.location == "body":
             exc.location = "form"
@@ -67,23 +78,23 @@ def run_sample_match(
 
 
 def _run(
-    topology: Any, request: SampleMatchRequest, files: dict[str, bytes]
+    topology: Any, request: SampleMatchRequest, files: dict[str, bytes], max_pixels: int
 ) -> tuple[dict[str, Any], bytes | None]:
     if "image" not in files:
         raise MissingPart("send the photo as the part 'image'", field="image", location="form")
     source = request.mask_source or ("given" if "mask" in files else "background")
     if "disparity" in files:
-        return _stereo(topology, request, files, source)
-    return _image(topology, files, source, request.options)
+        return _stereo(topology, request, files, source, max_pixels)
+    return _image(topology, files, source, request.options, max_pixels)
 
 
-def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray:
+def _mask(image: np.ndarray, files: dict[str, bytes], source: str, max_pixels: int) -> np.ndarray:
     if source == "given":
         if "mask" not in files:
             raise MissingPart(
                 "mask_source 'given' needs the part 'mask'", field="mask", location="form"
             )
-        return given_mask(files["mask"], shape=image.shape[:2], field="mask")
+        return given_mask(files["mask"], shape=image.shape[:2], field="mask", max_pixels=max_pixels)
     if source == "background":
         if "background" not in files:
             raise MissingPart(
@@ -91,7 +102,8 @@ def _mask(image: np.ndarray, files: dict[str, bytes], source: str) -> np.ndarray
                 field="background",
                 location="form",
             )
-        return background_mask(image, read_image(files["background"], field="background"))
+        background = read_image(files["background"], field="background", max_pixels=max_pixels)
+        return background_mask(image, background)
     if source == "color":
         return color_mask(image)
     raise MissingPart(
@@ -115,7 +127,11 @@ def _calibration(request: SampleMatchRequest, files: dict[str, bytes]) -> Stereo
 
 
 def _stereo(
-    topology: Any, request: SampleMatchRequest, files: dict[str, bytes], source: str
+    topology: Any,
+    request: SampleMatchRequest,
+    files: dict[str, bytes],
+    source: str,
+    max_pixels: int,
 ) -> tuple[dict[str, Any], bytes]:
     calibration = _calibration(request, files)
     needed = {"given": "mask", "background": "background"}.get(source)
@@ -127,10 +143,12 @@ def _stereo(
             location="form",
         )
     sample = read_sample_files(
-        {k: v for k, v in files.items() if k in PARTS}, calibration=calibration
+        {k: v for k, v in files.items() if k in PARTS},
+        calibration=calibration,
+        max_pixels=max_pixels,
     )
     # "given" is the sample's own mask (stereo_graph uses it); the others are made here
-    mask = None if source == "given" else _mask(sample.image, files, source)
+    mask = None if source == "given" else _mask(sample.image, files, source, max_pixels)
     options = request.options
     found = match_sample(
         topology,
@@ -146,10 +164,10 @@ def _stereo(
 
 
 def _image(
-    topology: Any, files: dict[str, bytes], source: str, options: MatchOptions
+    topology: Any, files: dict[str, bytes], source: str, options: MatchOptions, max_pixels: int
 ) -> tuple[dict[str, Any], bytes]:
-    image = read_image(files["image"], field="image")
-    mask = _mask(image, files, source)
+    image = read_image(files["image"], field="image", max_pixels=max_pixels)
+    mask = _mask(image, files, source, max_pixels)
     tree = skeleton_tree(mask)
     tree, warning = fit_leaves(tree, leaf_count(topology))
     warnings = [warning] if warning else []
