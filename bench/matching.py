@@ -1,6 +1,7 @@
 """Benchmark: the exact matcher against the paper's enumeration, speed and accuracy.
 
-Run: ``.venv/bin/python bench/matching.py [--trials N]`` (or ``make bench``).
+Run: ``.venv/bin/python bench/matching.py [--trials N]`` (or ``make bench``);
+``--scaling`` prints only the rows of symmetric and long designs (issue 18).
 
 Designs: the paper's harness (9 segments), the KBL samples (22, 30 segments),
 random recursive trees of 183 (the size of the Volkswagen main harness, not
@@ -29,10 +30,17 @@ sys.path.insert(0, str(REPO))
 
 from bench.timing import median_ms  # noqa: E402
 from graphs.enumerate import count_solutions, iter_solutions  # noqa: E402
-from graphs.examples import observe, paper_harness, random_tree_edges  # noqa: E402
+from graphs.examples import (  # noqa: E402
+    chain_topology,
+    observe,
+    paper_harness,
+    random_tree_edges,
+    star_topology,
+)
 from graphs.formats import read_topology  # noqa: E402
 from graphs.optimal import match  # noqa: E402
 from graphs.topology import Topology, build_topology  # noqa: E402
+from graphs.uniqueness import Tolerances, uniqueness  # noqa: E402
 from schemas.topology import HarnessTopology  # noqa: E402
 
 NOISE = (0.0, 0.05, 0.10, 0.20)
@@ -96,10 +104,60 @@ def _row(label: str, topo: Topology, trials: int, rng: random.Random) -> str:
     return f"{label:<20} {n:>6} {shown:>10} {best_ms:>9.1f} {k3_ms:>9.1f} {enum} {accs}"
 
 
+def _scaling_rows() -> None:
+    """Symmetric and long designs against a noisy copy (1 % length noise), with targets.
+
+    Leaf and link lengths are U(0.05, 2) m, so neighbouring leaves of a large star are closer
+    than the noise: ``correct`` is the share of segments assigned as observed, which only a
+    design with distinct lengths could make 100 %.
+    """
+    rng = random.Random(18)
+    header = f"{'design':<28} {'segs':>7} {'k=0 ms':>9} {'k=3 ms':>9} {'target':>8} {'correct':>8}"
+    print(header)
+    print("-" * len(header))
+    lengths = lambda n: [rng.uniform(0.05, 2.0) for _ in range(n)]  # noqa: E731
+    rows = [
+        ("random 183 (KSK size)", _random(183, rng), 50.0),
+        ("star 3,000", star_topology(lengths(3_000)), 1_000.0),
+        ("star 30,000", star_topology(lengths(30_000)), 10_000.0),
+        ("chain 100,000", chain_topology(lengths(100_000)), 10_000.0),
+    ]
+    for label, topo, target in rows:
+        seen = observe(topo, rng=rng, noise=0.01)
+        repeat = 5 if len(topo.segments) < 1_000 else 1
+        best_ms = median_ms(lambda: match(topo, seen.graph, k=0), repeat)  # noqa: B023
+        k3_ms = median_ms(lambda: match(topo, seen.graph, k=3), repeat)  # noqa: B023
+        got = {a.segment: list(a.observed) for a in match(topo, seen.graph, k=0).best.assignment}
+        correct = sum(got.get(s) == o for s, o in seen.truth.items()) / len(seen.truth)
+        print(
+            f"{label:<28} {len(topo.segments):>7,} {best_ms:>9.1f} {k3_ms:>9.1f} "
+            f"{'< ' + _short(target):>8} {correct:>8.0%}",
+            flush=True,
+        )
+    star = star_topology(lengths(100_000))
+    for label, tol in (("ζ", None), ("ζ + features (1 mm)", Tolerances(length_abs=0.001))):
+        ms = median_ms(lambda: uniqueness(star, tolerances=tol), 1)  # noqa: B023
+        print(
+            f"{'uniqueness star 100,000 ' + label:<28} {100_000:>7,} {ms:>9.1f} {'':>9} "
+            f"{'< 5 s':>8}"
+        )
+    print("\nk=0: best only; k=3: best and 3 alternatives (Lawler-Murty), in process.")
+
+
+def _short(ms: float) -> str:
+    return f"{ms / 1e3:g} s" if ms >= 1_000 else f"{ms:g} ms"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=50, help="observations per noise level")
+    parser.add_argument(
+        "--scaling", action="store_true", help="only the rows of symmetric and long designs"
+    )
     args = parser.parse_args()
+    if args.scaling:
+        _scaling_rows()
+        return
     data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data"))
 
     noise_cols = " ".join(f"{f'acc@{round(n * 100)}%':>9}" for n in NOISE)
@@ -120,6 +178,8 @@ def main() -> None:
         f"acc: fully correct correspondences / correctly assigned segments, {args.trials} "
         "trials per cell (fewer for the large designs)."
     )
+    print()
+    _scaling_rows()
 
 
 if __name__ == "__main__":

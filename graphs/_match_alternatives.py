@@ -20,6 +20,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Callable, Iterator, Mapping
 
+from graphs._match_groups import SortedParts
 from graphs._match_programme import BIG, ChildChoice, Problem, Solution, assign
 
 __all__ = ["k_best", "partitions"]
@@ -69,6 +70,7 @@ def partitions(
     only the parts that are popped from the queue are ever materialised.
     """
     position = {g: i for i, g in enumerate(problem.order)}
+    sorted_parts = SortedParts(problem, solution, position, scale)
     for m in range(start, len(problem.order)):
         g = problem.order[m]
         if g not in solution.states:
@@ -81,7 +83,10 @@ def partitions(
             continue
         parent = problem.parent[g]
         assert parent is not None
-        part = _reassign(problem, solution, parent, g, banned, position, scale)
+        if sorted_parts.covers(parent, g):
+            part = sorted_parts.part(parent, g, banned, first=m == start)
+        else:
+            part = _reassign(problem, solution, parent, g, banned, position, scale)
         if part is not None:
             yield part[0], part[1], m, banned
 

@@ -17,55 +17,19 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from graphs._match_groups import GROUP_MIN, assign_by_class
+from graphs._match_types import BIG, ChildChoice, Entry, Key, Solution
 from graphs._match_views import Chain, DesignView, JointClasses, ObservedView, centre_of
-from graphs.cost import Block, CostWeights, align_chain
+from graphs.cost import CostWeights, align_chain
 from graphs.topology import Segment
 from schemas.errors import Unmatchable
 
 __all__ = ["BIG", "ChildChoice", "Entry", "Key", "Problem", "Solution", "assign"]
-
-BIG = 1e18  # a forbidden pairing in an assignment matrix
-
-
-Key = tuple[str, str, str | None]  # (observed node, design node, arriving design segment)
-Entry = tuple[float, tuple["ChildChoice", ...]]
-
-
-@dataclass(frozen=True, slots=True)
-class ChildChoice:
-    """How one child chain of an observed node is embedded: its design path and blocks."""
-
-    chain: Chain
-    far: str  # observed node
-    target: str  # design node
-    via: Segment  # last design segment of the path
-    branch: str  # first design segment of the path: the branch taken at the parent
-    blocks: tuple[Block, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class Solution:
-    """A correspondence as the state of every visible observed node."""
-
-    cost: float
-    states: Mapping[str, Key]  # observed node -> its key
-    choices: Mapping[str, tuple[ChildChoice, ...]]  # observed node -> its children's choices
-
-    @property
-    def node_map(self) -> tuple[tuple[str, str], ...]:
-        """``(observed node, design node)`` pairs, in observed BFS order."""
-        return tuple((g, key[1]) for g, key in self.states.items())
-
-    @property
-    def blocks(self) -> tuple[Block, ...]:
-        """Every matched block of the correspondence."""
-        return tuple(b for cs in self.choices.values() for c in cs for b in c.blocks)
 
 
 class Problem:
@@ -90,6 +54,7 @@ class Problem:
         self.full = full
         self.max_hidden = max_hidden
         self.weights = weights
+        self._children: dict[str, list[tuple[Chain, str]]] = {}
         self.root = self._observed_root()
         self.parent: dict[str, str | None] = self._observed_parents()
         if full:
@@ -130,11 +95,15 @@ class Problem:
 
     def children(self, g: str) -> list[tuple[Chain, str]]:
         """The chains from ``g`` away from its parent, each with its far visible node."""
+        hit = self._children.get(g)
+        if hit is not None:
+            return hit
         parent = self.parent[g]
         out = [(c, far) for c, far in self.observed.chains[g] if far != parent]
         if parent is not None and len(out) == len(self.observed.chains[g]):
             # Two chains between g and its parent cannot happen in a tree.
             raise AssertionError("observed chains are inconsistent")
+        self._children[g] = out
         return out
 
     def root_candidates(self) -> list[str]:
@@ -222,6 +191,8 @@ class Problem:
         branches = self.branches(t, via)
         if len(kids) > len(branches) or (self.full and len(kids) != len(branches)):
             return BIG, ()
+        if self.full and len(kids) >= GROUP_MIN:
+            return assign_by_class(self, kids, t, branches, scale)
         options = [
             [self.best_path(chain, far, t, b, scale) for b in branches] for chain, far in kids
         ]
@@ -245,7 +216,13 @@ class Problem:
         truncated = obs.truncated_leaf(far, chain)
         far_degree = obs.graph.degree(far)
         best: tuple[float, ChildChoice | None] = (BIG, None)
-        for path, y, _ in self.design.paths(t, first, 0 if self.full else self.max_hidden):
+        if self.full:  # only the chain to the next visible node: linear on long chains
+            candidates: Iterable[tuple[list[tuple[Segment, bool]], str]] = [
+                self.design.chain_from(t, first)
+            ]
+        else:
+            candidates = ((p, y) for p, y, _ in self.design.paths(t, first, self.max_hidden))
+        for path, y in candidates:
             if y in exclude:
                 continue
             y_degree = self.design.degree(y)

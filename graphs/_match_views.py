@@ -39,6 +39,7 @@ class DesignView:
             self.adjacency[s.parent].append((s, s.child))
             self.adjacency[s.child].append((s, s.parent))
         self.visible = [n for n in topology.nodes if len(self.adjacency[n]) != 2]
+        self._chains: dict[tuple[str, str], tuple[list[tuple[Segment, bool]], str]] = {}
 
     def degree(self, node: str) -> int:
         """Number of design segments at ``node``."""
@@ -67,6 +68,26 @@ class DesignView:
             elif hidden < max_hidden:
                 for s, _ in onward:
                     stack.append(([*path, (s, s.design_from == node)], s, node, hidden + 1))
+
+    def chain_from(self, start: str, first: Segment) -> tuple[list[tuple[Segment, bool]], str]:
+        """The design chain from ``start`` through ``first`` to the next visible node.
+
+        The one path of :meth:`paths` (``max_hidden`` 0) that ends at a visible node,
+        walked in linear time (a chain of n inliners would cost O(n²) there).
+        """
+        key = (start, first.id)
+        hit = self._chains.get(key)
+        if hit is None:
+            adjacency = self.adjacency
+            path = [(first, first.design_from == start)]
+            seg, node = first, first.child if first.parent == start else first.parent
+            while len(adjacency[node]) == 2:
+                a, b = adjacency[node]
+                seg = b[0] if a[0] is seg else a[0]
+                path.append((seg, seg.design_from == node))
+                node = seg.child if seg.parent == node else seg.parent
+            hit = self._chains[key] = (path, node)
+        return hit
 
 
 class ObservedView:
@@ -150,8 +171,13 @@ class JointClasses:
         the root of its own table, or (reached over the central chain) a child in
         the other centre's table.
         """
+        cls = self.design_class(t, via)
+        return cls is not None and cls == self.observed.get(g)
+
+    def design_class(self, t: str, via: Segment | None) -> int | None:
+        """The class of t's design sub-tree away from ``via`` (see :meth:`same`)."""
         if not self.design_roots:
-            return False
+            return None
         if t in self.design:
             if via is None:
                 table = self.design[t]
@@ -159,8 +185,7 @@ class JointClasses:
                 table = self.design[next(c for c in self.design if c != t)]
         else:
             table = self.design[self.design_roots[0]]
-        cls = table.get(t)
-        return cls is not None and cls == self.observed.get(g)
+        return table.get(t)
 
 
 def design_chains(design: DesignView) -> dict[str, list[tuple[list[Segment], str]]]:
@@ -169,9 +194,7 @@ def design_chains(design: DesignView) -> dict[str, list[tuple[list[Segment], str
     for start in design.visible:
         chains = []
         for first, _ in design.adjacency[start]:
-            path = next(
-                (p, y) for p, y, _ in design.paths(start, first, 0) if design.degree(y) != 2
-            )
-            chains.append(([s for s, _ in path[0]], path[1]))
+            path, far = design.chain_from(start, first)
+            chains.append(([s for s, _ in path], far))
         out[start] = chains
     return out

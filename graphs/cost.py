@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graphs._long_chains import banded_alignment, fits_band
 from graphs.observed import ObservedEdge
 from graphs.topology import Segment
 
@@ -44,6 +45,7 @@ __all__ = [
     "align_chain",
     "block_cost",
     "fit_scale",
+    "lengths_only",
     "weighted_median",
 ]
 
@@ -169,6 +171,38 @@ def block_cost(
     return weights.length * length, diameter, color
 
 
+def lengths_only(
+    design: Sequence[Segment], observed: Sequence[ObservedEdge], weights: CostWeights
+) -> bool:
+    """Whether every block among these segments costs ``weights.length · |ΣD − ΣO|`` alone.
+
+    True when every design length is known and neither a diameter nor a colour term can
+    apply to any pairing (its weight is zero, or one side never knows it); then the cost
+    is one-dimensional and sorting or prefix sums find optima (see :mod:`graphs.optimal`).
+
+    Parameters
+    ----------
+    design : sequence of Segment
+        The design segments that may be paired.
+    observed : sequence of ObservedEdge
+        The observed segments that may be paired.
+    weights : CostWeights
+        The weights Q.
+
+    Returns
+    -------
+    bool
+        Whether the cost of any block is its length term only.
+    """
+    if any(s.length is None for s in design):
+        return False
+    diameters = any(s.diameter is not None for s in design) and any(
+        o.diameter is not None for o in observed
+    )
+    colours = any(s.color for s in design) and any(o.color for o in observed)
+    return not (weights.diameter and diameters) and not (weights.color and colours)
+
+
 def align_chain(
     design: Sequence[tuple[Segment, bool]],
     observed: Sequence[tuple[ObservedEdge, bool]],
@@ -182,7 +216,9 @@ def align_chain(
     Both sequences are walked in the same direction; each element comes with
     whether it is written forward along that walk. A block is one design
     segment with k ≥ 1 observed segments, or m ≥ 1 design segments with one
-    observed segment. A dynamic programme over prefixes, O(m·n·(m + n)).
+    observed segment. A dynamic programme over prefixes, O(m·n·(m + n)); above
+    :data:`graphs._long_chains.EXACT_CELLS` prefix pairs with length-only costs, the
+    banded programme of :mod:`graphs._long_chains`, O((m + n)·band·block).
 
     Parameters
     ----------
@@ -211,6 +247,8 @@ def align_chain(
     if m == 1 and n == 1:
         block = _make_block(design, observed, truncated_end, scale, weights)
         return block.cost, (block,)
+    if fits_band(m, n) and lengths_only([d for d, _ in design], [o for o, _ in observed], weights):
+        return _align_long(design, observed, truncated_end, scale, weights)
     # best[i][j]: cost of aligning design[:i] with observed[:j]; back[i][j]: (pi, pj).
     inf = math.inf
     best = [[inf] * (n + 1) for _ in range(m + 1)]
@@ -251,6 +289,32 @@ def align_chain(
     return best[m][n], tuple(blocks)
 
 
+def _align_long(
+    design: Sequence[tuple[Segment, bool]],
+    observed: Sequence[tuple[ObservedEdge, bool]],
+    truncated_end: bool,
+    scale: float,
+    weights: CostWeights,
+) -> tuple[float, tuple[Block, ...]]:
+    """Long chains with length-only costs: the banded programme of :mod:`graphs._long_chains`."""
+    spans = banded_alignment(
+        np.array([d.length for d, _ in design], dtype=float),
+        np.array([o.length for o, _ in observed], dtype=float) / scale,
+        truncated_end=truncated_end,
+        weight=weights.length,
+    )
+    if not spans:
+        return math.inf, ()
+    n = len(observed)
+    blocks = tuple(
+        _make_block(
+            design[i0:i1], observed[j0:j1], truncated_end and j1 == n, scale, weights, lengths=True
+        )
+        for i0, i1, j0, j1 in spans
+    )
+    return sum(b.cost for b in blocks), blocks
+
+
 def _cost(
     design: Sequence[tuple[Segment, bool]],
     observed: Sequence[tuple[ObservedEdge, bool]],
@@ -275,7 +339,15 @@ def _make_block(
     truncated: bool,
     scale: float,
     weights: CostWeights,
+    *,
+    lengths: bool = False,
 ) -> Block:
+    """One block and its costs; ``lengths``: :func:`lengths_only` holds, so skip the rest."""
+    if lengths and len(design) == 1 and len(observed) == 1:  # most blocks of a long chain
+        (d, d_forward), (o, o_forward) = design[0], observed[0]
+        diff = o.length / scale - (d.length or 0.0)  # as block_cost computes it
+        length = weights.length * (max(0.0, diff) if truncated else abs(diff))
+        return Block((d,), (o,), (d_forward,), (o_forward,), truncated, length, 0.0, 0.0)
     length, diameter, color = block_cost(
         [d for d, _ in design],
         [o for o, _ in observed],

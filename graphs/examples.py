@@ -13,12 +13,12 @@ References
 from __future__ import annotations
 
 import random
-from collections.abc import Set
+from collections.abc import Sequence, Set
 from dataclasses import dataclass
 from typing import Any
 
 from graphs.observed import ObservedGraph, build_observed
-from graphs.topology import Topology
+from graphs.topology import Topology, build_topology
 from schemas.graph import ObservedGraphSpec
 from schemas.topology import HarnessTopology
 
@@ -26,9 +26,11 @@ __all__ = [
     "PAPER_EDGES",
     "PAPER_LENGTHS",
     "Observation",
+    "chain_topology",
     "observe",
     "paper_harness",
     "random_tree_edges",
+    "star_topology",
 ]
 
 #: The harness of [Topo23]_ as read in METHOD.md: a caterpillar b1-b2-b3-b4
@@ -87,6 +89,57 @@ def random_tree_edges(n_segments: int, rng: random.Random) -> list[tuple[str, st
         ``(parent, child)`` node ids, child ``v{i}`` for i = 1 … n_segments.
     """
     return [(f"v{rng.randrange(i)}", f"v{i}") for i in range(1, n_segments + 1)]
+
+
+def star_topology(lengths: Sequence[float]) -> Topology:
+    """A star: one centre ``c`` with a leaf ``l{i}`` per length (segment ``s{i}``).
+
+    The most symmetric design there is (n! automorphisms): the stress case of
+    matching and uniqueness.
+
+    Parameters
+    ----------
+    lengths : sequence of float
+        One leaf segment length per leaf, metres.
+
+    Returns
+    -------
+    Topology
+        The design ``star-{n}``.
+    """
+    return _built(f"star-{len(lengths)}", [("c", f"l{i}") for i in range(len(lengths))], lengths)
+
+
+def chain_topology(lengths: Sequence[float]) -> Topology:
+    """A chain ``v0 – v1 – … – v{n}`` of one segment per length (segment ``s{i}``).
+
+    Parameters
+    ----------
+    lengths : sequence of float
+        One segment length per link, metres.
+
+    Returns
+    -------
+    Topology
+        The design ``chain-{n}``.
+    """
+    edges = [(f"v{i}", f"v{i + 1}") for i in range(len(lengths))]
+    return _built(f"chain-{len(lengths)}", edges, lengths)
+
+
+def _built(name: str, edges: Sequence[tuple[str, str]], lengths: Sequence[float]) -> Topology:
+    nodes = dict.fromkeys(n for e in edges for n in e)
+    spec = HarnessTopology.model_validate(
+        {
+            "name": name,
+            "nodes": [{"id": n} for n in nodes],
+            "segments": [
+                {"id": f"s{i}", "from": a, "to": b, "length": length}
+                for i, ((a, b), length) in enumerate(zip(edges, lengths, strict=True))
+            ],
+        }
+    )
+    return build_topology(spec)
 
 
 @dataclass(frozen=True, slots=True)

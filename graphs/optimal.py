@@ -14,6 +14,13 @@ Modules
     the dynamic programme, its memo and the count of partial-view embeddings.
 :mod:`graphs._match_alternatives`
     the k best after the optimum (Lawler–Murty).
+:mod:`graphs._match_groups`
+    nodes of many children (≥ ``GROUP_MIN``, full view): the assignment class by class,
+    sorted for single leaves with length-only costs, and their Lawler–Murty parts.
+:mod:`graphs._match_types`
+    the values the programme passes around.
+:mod:`graphs._long_chains`
+    long chains (> ``EXACT_CELLS`` prefix pairs, length-only costs) aligned in a band.
 this module
     the public result types, :func:`match` and the pixel-scale alternation.
 
@@ -30,8 +37,10 @@ inliner the camera missed, a clip or a kink that broke the skeleton).
 nodes of the same degree and chains to chains. Both trees are rooted at their
 centres and given joint canonical classes, so only isomorphic sub-trees are
 ever paired; at each node the children are assigned by
-``scipy.optimize.linear_sum_assignment`` within each class. The number of
-solutions is the number of automorphisms of the collapsed design.
+``scipy.optimize.linear_sum_assignment`` within each class (at a node of many
+single leaves whose cost is |Δ length|, by sorting both sides: a star of 30,000
+leaves is n log n, not n³). The number of solutions is the number of
+automorphisms of the collapsed design.
 
 *Partial view* (future work in [Topo23]_: G is a connected part of T): an
 observed node may have fewer branches than its design node (an observed end may
@@ -42,7 +51,10 @@ segment. Children are assigned to distinct design branches by a rectangular
 assignment. Design segments on no observed chain are reported as unmatched.
 
 Both views find the exact optimum of the same cost: tests compare them with
-brute-force enumeration.
+brute-force enumeration. One exception, for chains no exact alignment could
+finish: above 40,000 prefix pairs (e.g. 200 × 200 segments) with length-only
+costs, a chain is aligned within a band of 16 segments with blocks of at most
+8 (:mod:`graphs._long_chains`), exact whenever the optimum stays in it.
 
 References
 ----------
@@ -57,6 +69,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from graphs._long_chains import BANDED_WARNING, fits_band, longest_chain
 from graphs._match_alternatives import k_best
 from graphs._match_programme import Problem, Solution
 from graphs._match_views import DesignView, ObservedView
@@ -107,6 +120,7 @@ class MatchResult:
     unmatched_segments: tuple[str, ...]
     scale: float | None
     timings_ms: Mapping[str, float] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
 
 def match(
@@ -220,6 +234,7 @@ def match(
         partial=not problem.full,
         unmatched_segments=tuple(s.id for s in topology.segments if s.id not in matched),
         scale=scale if is_px else None,
+        warnings=_alignment_warnings(topology, graph),
         timings_ms={
             "match": 1e3 * (solved - started),
             "alternatives": 1e3 * (ranked_done - solved),
@@ -276,3 +291,10 @@ def _fit_scale(problem: Problem, best: Solution, scale: float) -> tuple[Solution
             break
         seen.add(again.node_map)
     return best, scale
+
+
+def _alignment_warnings(topology: Topology, graph: ObservedGraph) -> tuple[str, ...]:
+    """Say so where a chain pair may have been aligned in the band, not proven optimal."""
+    m = longest_chain((s.parent, s.child) for s in topology.segments)
+    n = longest_chain((e.a, e.b) for e in graph.segments)
+    return (BANDED_WARNING,) if fits_band(m, n) else ()

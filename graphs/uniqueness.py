@@ -46,6 +46,7 @@ References
 
 from __future__ import annotations
 
+import decimal
 import math
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
@@ -60,9 +61,11 @@ from graphs.topology import Segment, Topology
 __all__ = [
     "Tolerances",
     "Uniqueness",
+    "UniquenessStructure",
     "count_automorphisms",
     "format_count",
     "uniqueness",
+    "uniqueness_structure",
 ]
 
 # Above this many isomorphic leaf siblings, compatible pairs are found by a
@@ -170,7 +173,42 @@ class Uniqueness:
         return tuple(sorted(o[0] for o in self.orbits if len(o) == 1))
 
 
-def uniqueness(topology: Topology, *, tolerances: Tolerances | None = None) -> Uniqueness:
+@dataclass(frozen=True, slots=True)
+class UniquenessStructure:
+    """The tolerance-independent part of :func:`uniqueness`: collapsed tree, ζ, orbits."""
+
+    tree: CollapsedTree
+    result: Uniqueness
+    segments: int
+
+
+def uniqueness_structure(topology: Topology) -> UniquenessStructure:
+    """The collapsed tree, ζ, automorphisms and orbits: what every tolerance shares.
+
+    Parameters
+    ----------
+    topology : Topology
+        A harness tree.
+
+    Returns
+    -------
+    UniquenessStructure
+        To pass to :func:`uniqueness` as ``structure`` for each tolerance asked.
+    """
+    tree = CollapsedTree.from_topology(topology)
+    orbits = tree.segment_orbits()
+    fixed = sum(1 for o in orbits if len(o) == 1)
+    k = len(topology.segments)
+    result = Uniqueness(zeta=fixed / k, automorphisms=tree.automorphisms(), orbits=orbits)
+    return UniquenessStructure(tree, result, k)
+
+
+def uniqueness(
+    topology: Topology,
+    *,
+    tolerances: Tolerances | None = None,
+    structure: UniquenessStructure | None = None,
+) -> Uniqueness:
     """ζ, the automorphism count and orbits of a design; feature-aware ζ on request.
 
     Parameters
@@ -180,6 +218,9 @@ def uniqueness(topology: Topology, *, tolerances: Tolerances | None = None) -> U
     tolerances : Tolerances, optional
         With any tolerance set, also compute ``zeta_feature`` and the
         ``ambiguous`` groups.
+    structure : UniquenessStructure, optional
+        :func:`uniqueness_structure` of ``topology``, computed once and shared
+        by every tolerance (the service caches it per design version).
 
     Returns
     -------
@@ -212,11 +253,9 @@ def uniqueness(topology: Topology, *, tolerances: Tolerances | None = None) -> U
     >>> u.zeta == 1 / 9, u.automorphisms, u.unique, u.zeta_feature
     (True, 8, ('s1',), 1.0)
     """
-    tree = CollapsedTree.from_topology(topology)
-    k = len(topology.segments)
-    orbits = tree.segment_orbits()
-    fixed = sum(1 for o in orbits if len(o) == 1)
-    result = Uniqueness(zeta=fixed / k, automorphisms=tree.automorphisms(), orbits=orbits)
+    structure = structure or uniqueness_structure(topology)
+    tree, result, k = structure.tree, structure.result, structure.segments
+    orbits = result.orbits
     if tolerances is None or not tolerances.active:
         return result
     groups = _FeatureAmbiguity(tree, tolerances).groups()
@@ -262,7 +301,24 @@ def format_count(n: int) -> str:
     str
         Its decimal digits.
     """
-    return str(Decimal(n))
+    if n < 0:
+        return "-" + format_count(-n)
+    with decimal.localcontext() as ctx:  # exact: as many digits as it takes
+        ctx.prec, ctx.Emax = decimal.MAX_PREC, decimal.MAX_EMAX
+        return str(_to_decimal(n, {}))
+
+
+def _to_decimal(n: int, powers: dict[int, Decimal]) -> Decimal:
+    """``Decimal(n)`` by halves: libmpdec multiplies big numbers fast; ``Decimal(int)``
+    is quadratic (100,000!, 456,574 digits: 0.4 s instead of 8 s, holding the GIL)."""
+    bits = n.bit_length()
+    if bits <= 20_000:
+        return Decimal(n)
+    half = bits // 2
+    if half not in powers:
+        powers[half] = Decimal(2) ** half
+    high = _to_decimal(n >> half, powers)
+    return high * powers[half] + _to_decimal(n & ((1 << half) - 1), powers)
 
 
 # --------------------------------------------------------------------------- #
@@ -403,7 +459,8 @@ class _FeatureAmbiguity:
             (t for t in segs if getattr(t[0], key) is not None), key=lambda t: getattr(t[0], key)
         )
         for i, (s, m) in enumerate(known):
-            for t, n in known[i + 1 :]:
+            for j in range(i + 1, len(known)):  # an index, not a slice: no quadratic copying
+                t, n = known[j]
                 if not agree(getattr(s, key), getattr(t, key)):
                     break
                 if other(getattr(s, secondary), getattr(t, secondary)):

@@ -3,17 +3,31 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from graphs.cost import CostWeights, block_cost
 from graphs.formats import ImportResult
 from graphs.observed import ObservedGraph
 from graphs.optimal import MatchResult, SegmentMatch
 from graphs.topology import Topology, build_topology, summarize
-from graphs.uniqueness import Tolerances, format_count, uniqueness
+from graphs.uniqueness import (
+    Tolerances,
+    UniquenessStructure,
+    format_count,
+    uniqueness,
+    uniqueness_structure,
+)
 from schemas.match import AlternativeReport, AssignmentItem, MatchReport, SolutionReport
 from schemas.uniqueness import TopologySummaryReport, UniquenessReport
 
-__all__ = ["match_report", "solution_cost", "summary_report", "uniqueness_report"]
+__all__ = [
+    "UniquenessBasis",
+    "match_report",
+    "solution_cost",
+    "summary_report",
+    "uniqueness_basis",
+    "uniqueness_report",
+]
 
 
 def summary_report(imported: ImportResult) -> TopologySummaryReport:
@@ -32,14 +46,34 @@ def summary_report(imported: ImportResult) -> TopologySummaryReport:
     )
 
 
+@dataclass(frozen=True, slots=True)
+class UniquenessBasis:
+    """What every uniqueness report of one design shares, whatever the tolerance."""
+
+    topology: Topology
+    structure: UniquenessStructure
+    automorphisms: str  # the count in decimal (0.4 s for 100,000! digits: once per design)
+
+
+def uniqueness_basis(imported: ImportResult) -> UniquenessBasis:
+    """The tree, ζ, orbits and the formatted count of a design (cache it per version)."""
+    topology = build_topology(imported.topology)
+    structure = uniqueness_structure(topology)
+    return UniquenessBasis(topology, structure, format_count(structure.result.automorphisms))
+
+
 def uniqueness_report(
-    imported: ImportResult, *, tolerances: Tolerances | None = None
+    imported: ImportResult,
+    *,
+    tolerances: Tolerances | None = None,
+    basis: UniquenessBasis | None = None,
 ) -> UniquenessReport:
     """ζ, automorphisms and orbits; ``zeta_feature``/``ambiguous`` when tolerances are set."""
-    u = uniqueness(build_topology(imported.topology), tolerances=tolerances)
+    basis = basis or uniqueness_basis(imported)
+    u = uniqueness(basis.topology, tolerances=tolerances, structure=basis.structure)
     return UniquenessReport(
         zeta=u.zeta,
-        automorphisms=format_count(u.automorphisms),
+        automorphisms=basis.automorphisms,
         orbits=[list(o) for o in u.orbits],
         zeta_feature=u.zeta_feature,
         ambiguous=None if u.ambiguous is None else [list(g) for g in u.ambiguous],
@@ -100,6 +134,7 @@ def match_report(
         unmatched_segments=list(result.unmatched_segments),
         scale=result.scale,
         timings_ms=dict(result.timings_ms),
+        warnings=list(result.warnings),
         solutions=None
         if solutions is None
         else [

@@ -240,6 +240,11 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     imported = read_topology_file(args.topology, settings=settings, field="topology")
     topology = build_topology(imported.topology)
     graph = read_graph_file(args.graph, settings=settings)
+    from service.jobs.kinds.match import check_segments
+
+    check_segments(
+        settings.max_segments, design=len(topology.segments), observed=len(graph.segments)
+    )
     view = MATCH_VIEWS[args.view]
     weights = CostWeights()
     result = match(

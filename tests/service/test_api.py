@@ -299,3 +299,52 @@ def test_other_design_shapes(client: TestClient) -> None:
     tid = create(client, y)["id"]
     u = client.get(f"/v1/topologies/{tid}/uniqueness?length_tol=0.01").json()
     assert u["automorphisms"] == "6" and u["ambiguous"] == [["s0", "s1"]]
+
+
+# --------------------------------------------------------------------------- #
+# Bounded work: LOOM_MAX_SEGMENTS, uniqueness of large symmetric designs
+
+
+def _star_doc(n: int) -> dict:
+    return design(
+        [("c", f"l{i}") for i in range(n)], [0.1 + 0.01 * i for i in range(n)]
+    ).to_json_dict()
+
+
+def test_matching_above_max_segments_is_413_with_the_figure(settings) -> None:
+    from service.http.app import create_app
+
+    small = settings.model_copy(update={"max_segments": 9})
+    with TestClient(create_app(small)) as c:
+        fits = create(c)["id"]  # the paper's harness: 9 segments
+        too_big = create(c, _star_doc(10))["id"]
+        doc, _ = graph_doc()
+        assert c.post(f"/v1/topologies/{fits}/matches", json=doc).status_code == 200
+        body = is_problem(c.post(f"/v1/topologies/{too_big}/matches", json=doc), 413)
+        assert body["detail"].endswith("the design has 10 segments; LOOM_MAX_SEGMENTS is 9")
+        assert "topology" in body["errors"][0]["pointer"]
+        extra = {**doc, "nodes": [*doc["nodes"], {"id": "x"}]}
+        first = doc["nodes"][0]["id"]
+        extra["segments"] = [*doc["segments"], {"id": "ex", "from": first, "to": "x", "length": 1}]
+        body = is_problem(c.post(f"/v1/topologies/{fits}/matches", json=extra), 413)
+        assert body["detail"].endswith("the observed graph has 10 segments; LOOM_MAX_SEGMENTS is 9")
+        assert "graph" in body["errors"][0]["pointer"]
+        assert c.get(f"/v1/results?topology_id={too_big}").json()["count"] == 0
+        assert c.get(f"/v1/results?topology_id={fits}").json()["count"] == 1
+
+
+def test_uniqueness_of_a_large_star_shares_its_structure_across_tolerances(
+    client: TestClient,
+) -> None:
+    n = 2_000
+    tid = create(client, _star_doc(n))["id"]
+    cache = client.app.state.cache
+    plain = client.get(f"/v1/topologies/{tid}/uniqueness").json()
+    assert plain["zeta"] == 0.0 and len(plain["automorphisms"]) == 5736  # 2000! has 5,736 digits
+    basis = cache.peek(("uniqueness-basis", tid, 1))
+    assert basis is not None
+    tight = client.get(f"/v1/topologies/{tid}/uniqueness?length_tol=0.001").json()
+    assert tight["zeta_feature"] == 1.0 and tight["automorphisms"] == plain["automorphisms"]
+    loose = client.get(f"/v1/topologies/{tid}/uniqueness?length_tol=0.02").json()
+    assert loose["zeta_feature"] == 0.0 and [len(g) for g in loose["ambiguous"]] == [n]
+    assert cache.peek(("uniqueness-basis", tid, 1)) is basis  # computed once

@@ -10,7 +10,6 @@ from fastapi.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
 from graphs.formats import ImportResult, read_topology
-from graphs.topology import build_topology
 from graphs.uniqueness import Tolerances
 from schemas.errors import InvalidTopology, LoomError
 from schemas.service import TopologiesPublic, TopologyCreated, TopologyListItem, TopologyPublic
@@ -19,7 +18,7 @@ from schemas.uniqueness import TopologySummaryReport, UniquenessReport
 from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType, media_type
 from service.http.deps import SessionDep, SettingsDep, TenantDep
 from service.jobs.kinds.match import summary_of
-from service.reports import uniqueness_report
+from service.reports import UniquenessBasis, uniqueness_basis, uniqueness_report
 from service.store import storage
 from service.store.db import TopologyVersion
 
@@ -250,15 +249,19 @@ async def get_uniqueness(
     body = cache.peek(key)
     if body is None:
 
-        def compute() -> bytes:
+        def load() -> tuple[ImportResult, UniquenessBasis]:
             with request.app.state.sessions() as fresh:
                 _, row = storage.get_version(
                     session=fresh, tenant=tenant, topology_id=topology_id, version=number
                 )
                 spec = HarnessTopology.model_validate(row.document)
-                build_topology(spec)  # a cycle is refused here, naming the design
                 imported = ImportResult(spec, tuple(row.warnings), row.source_format, None)
-            report = uniqueness_report(imported, tolerances=tolerances)
+            return imported, uniqueness_basis(imported)  # a cycle is refused here
+
+        def compute() -> bytes:
+            # The tolerance-independent part is shared by every tolerance asked.
+            imported, basis = cache.get(("uniqueness-basis", topology_id, number), load)
+            report = uniqueness_report(imported, tolerances=tolerances, basis=basis)
             return report.model_dump_json(exclude_none=True).encode()
 
         body = await run_in_threadpool(cache.get, key, compute)

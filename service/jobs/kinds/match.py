@@ -10,14 +10,14 @@ from graphs.formats import ImportResult
 from graphs.observed import build_observed
 from graphs.optimal import match
 from graphs.topology import build_topology
-from schemas.errors import InvalidGraph, InvalidTopology
+from schemas.errors import InvalidGraph, InvalidTopology, TooLarge
 from schemas.graph import ObservedGraphSpec
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service.jobs.requests import MATCH_VIEWS, MatchRequest
 from service.reports import match_report, summary_report
 
-__all__ = ["MATCH_VIEWS", "match_size", "run_match", "summary_of"]
+__all__ = ["MATCH_VIEWS", "check_segments", "match_size", "run_match", "summary_of"]
 
 
 def summary_of(imported: ImportResult) -> dict[str, Any]:
@@ -28,6 +28,25 @@ def summary_of(imported: ImportResult) -> dict[str, Any]:
 def match_size(document: dict[str, Any], graph: dict[str, Any]) -> int:
     """Work size in segments (design + observed): what ``LOOM_ASYNC_THRESHOLD`` counts."""
     return len(document.get("segments", [])) + len(graph.get("segments", []))
+
+
+def check_segments(limit: int, *, design: int | None = None, observed: int | None = None) -> None:
+    """Refuse a design or observed graph above ``LOOM_MAX_SEGMENTS`` before any matching.
+
+    Raises
+    ------
+    TooLarge
+        413, naming the field (``topology`` or ``graph``) and both figures.
+    """
+    for what, field, count in (
+        ("design", "topology", design),
+        ("observed graph", "graph", observed),
+    ):
+        if count is not None and count > limit:
+            raise TooLarge(
+                f"the {what} has {count:,} segments; LOOM_MAX_SEGMENTS is {limit:,}",
+                field=field,
+            )
 
 
 def run_match(
