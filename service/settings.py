@@ -38,6 +38,22 @@ class Settings(BaseSettings):
     job_lease_s: float = Field(
         default=30, gt=0, description="A worker's claim on a job; renewed while it runs"
     )
+    job_timeout_s: float = Field(
+        default=300, gt=0, description="Longest one job's work may run in its child process"
+    )
+    job_memory_mb: int = Field(
+        default=4096,
+        ge=256,
+        description="Address space of one job's child process, MiB (an RLIMIT_AS limit)",
+    )
+    max_pixels: int = Field(
+        default=40_000_000,
+        ge=1,
+        description="Largest image (width x height) accepted, checked from its header",
+    )
+    max_segments: int = Field(
+        default=20_000, ge=1, description="Largest design or observed graph accepted for matching"
+    )
     api_keys: str | None = Field(
         default=None,
         description="tenant:key,tenant:key or @/path/to/file; unset: no keys, one tenant",

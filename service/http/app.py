@@ -13,15 +13,17 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import FastAPI
-from sqlalchemy import func, select
+from sqlalchemy import ColumnElement, func, select, true
 
 from schemas.topology import HarnessTopology
 from service.http.api import health, instances, jobs, matches, results, scenes, stations, topologies
 from service.http.api import metrics as metrics_api
 from service.http.middleware.limits import BodyLimit
 from service.http.middleware.observability import Metrics, Observability, configure_logging
-from service.http.middleware.tenants import ApiKeys, KeyRing, parse_api_keys
+from service.http.middleware.tenants import ApiKeys, KeyRing, parse_api_key_entries
+from service.http.openapi import install_openapi
 from service.http.problems import install_problem_handlers
+from service.jobs import sandbox
 from service.jobs.pool import WorkerPool
 from service.settings import Settings, get_settings
 from service.store import migrate
@@ -44,6 +46,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         engine = make_engine(url)
         migrate.upgrade(engine)
         sessions = make_sessionmaker(engine)
+        sandbox.configure(sandbox.Limits.of(settings))  # every job's child process
 
         def documents(job: Job) -> dict[str, Any]:
             if job.topology_id is None:
@@ -82,6 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.cache = VersionCache()
     install_problem_handlers(app)
+    install_openapi(app)
     app.include_router(health.router)
     app.include_router(metrics_api.router)
     for router in (
@@ -94,9 +98,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         results.router,
     ):
         app.include_router(router, prefix="/v1")
-    ring = KeyRing(parse_api_keys(settings.api_keys))
+    ring = KeyRing(parse_api_key_entries(settings.api_keys))
     app.state.metrics = metrics = Metrics(
-        job_states=lambda: _job_states(app), queue=lambda: _queue_length(app)
+        job_states=lambda tenant: _job_states(app, tenant),
+        queue=lambda tenant: _queue_length(app, tenant),
     )
     app.add_middleware(ApiKeys, ring=ring)
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes)
@@ -105,19 +110,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
-def _job_states(app: FastAPI) -> dict[str, int]:
+def _of_tenant(tenant: str | None) -> ColumnElement[bool]:
+    """The condition on ``tenant``'s jobs (``None``: every tenant's)."""
+    return true() if tenant is None else Job.tenant == tenant
+
+
+def _job_states(app: FastAPI, tenant: str | None) -> dict[str, int]:
+    query = select(Job.state, func.count()).where(_of_tenant(tenant)).group_by(Job.state)
     with app.state.sessions() as session:
-        rows = session.execute(select(Job.state, func.count()).group_by(Job.state)).all()
+        rows = session.execute(query).all()
     return {state: count for state, count in rows}
 
 
-def _queue_length(app: FastAPI) -> int:
+def _queue_length(app: FastAPI, tenant: str | None) -> int:
+    waiting = (Job.state == "processing", Job.lease_owner.is_(None), _of_tenant(tenant))
     with app.state.sessions() as session:
-        return (
-            session.scalar(
-                select(func.count())
-                .select_from(Job)
-                .where(Job.state == "processing", Job.lease_owner.is_(None))
-            )
-            or 0
-        )
+        return session.scalar(select(func.count()).select_from(Job).where(*waiting)) or 0

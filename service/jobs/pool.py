@@ -1,10 +1,14 @@
-"""In-process job workers: claim from the store under a lease, run, store the result.
+"""Job workers: claim from the store under a lease, run the work in a child, store the result.
 
-Each worker thread claims one job at a time (``FOR UPDATE SKIP LOCKED`` on
-PostgreSQL, so replicas sharing a database never run a job twice at once),
-renews its lease while the job runs, and completes the job only if it still
-holds the lease. A job whose worker died (lease expired) is claimed again, once;
-then it is aborted with the reason (see :func:`service.store.storage.claim_job`).
+Each worker thread claims one job at a time (one atomic claim: see
+:func:`service.store.storage.claim_job`, so two workers, or replicas sharing a database,
+never run a job twice at once), renews its lease while the job runs, and completes the
+job only if it still holds the lease. The work itself runs in a child process of the
+:mod:`~service.jobs.sandbox`, under ``LOOM_JOB_TIMEOUT_S`` and ``LOOM_JOB_MEMORY_MB``: a
+child that crashes or overruns fails its job at once (``kind`` ``crashed``, ``timeout``
+or ``memory`` in the stored problem) and the worker goes on. A job whose worker died
+(lease expired) is claimed again, once; then it is aborted with the reason. Workers poll
+at least once per lease period, so an expired lease is picked up within one.
 """
 
 from __future__ import annotations
@@ -24,7 +28,9 @@ from schemas.errors import LoomError
 from service.jobs.kinds.match import run_match
 from service.jobs.kinds.sample_match import run_sample_match
 from service.jobs.kinds.scene import run_scene
+from service.jobs.request_ids import current_request_id
 from service.jobs.requests import MatchRequest, SampleMatchRequest, SceneRequest
+from service.jobs.sandbox import JobLimitError, Sandbox, shared_sandbox
 from service.store import storage
 from service.store.db import Job, utcnow
 
@@ -48,22 +54,32 @@ WORKS: dict[str, Work] = {
 }
 
 
-def problem_of(exc: Exception) -> dict[str, Any]:
-    """The problem+json body a failed job keeps."""
+def problem_of(exc: Exception, *, request_id: str | None = None) -> dict[str, Any]:
+    """The problem+json body a failed job keeps: what the client may see, never a
+    traceback or a server path; ``request_id`` (the request that made the job, or
+    the current one) ties it to the service's logs."""
+    request_id = request_id or current_request_id()
     if isinstance(exc, LoomError):
-        return {
+        problem: dict[str, Any] = {
             "type": "about:blank",
             "title": exc.title,
             "status": exc.status,
             "detail": str(exc),
             "errors": [{"pointer": f, "message": m} for f, m in exc.problems],
         }
-    return {
-        "type": "about:blank",
-        "title": "Internal error",
-        "status": 500,
-        "detail": f"{type(exc).__name__}: {exc}",
-    }
+        if isinstance(exc, JobLimitError):
+            problem["kind"] = exc.kind
+    else:
+        problem = {
+            "type": "about:blank",
+            "title": "Internal error",
+            "status": 500,
+            "detail": "the work failed on an internal error; the service's log has the "
+            "details under this request id" + ("" if request_id else " (none: see the job id)"),
+        }
+    if request_id is not None:
+        problem["request_id"] = request_id
+    return problem
 
 
 class _NotRerunnable(LoomError):
@@ -85,11 +101,13 @@ class WorkerPool:
         documents: Callable[[Job], dict[str, Any]],
         poll_s: float = 0.5,
         observe: Callable[[str, float, dict[str, Any]], None] | None = None,
+        sandbox: Sandbox | None = None,
     ) -> None:
         self.sessions = sessions
         self.lease_s = lease_s
         self.documents = documents
-        self.poll_s = poll_s
+        self.poll_s = min(poll_s, lease_s)  # an expired lease is seen within one period
+        self.sandbox = sandbox or shared_sandbox()
         self.observe = observe
         self.owner_prefix = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
         self._wake = threading.Event()
@@ -100,6 +118,9 @@ class WorkerPool:
         ]
 
     def start(self) -> None:
+        """Start the workers, and a child process for their first job (in the background:
+        the first child starts the sandbox's fork server, which takes seconds)."""
+        threading.Thread(target=self.sandbox.warm, name="loom-sandbox-warm", daemon=True).start()
         for thread in self._threads:
             thread.start()
 
@@ -146,7 +167,7 @@ class WorkerPool:
                 )
             with self.sessions() as session:
                 files = storage.job_files(session=session, job_id=job.id)
-            content, overlay = work(self.documents(job), job.request, files)
+            content, overlay = self.sandbox.run(work, self.documents(job), job.request, files)
             if self.observe is not None:
                 self.observe(job.kind, time.perf_counter() - clock, content)
             with self.sessions() as session:
@@ -168,7 +189,7 @@ class WorkerPool:
                     job_id=job.id,
                     owner=owner,
                     state="failed",
-                    error=problem_of(exc),
+                    error=problem_of(exc, request_id=job.request_id),
                 )
         finally:
             stop_renewing.set()

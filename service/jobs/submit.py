@@ -30,10 +30,12 @@ from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service.jobs.inline import run_inline
 from service.jobs.kinds.instances import run_instances
-from service.jobs.kinds.match import match_size, run_match
-from service.jobs.kinds.sample_match import MissingPart, run_sample_match
+from service.jobs.kinds.match import check_segments, match_size, run_match
+from service.jobs.kinds.sample_match import IMAGE_PARTS, MissingPart, run_sample_match
 from service.jobs.kinds.scene import SceneInputError, designed_routes
+from service.jobs.kinds.uploads import check_sizes, image_limit
 from service.jobs.pool import WorkerPool
+from service.jobs.request_ids import current_request_id
 from service.jobs.requests import (
     SAMPLE_MASK_SOURCES,
     InstancesRequest,
@@ -42,6 +44,7 @@ from service.jobs.requests import (
     SampleMatchRequest,
     SceneRequest,
 )
+from service.jobs.sandbox import in_child
 from service.settings import Settings
 from service.store import storage
 from service.store.db import Job, JobSpec, Result, StationVersion, TopologyVersion
@@ -119,8 +122,10 @@ def submit_match(
     ``LOOM_ASYNC_THRESHOLD``; else run now, and the job if it outlived its lease.
     """
     spec = validate_as(ObservedGraphSpec, decode_json(body, error=MalformedGraph), InvalidGraph)
+    check_segments(runner.settings.max_segments, observed=len(spec.segments))
     build_observed(spec)  # structural errors now, not in a job
     row = _design(caller, asked)
+    check_segments(runner.settings.max_segments, design=len(row.document.get("segments", [])))
     station = _station(caller, asked.labels.station_id)
     graph = spec.model_dump(by_alias=True, exclude_none=True)
     request = MatchRequest(graph=graph, options=asked.options)
@@ -131,7 +136,7 @@ def submit_match(
 
     def work(job: Job) -> tuple[dict[str, Any], bytes | None]:
         with runner.metrics.match_seconds.time():
-            return run_match(row.document, job.request)
+            return in_child(run_match, row.document, job.request)
 
     return _run_now(caller, runner, job_spec, work)
 
@@ -150,6 +155,7 @@ def submit_sample_match(
     background (unless one is sent). Queued only when the caller asked for it.
     """
     row = _design(caller, asked)
+    check_segments(runner.settings.max_segments, design=len(row.document.get("segments", [])))
     request = SampleMatchRequest(options=asked.options, mask_source=mask_source)
     station = _station(caller, asked.labels.station_id)
     if station is not None:
@@ -160,6 +166,7 @@ def submit_sample_match(
         )
         if station.background_png is not None and "background" not in files:
             files = {**files, "background": station.background_png}
+    check_sizes(files, IMAGE_PARTS, max_pixels=runner.settings.max_pixels)  # before a job
     if request.mask_source not in (None, *SAMPLE_MASK_SOURCES):
         raise MissingPart(
             f"mask_source must be given, background or color, got {request.mask_source!r}",
@@ -172,7 +179,7 @@ def submit_sample_match(
 
     def work(job: Job) -> tuple[dict[str, Any], bytes | None]:
         clock = time.perf_counter()
-        content, overlay = run_sample_match(row.document, job.request, files)
+        content, overlay = in_child(run_sample_match, row.document, job.request, files)
         runner.metrics.observe_work(request.KIND, time.perf_counter() - clock, content)
         return content, overlay
 
@@ -198,6 +205,12 @@ def submit_scene(
             session=caller.session, tenant=caller.tenant, topology_id=topology_id, version=version
         )
         topology_version, document = row.version, row.document
+    limit = image_limit(None)
+    for view in request.views:  # a pixel bomb is refused now, not in the job
+        for key, part in ((view.image, "image"), (view.mask, "mask")):
+            if key:
+                sent = {part: files.get(key, b"")}
+                check_sizes(sent, (part,), max_pixels=limit, prefix=f"{view.name}.")
     stored = request.to_json()
     routes = designed_routes(document, request)  # bad routes: 422 now, not in the job
     if request.surface == "ribbon" and not routes:
@@ -242,7 +255,7 @@ def submit_instances(
         session=caller.session,
         spec=spec,
         lease_s=INSTANCES_LEASE_S,
-        work=lambda job: run_instances(files, mask_source, branched=branched),
+        work=lambda job: in_child(run_instances, files, mask_source, branched=branched),
     )
 
 
@@ -294,6 +307,7 @@ def _job_spec(
 
 def _queue(caller: Caller, pool: WorkerPool, spec: JobSpec) -> Job:
     """Commit the job for the workers and wake one."""
+    spec = replace(spec, request_id=current_request_id())
     job = storage.create_job(session=caller.session, spec=spec)
     pool.notify()
     return job

@@ -146,6 +146,7 @@ class Job(Base):
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     lease_owner: Mapped[str | None] = mapped_column(String(100), nullable=True)
     lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    request_id: Mapped[str | None] = mapped_column(String(128), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
@@ -171,6 +172,7 @@ class JobSpec:
     station_id: str | None = None  # the camera station named, if any
     station_version: int | None = None  # and its version
     files: dict[str, bytes] | None = None  # uploads the work needs, kept until the job ends
+    request_id: str | None = None  # the request that created it (in its logs and errors)
 
 
 class JobFile(Base):

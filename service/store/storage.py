@@ -294,6 +294,7 @@ def create_job(
         attempts=0 if owner is None else 1,
         lease_owner=owner,
         lease_expires_at=None if owner is None else now + timedelta(seconds=lease_s),
+        request_id=spec.request_id,
         started_at=None if owner is None else now,
         created_at=now,
     )
@@ -325,45 +326,61 @@ def get_job(*, session: Session, tenant: str, job_id: str) -> Job:
 def claim_job(*, session: Session, owner: str, lease_s: float, max_attempts: int = 2) -> Job | None:
     """Claim the oldest waiting job (or one whose lease expired) for ``owner``.
 
-    PostgreSQL: ``FOR UPDATE SKIP LOCKED``, so concurrent workers of several
-    replicas never claim the same job. A job already claimed ``max_attempts``
-    times (its workers died) is marked ``aborted`` with the reason instead.
+    The claim is one conditional ``UPDATE … WHERE id = (SELECT … LIMIT 1) AND <still
+    claimable> RETURNING``, the first statement of its transaction: on SQLite (one writer
+    at a time) a second worker's update sees the first one's claim and takes the next
+    job; on PostgreSQL the sub-select holds ``FOR UPDATE SKIP LOCKED``, so concurrent
+    workers of several replicas pass over each other's rows. Either way no two workers
+    claim one job. Jobs already claimed ``max_attempts`` times (their workers died) are
+    marked ``aborted`` with the reason instead.
     """
     now = utcnow()
-    while True:
-        job = session.execute(
-            select(Job)
-            .where(
-                Job.state == "processing",
-                or_(Job.lease_expires_at.is_(None), Job.lease_expires_at < now),
-            )
-            .order_by(Job.created_at, Job.id)
-            .limit(1)
-            .with_for_update(skip_locked=True)
-        ).scalar_one_or_none()
-        if job is None:
-            session.commit()  # ends the transaction without expiring loaded objects
-            return None
-        if job.attempts >= max_attempts:
-            job.state = "aborted"
-            job.finished_at = now
-            job.lease_owner = None
-            job.error = {
+    claimable = (Job.state == "processing") & or_(
+        Job.lease_expires_at.is_(None), Job.lease_expires_at < now
+    )
+    aborted = session.scalars(
+        update(Job)
+        .where(claimable, Job.attempts >= max_attempts)
+        .values(
+            state="aborted",
+            finished_at=now,
+            lease_owner=None,
+            error={
                 "type": "about:blank",
                 "title": "Job aborted",
                 "status": 500,
-                "detail": f"the worker running this job stopped {job.attempts} times "
+                "detail": f"the worker running this job stopped {max_attempts} times "
                 "(its lease expired); it was re-run once and is not tried again",
-            }
-            _drop_files(session, job.id)
-            session.commit()
-            continue
-        job.attempts += 1
-        job.lease_owner = owner
-        job.lease_expires_at = now + timedelta(seconds=lease_s)
-        job.started_at = job.started_at or now
-        session.commit()
-        return job
+            },
+        )
+        .returning(Job.id)
+        .execution_options(synchronize_session=False)
+    ).all()
+    if aborted:
+        session.execute(delete(JobFile).where(JobFile.job_id.in_(aborted)))
+    ready = claimable & (Job.attempts < max_attempts)
+    oldest = (
+        select(Job.id)
+        .where(ready)
+        .order_by(Job.created_at, Job.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+        .scalar_subquery()
+    )
+    job = session.scalars(
+        update(Job)
+        .where(Job.id == oldest, ready)
+        .values(
+            attempts=Job.attempts + 1,
+            lease_owner=owner,
+            lease_expires_at=now + timedelta(seconds=lease_s),
+            started_at=func.coalesce(Job.started_at, now),
+        )
+        .returning(Job)
+        .execution_options(synchronize_session=False, populate_existing=True)
+    ).one_or_none()
+    session.commit()
+    return job
 
 
 def renew_lease(*, session: Session, job_id: str, owner: str, lease_s: float) -> bool:

@@ -1,16 +1,26 @@
-"""Job claiming under leases, on SQLite and PostgreSQL: once, re-run once, then aborted."""
+"""Job claiming under leases, on SQLite and PostgreSQL: once, re-run once, then aborted.
+
+A job runs once: two workers woken by one ``notify()`` both look for the oldest waiting
+job, and the claim is one conditional update, so only one of them gets it — counted by
+a side effect of running each job (a line the work appends to a file, in its child).
+"""
 
 from __future__ import annotations
 
 import threading
 import time
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
+from service.jobs.pool import WORKS, WorkerPool
 from service.store import storage
 from service.store.db import JobSpec, make_engine, make_sessionmaker
 from service.store.migrate import upgrade
+
+JOBS = 200  # the double-claim tests: this many jobs, this many workers racing for them
+WORKERS = 4
 
 
 @pytest.fixture()
@@ -91,41 +101,14 @@ def test_a_renewed_lease_keeps_the_job(sessions) -> None:
         assert storage.get_job(session=s, tenant="default", job_id=job.id).state == "completed"
 
 
-def test_concurrent_workers_claim_each_job_once(sessions, database_url: str) -> None:
-    if database_url.startswith("sqlite"):
-        pytest.skip("SQLite is the embedded single-process store; claiming races need PostgreSQL")
-    ids = {new_job(sessions) for _ in range(40)}
-    claimed: Counter[str] = Counter()
-    lock = threading.Lock()
-
-    def worker(name: str) -> None:
-        while True:
-            with sessions() as s:
-                job = storage.claim_job(session=s, owner=name, lease_s=60)
-            if job is None:
-                return
-            with lock:
-                claimed[job.id] += 1
-
-    threads = [threading.Thread(target=worker, args=(f"w{i}",)) for i in range(6)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    assert set(claimed) == ids and set(claimed.values()) == {1}
+def echo(document, request, files):
+    """A job kind's work (module level: it runs in a child process) that shows its input."""
+    return {"files": {k: v.hex() for k, v in files.items()}}, b"\x89PNG overlay"
 
 
 def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
     sessions, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from service.jobs.pool import WORKS, WorkerPool
-
-    seen: list[dict[str, bytes]] = []
-
-    def echo(document, request, files):
-        seen.append(files)
-        return {"sizes": {k: len(v) for k, v in files.items()}}, b"\x89PNG overlay"
-
     monkeypatch.setitem(WORKS, "echo", echo)
     job_id = new_job(
         sessions, kind="echo", files={"image": b"\x00" * 1000, "disparity": b"\x01" * 10}
@@ -145,12 +128,11 @@ def test_a_worker_gets_the_jobs_files_and_they_are_dropped_when_it_ends(
             time.sleep(0.05)
     finally:
         pool.stop()
-    assert seen == [{"image": b"\x00" * 1000, "disparity": b"\x01" * 10}]
     with sessions() as s:
         done = storage.get_job(session=s, tenant="default", job_id=job_id)
         assert done.state == "completed"
         result = storage.get_result(session=s, tenant="default", result_id=done.result_id)
-        assert result.content == {"sizes": {"image": 1000, "disparity": 10}}
+        assert result.content == {"files": {"image": "00" * 1000, "disparity": "01" * 10}}
         assert result.overlay_png == b"\x89PNG overlay"
         assert storage.job_files(session=s, job_id=job_id) == {}
 
@@ -167,3 +149,101 @@ def test_a_worker_that_lost_its_lease_leaves_the_files(sessions) -> None:
         storage.finish_job(session=s, job_id=job_id, owner="a", state="failed", error={})
         assert storage.job_files(session=s, job_id=job_id) == {"image": b"\x00"}
         assert storage.get_job(session=s, tenant="default", job_id=job_id).state == "processing"
+
+
+def tally(document, request, files):
+    """The work of a ``tally`` job: note that it ran (appending is atomic for one line)."""
+    with open(request["log"], "a") as log:
+        log.write(f"{request['n']}\n")
+    return {"n": request["n"]}, None
+
+
+def _queue(sessions, count: int, log: Path) -> set[str]:
+    ids = set()
+    with sessions() as s:
+        for n in range(count):
+            spec = JobSpec(tenant="default", kind="tally", request={"log": str(log), "n": n})
+            ids.add(storage.create_job(session=s, spec=spec).id)
+    return ids
+
+
+def _wait_done(sessions, ids: set[str], timeout: float = 120) -> dict[str, str]:
+    deadline = time.monotonic() + timeout  # only keeps a broken pool from hanging the suite
+    while True:
+        with sessions() as s:
+            states = {i: storage.get_job(session=s, tenant="default", job_id=i).state for i in ids}
+        if "processing" not in states.values() or time.monotonic() > deadline:
+            return states
+        time.sleep(0.1)
+
+
+def test_four_claiming_threads_get_each_of_200_jobs_once(sessions, tmp_path: Path) -> None:
+    ids = _queue(sessions, JOBS, tmp_path / "log")
+    claimed: Counter[str] = Counter()
+    lock = threading.Lock()
+    start = threading.Barrier(WORKERS)
+
+    def worker(name: str) -> None:
+        start.wait()
+        while True:
+            with sessions() as s:
+                job = storage.claim_job(session=s, owner=name, lease_s=60)
+                if job is None:
+                    return
+                with lock:
+                    claimed[job.id] += 1
+                storage.store_completed(
+                    session=s,
+                    job=job,
+                    owner=name,
+                    content={},
+                    started_at=job.started_at,
+                    finished_at=job.started_at,
+                )
+
+    threads = [threading.Thread(target=worker, args=(f"w{i}",)) for i in range(WORKERS)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert set(claimed) == ids
+    assert set(claimed.values()) == {1}
+    assert set(_wait_done(sessions, ids).values()) == {"completed"}
+
+
+def test_a_pool_of_four_workers_runs_each_of_200_jobs_once(
+    sessions, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(WORKS, "tally", tally)
+    log = tmp_path / "log"
+    log.touch()
+    pool = WorkerPool(sessions, workers=WORKERS, lease_s=60, documents=lambda job: {})
+    pool.start()
+    try:
+        ids = _queue(sessions, JOBS, log)
+        pool.notify()  # wakes every idle worker at once: they race for each job
+        states = _wait_done(sessions, ids)
+    finally:
+        pool.stop()
+    assert set(states.values()) == {"completed"}
+    runs = Counter(log.read_text().split())
+    assert set(runs) == {str(n) for n in range(JOBS)}
+    assert set(runs.values()) == {1}
+
+
+def test_an_expired_lease_is_taken_over_without_a_wake_up(
+    sessions, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Workers poll once per lease period at least, however long ``poll_s`` is."""
+    monkeypatch.setitem(WORKS, "tally", tally)
+    (job_id,) = _queue(sessions, 1, tmp_path / "log")
+    with sessions() as s:  # a worker that died right after claiming it
+        assert storage.claim_job(session=s, owner="dead", lease_s=0.5) is not None
+    pool = WorkerPool(sessions, workers=1, lease_s=1, documents=lambda job: {}, poll_s=3600)
+    pool.start()
+    try:
+        states = _wait_done(sessions, {job_id}, timeout=60)
+    finally:
+        pool.stop()
+    assert states == {job_id: "completed"}
+    assert (tmp_path / "log").read_text() == "0\n"

@@ -4,6 +4,10 @@ Every response carries ``X-Request-ID`` (the caller's, if it sent a sane one,
 else a new one); every request is logged as one JSON line (method, route,
 status, milliseconds, tenant, request id — never a key). Metrics live in a
 registry per app, so several apps in one process (tests) do not collide.
+
+Request counts and job states are kept per tenant; :meth:`Metrics.render` shows a
+caller its own tenant's, and an admin (see :mod:`~service.http.middleware.tenants`)
+the whole service's, with the match and perception durations beside them.
 """
 
 from __future__ import annotations
@@ -14,12 +18,14 @@ import re
 import sys
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from prometheus_client import CollectorRegistry, Counter, Histogram
-from prometheus_client.core import GaugeMetricFamily
+from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
+from prometheus_client.core import GaugeMetricFamily, Metric
 from prometheus_client.registry import Collector
+
+from service.jobs.request_ids import bind_request_id, release_request_id
 
 __all__ = ["JsonFormatter", "Metrics", "Observability", "configure_logging"]
 
@@ -57,24 +63,33 @@ def configure_logging(level: str = "INFO") -> None:
     root.propagate = False
 
 
-class Metrics:
-    """The app's Prometheus metrics."""
+#: ``tenant → {state: count}``, or ``None → the whole service's``.
+JobStates = Callable[[str | None], dict[str, int]]
+#: ``tenant → jobs waiting``, or ``None → the whole service's``.
+QueueLength = Callable[[str | None], int]
 
-    def __init__(self, job_states: Callable[[], dict[str, int]], queue: Callable[[], int]) -> None:
-        self.registry = CollectorRegistry()
+
+class Metrics:
+    """The app's Prometheus metrics: request metrics by tenant, work durations, job states."""
+
+    def __init__(self, job_states: JobStates, queue: QueueLength) -> None:
+        self.job_states = job_states
+        self.queue = queue
+        self.by_tenant = CollectorRegistry()
         self.requests = Counter(
             "loom_http_requests_total",
             "HTTP requests by route and status",
-            ["method", "route", "status"],
-            registry=self.registry,
+            ["method", "route", "status", "tenant"],
+            registry=self.by_tenant,
         )
         self.latency = Histogram(
             "loom_http_request_duration_seconds",
             "HTTP request latency by route",
-            ["method", "route"],
+            ["method", "route", "tenant"],
             buckets=(0.002, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30),
-            registry=self.registry,
+            registry=self.by_tenant,
         )
+        self.registry = CollectorRegistry()  # the service's own: work durations
         self.match_seconds = Histogram(
             "loom_match_duration_seconds",
             "Time to match an observed graph against a design",
@@ -87,7 +102,15 @@ class Metrics:
             buckets=(0.01, 0.05, 0.1, 0.5, 1, 5, 10, 60),
             registry=self.registry,
         )
-        self.registry.register(_JobCollector(job_states, queue))
+
+    def render(self, tenant: str | None) -> bytes:
+        """The exposition text for ``tenant``'s caller, or for an admin's (``None``)."""
+        view = CollectorRegistry(auto_describe=False)
+        view.register(_TenantView(self.by_tenant, tenant))
+        view.register(_JobCollector(lambda: self.job_states(tenant), lambda: self.queue(tenant)))
+        if tenant is None:
+            view.register(_Registered(self.registry))
+        return generate_latest(view)
 
     def observe_work(self, kind: str, seconds: float, content: dict[str, Any]) -> None:
         """Record a finished piece of work: perception and matching apart where it says.
@@ -123,6 +146,45 @@ class _JobCollector(Collector):
         queue = GaugeMetricFamily("loom_job_queue_length", "Jobs waiting for a worker")
         queue.add_metric([], waiting)
         yield queue
+
+
+class _Registered(Collector):
+    """Another registry's metrics, as they are."""
+
+    def __init__(self, registry: CollectorRegistry) -> None:
+        self.registry = registry
+
+    def collect(self) -> Iterable[Metric]:
+        return self.registry.collect()
+
+
+class _TenantView(Collector):
+    """Per-tenant metrics without their ``tenant`` label: one tenant's samples, or
+    (``tenant=None``) every tenant's added up."""
+
+    def __init__(self, registry: CollectorRegistry, tenant: str | None) -> None:
+        self.registry = registry
+        self.tenant = tenant
+
+    def collect(self) -> Iterator[Metric]:
+        for family in self.registry.collect():
+            merged: dict[tuple[str, tuple[tuple[str, str], ...]], float] = {}
+            for sample in family.samples:
+                labels = dict(sample.labels)
+                if self.tenant is not None and labels.get("tenant") != self.tenant:
+                    continue
+                labels.pop("tenant", None)
+                key = (sample.name, tuple(labels.items()))
+                if key not in merged:
+                    merged[key] = sample.value
+                elif sample.name.endswith("_created"):  # when the first series began
+                    merged[key] = min(merged[key], sample.value)
+                else:
+                    merged[key] += sample.value
+            out = Metric(family.name, family.documentation, family.type)
+            for (name, pairs), value in merged.items():
+                out.add_sample(name, dict(pairs), value)
+            yield out
 
 
 def _template(path: str, route_format: str | None) -> str:
@@ -164,15 +226,18 @@ class Observability:
                 message = {**message, "headers": headers}
             await send(message)
 
+        bound = bind_request_id(request_id)  # recorded on the jobs this request makes
         try:
             await self.app(scope, receive, send_with_id)
         finally:
+            release_request_id(bound)
             seconds = time.perf_counter() - started
             route = scope.get("route")
             template = _template(scope.get("path", ""), getattr(route, "path_format", None))
             method = scope.get("method", "")
-            self.metrics.requests.labels(method, template, str(status)).inc()
-            self.metrics.latency.labels(method, template).observe(seconds)
+            tenant = scope.get("state", {}).get("tenant") or ""
+            self.metrics.requests.labels(method, template, str(status), tenant).inc()
+            self.metrics.latency.labels(method, template, tenant).observe(seconds)
             log.info(
                 "request",
                 extra={

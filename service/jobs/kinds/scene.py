@@ -11,19 +11,22 @@ is processed; the job fails only when nothing usable is left.
 
 from __future__ import annotations
 
+import re
 import tempfile
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 from pydantic import TypeAdapter, ValidationError
 
 from schemas.errors import LoomError
 from schemas.scene import DesignedRoute
+from service.jobs.kinds.uploads import image_limit
 from service.jobs.requests import SceneRequest, SceneViewFiles
 
 __all__ = ["SceneInputError", "designed_routes", "run_scene"]
 
 _ROUTES = TypeAdapter(list[DesignedRoute])
+_SUFFIX = re.compile(r"\.[a-z0-9]{1,8}")
 
 
 class SceneInputError(LoomError):
@@ -90,7 +93,8 @@ def _view(entry: SceneViewFiles, files: dict[str, bytes], principal_point: str) 
     from perception.scene import read_holo_pose
 
     name = entry.name
-    image = read_image(files[entry.image], field=f"{name}.image")
+    limit = image_limit(None)  # LOOM_MAX_PIXELS, checked from each file's header
+    image = read_image(files[entry.image], field=f"{name}.image", max_pixels=limit)
     camera = read_holo_pose(
         files[entry.pose],
         width=image.shape[1],
@@ -100,7 +104,11 @@ def _view(entry: SceneViewFiles, files: dict[str, bytes], principal_point: str) 
     )
     if entry.mask:
         mask = given_mask(
-            files[entry.mask], shape=image.shape[:2], allow_empty=True, field=f"{name}.mask"
+            files[entry.mask],
+            shape=image.shape[:2],
+            allow_empty=True,
+            field=f"{name}.mask",
+            max_pixels=limit,
         )
     else:
         mask = color_mask(image, allow_empty=True, field=f"{name}.image")
@@ -130,13 +138,13 @@ def _surfaces(
     meshes = []
     problems = []
     with tempfile.TemporaryDirectory(prefix="loom-mesh-") as folder:
-        for entry in request.surfaces:
-            path = Path(folder) / Path(entry.name).name
+        for index, entry in enumerate(request.surfaces):
+            path = Path(folder) / _safe_name(index, entry.name)
             path.write_bytes(files[entry.file])
             try:
                 meshes.append(read_mesh(path, name=entry.name))
             except InvalidSurface as exc:
-                problems.append(str(exc))
+                problems.append(str(exc).replace(folder, "<upload>"))
     if not meshes:
         detail = "; ".join(problems) or "no mesh file was sent"
         raise SceneInputError(
@@ -146,6 +154,13 @@ def _surfaces(
     if problems:
         label += f" (not loaded: {'; '.join(problems)})"
     return Surfaces(tuple(meshes), label=label), label
+
+
+def _safe_name(index: int, sent: str) -> str:
+    """The file name a sent mesh is read from: its position and its suffix only (the sent
+    name, be it ``..`` or ``/etc/x.obj``, is only ever a label)."""
+    suffix = PurePath(sent).suffix.lower()
+    return f"mesh-{index}{suffix if _SUFFIX.fullmatch(suffix) else ''}"
 
 
 def _plot(net: Any, found: Any, designed: list[DesignedRoute]) -> bytes:
