@@ -8,7 +8,9 @@ import re
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import iter_route_contexts
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
 from schemas.errors import LoomError
 from schemas.problems import FieldProblem, ProblemDetail
@@ -88,25 +90,50 @@ def _validation_error(request: Request, exc: Exception) -> JSONResponse:
 
 def _http_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
+    headers = dict(exc.headers) if exc.headers else {}
+    if exc.status_code == 405:
+        headers["Allow"] = ", ".join(allowed_methods(request))
     return problem_response(
         ProblemDetail(
             title=str(exc.detail) if exc.detail else "HTTP error",
             status=exc.status_code,
             instance=request.url.path,
         ),
-        headers=dict(exc.headers) if exc.headers else None,
+        headers=headers or None,
     )
 
 
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route takes at this request's path (RFC 9110 §10.2.1 ``Allow``).
+
+    Starlette answers 405 from the first route whose path matched, naming only its method;
+    FastAPI has one route per method, so the others are gathered here.
+    """
+    path = request.url.path
+    methods: set[str] = set()
+    for route in iter_route_contexts(request.app.routes):
+        if route.path and route.methods and compile_path(route.path)[0].match(path):
+            methods.update(route.methods)
+    return sorted(methods)
+
+
 def _unexpected(request: Request, exc: Exception) -> JSONResponse:
-    log.exception("unexpected error on %s", request.url.path)
+    """500 naming the request id, never the exception: its text may hold paths or data.
+
+    This handler runs outside the other middlewares (Starlette's outermost layer), so it
+    sets ``X-Request-ID`` itself; the cause goes to the log under the same id.
+    """
+    request_id = getattr(request.state, "request_id", None)
+    log.exception("unexpected error on %s", request.url.path, extra={"request_id": request_id})
     return problem_response(
         ProblemDetail(
             title="Internal error",
             status=500,
-            detail="an unexpected error occurred; it has been logged",
+            detail="an unexpected error occurred; it has been logged under the request id",
             instance=request.url.path,
-        )
+            request_id=request_id,
+        ),
+        headers={"X-Request-ID": request_id} if request_id else None,
     )
 
 

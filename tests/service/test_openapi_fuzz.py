@@ -1,53 +1,30 @@
-"""schemathesis against our own OpenAPI document: no server error, no off-spec response.
+"""schemathesis against our own OpenAPI document, every check on, the stateful phase
+following the spec's links: no server error, no response off the spec, no invalid request
+accepted, and a schema-valid request refused only with a 4xx problem naming its field.
 
-Bounded: a fixed number of generated requests per operation, on SQLite.
+A small, seeded budget (the large one is ``bench/fuzz.py``), on SQLite.
 """
 
 from __future__ import annotations
 
-import tempfile
-from pathlib import Path
-
 import pytest
-import schemathesis
-from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, settings
-from schemathesis.specs.openapi.checks import (
-    content_type_conformance,
-    response_schema_conformance,
-    status_code_conformance,
-)
 
-from graphs.examples import paper_harness
-from service.http.app import create_app
-from service.settings import Settings
-
-_FOLDER = Path(tempfile.mkdtemp(prefix="loom-fuzz-"))
-APP = create_app(
-    Settings(
-        database_url=f"sqlite:///{_FOLDER / 'loom.db'}",
-        data_dir=_FOLDER,
-        workers=1,
-        max_upload_mb=1,
-    )
-)
-SCHEMA = schemathesis.openapi.from_asgi("/openapi.json", APP)
-CHECKS = [
-    schemathesis.checks.not_a_server_error,
-    status_code_conformance,
-    content_type_conformance,
-    response_schema_conformance,
-]
+from bench.fuzz import COLUMNS, REFUSED_VALID, fuzz, fuzz_app
 
 
-@pytest.fixture(scope="module", autouse=True)
-def running_app():
-    with TestClient(APP) as client:  # runs the lifespan: migrations, workers
-        client.post("/v1/topologies", json=paper_harness().to_json_dict())
-        yield
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory):
+    with fuzz_app(tmp_path_factory.mktemp("fuzz")) as app:
+        return fuzz(app, examples=4, seed=18, phases=["fuzzing", "stateful"], stateful_steps=4)
 
 
-@SCHEMA.parametrize()
-@settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
-def test_no_server_error_and_no_off_spec_response(case) -> None:
-    case.call_and_validate(checks=CHECKS)
+def test_every_operation_is_exercised(report) -> None:
+    assert len(report.examples) >= 22, report.table()
+    assert all(n > 0 for n in report.examples.values())
+    assert report.phases["stateful"] > 0, report.table()  # the spec's links make a state machine
+
+
+@pytest.mark.parametrize("kind", [c for c in COLUMNS if c != REFUSED_VALID])
+def test_no_findings(report, kind: str) -> None:
+    assert report.count(kind) == 0, report.table(details=10)
+    assert not report.errors, report.table(details=10)

@@ -133,3 +133,42 @@ def test_api_key_formats(tmp_path: Path) -> None:
     ring = KeyRing({"12345678": "a"})
     assert ring.tenant_of("12345678") == "a"
     assert ring.tenant_of("1234567") is None and ring.tenant_of(None) is None
+
+
+def test_metrics_show_a_key_its_own_tenant_and_an_admin_key_the_whole_service(settings) -> None:
+    admin = {"X-API-Key": "key-ops-0000"}
+    keys = f"plant-a:{KEY_A},plant-b:{KEY_B},ops:key-ops-0000:admin"
+    with TestClient(create_app(settings.model_copy(update={"api_keys": keys}))) as client:
+        tid = client.post("/v1/topologies", json=paper_harness().to_json_dict(), headers=A)
+        client.post(f"/v1/topologies/{tid.json()['id']}/matches", json=graph_doc(), headers=A)
+        client.get("/v1/topologies/missing", headers=B)
+        seen_by_a = client.get("/metrics", headers=A).text
+        seen_by_b = client.get("/metrics", headers=B).text
+        seen_by_admin = client.get("/metrics", headers=admin).text
+    created = 'loom_http_requests_total{method="POST",route="/v1/topologies",status="201"} 1.0'
+    missing = 'route="/v1/topologies/{topology_id}",status="404"'
+    assert created in seen_by_a and missing not in seen_by_a
+    assert 'loom_jobs{state="completed"} 1.0' in seen_by_a
+    assert created not in seen_by_b and missing in seen_by_b
+    assert 'loom_jobs{state="completed"} 0.0' in seen_by_b
+    assert "loom_match_duration_seconds" not in seen_by_b  # durations are the service's
+    assert created in seen_by_admin and missing in seen_by_admin
+    assert 'loom_jobs{state="completed"} 1.0' in seen_by_admin
+    assert "loom_match_duration_seconds_count 1.0" in seen_by_admin
+    assert "tenant=" not in seen_by_admin + seen_by_a  # no tenant names in the text
+
+
+def test_admin_marking_in_api_keys(tmp_path: Path) -> None:
+    from service.http.middleware.tenants import ApiKey, parse_api_key_entries
+
+    entries = parse_api_key_entries("a:12345678, ops:abcdefgh:admin")
+    assert entries == {"12345678": ApiKey("a", False), "abcdefgh": ApiKey("ops", True)}
+    assert parse_api_keys("ops:abcdefgh:admin") == {"abcdefgh": "ops"}
+    assert parse_api_keys("a:abc:defgh") == {"abc:defgh": "a"}  # colons inside a key still work
+    keyfile = tmp_path / "keys"
+    keyfile.write_text("plant-a:aaaaaaaa\nops:bbbbbbbb:admin\n")
+    assert parse_api_key_entries(f"@{keyfile}")["bbbbbbbb"] == ApiKey("ops", True)
+    assert KeyRing(parse_api_key_entries("ops:abcdefgh:admin")).entry_of("abcdefgh") == (
+        "ops",
+        True,
+    )

@@ -60,6 +60,7 @@ KIND = SceneRequest.KIND
 _FILE_PARTS = ("image", "pose", "mask", "mesh")
 _TEXT_PARTS = ("surface", "routes", "part_id", "measurement_id")
 
+_FILE = {"type": "string", "format": "binary"}
 _FORM = {
     "requestBody": {
         "required": True,
@@ -68,8 +69,8 @@ _FORM = {
                 "schema": {
                     "type": "object",
                     "properties": {
-                        "image": {"type": "array", "items": {"type": "string", "format": "binary"}},
-                        "pose": {"type": "array", "items": {"type": "string", "format": "binary"}},
+                        "image": {"type": "array", "items": _FILE, "minItems": 1},
+                        "pose": {"type": "array", "items": _FILE, "minItems": 1},
                         "mask": {"type": "array", "items": {"type": "string", "format": "binary"}},
                         "mesh": {"type": "array", "items": {"type": "string", "format": "binary"}},
                         "surface": {"type": "string", "enum": list(SURFACES)},
