@@ -55,10 +55,11 @@ def _design(path: Path, settings: Settings):  # -> Topology
     return build_topology(read_topology_file(path, settings=settings, field="topology").topology)
 
 
-def _sample(path: Path):  # -> StereoSample
+def _sample(path: Path, settings: Settings):  # -> StereoSample
+    """The sample folder, its images refused above ``LOOM_MAX_PIXELS`` before decoding."""
     from perception.stereo.sample import read_sample
 
-    return read_sample(require_folder(path, "sample"))
+    return read_sample(require_folder(path, "sample"), max_pixels=settings.max_pixels)
 
 
 def _write_png(path: Path, image: Any) -> None:
@@ -90,7 +91,7 @@ def run_graph(args: argparse.Namespace, settings: Settings) -> None:
     from perception.stereo.graph import stereo_graph
     from perception.stereo.match import graph_overlay
 
-    sample = _sample(args.sample)
+    sample = _sample(args.sample, settings)
     graph = stereo_graph(sample, expected_leaves=args.expected_leaves)
     doc = graph.spec.model_dump(by_alias=True, exclude_none=True)
     args.output.parent.mkdir(parents=True, exist_ok=True)
@@ -112,7 +113,7 @@ def run_match(args: argparse.Namespace, settings: Settings) -> tuple[Any, dict[s
     from service.reports import match_report
 
     topology = _design(args.topology, settings)
-    sample = _sample(args.sample)
+    sample = _sample(args.sample, settings)
     view = {"auto": None, "full": False, "partial": True}[args.view]
     found = match_sample(topology, sample, k=args.k, partial=view, max_hidden=args.max_hidden)
     if args.overlay is not None:

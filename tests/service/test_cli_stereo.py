@@ -10,6 +10,7 @@ import pytest
 
 from schemas.graph import ObservedGraphSpec
 from service.cli.main import main
+from service.settings import get_settings
 from tests.factories import paper_harness
 
 
@@ -122,3 +123,17 @@ def test_eval_stereo_on_a_saved_set(design: Path, samples: Path, capsys) -> None
 def test_a_missing_sample_folder_is_a_clear_error(design: Path, tmp_path: Path, capsys) -> None:
     code = main(["match", "--topology", str(design), "--sample", str(tmp_path / "nope")])
     assert code == 1 and "no such folder" in capsys.readouterr().err
+
+
+def test_graph_refuses_a_sample_above_loom_max_pixels(
+    samples: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    sample = sorted(p for p in samples.iterdir() if p.is_dir())[0]
+    monkeypatch.setenv("LOOM_MAX_PIXELS", "1000")  # the synthesized images are far larger
+    get_settings.cache_clear()
+    try:
+        code = main(["graph", "--sample", str(sample), "-o", str(tmp_path / "g.json")])
+    finally:
+        get_settings.cache_clear()
+    err = capsys.readouterr().err
+    assert code == 1 and "pixels" in err and not (tmp_path / "g.json").exists()
