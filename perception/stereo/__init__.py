@@ -1,21 +1,25 @@
 """A stereo sample → the observed 3-D skeleton graph, matched to a design ([Topo23]_ §II-C).
 
-=============  =================================================================================
-``sample``     the sample contract: a folder or a multipart upload → a checked
-               :class:`StereoSample` (image, disparity, calibration, background or mask, the
-               truth of synthetic samples), and back
-``depth``      disparity → depth → 3-D points of a rectified pinhole camera (invalid = NaN);
-               along a skeleton tree, window medians bridged over invalid pixels
-``tree``       mask → the MST skeleton tree: thinning [Zha84]_, the minimum spanning tree over
-               the skeleton pixels, junctions merged, spurs dropped, leaves pruned to the design's
-``pathtree``   the mutable tree of pixel paths those merges and prunings edit
-``graph``      the tree lifted to 3-D, its segments measured along the cable, and the observed
-               graph for the matcher (the one place the stereo pipeline makes a schema model:
-               :class:`schemas.graph.ObservedGraphSpec`)
-``match``      the whole chain: the stereo graph matched to a design ([Topo23]_ Algorithms 1–2,
-               by :func:`graphs.optimal.match`), judged against a synthetic sample's truth
-``overlay``    pictures of an observed graph or a match over the image
-=============  =================================================================================
+==================  ============================================================================
+``sample``          the sample contract: a folder or a multipart upload → a checked
+                    :class:`StereoSample` (image, disparity, calibration, background or mask, the
+                    truth of synthetic samples), and back
+``disparity_file``  the disparity file: a float32 TIFF or a 16-bit PNG, decoded and encoded;
+                    the pixel-limit check every image part shares
+``problems``        the errors of the sample contract (``InvalidSample``, ``InvalidCalibration``)
+``depth``           disparity → depth → 3-D points of a rectified pinhole camera (invalid = NaN);
+                    along a skeleton tree, window medians bridged over invalid pixels
+``tree``            mask → the MST skeleton tree: thinning [Zha84]_, the minimum spanning tree over
+                    the skeleton pixels, junctions merged, spurs dropped, leaves pruned to the
+                    design's
+``pathtree``        the mutable tree of pixel paths those merges and prunings edit
+``graph``           the tree lifted to 3-D, its segments measured along the cable, and the observed
+                    graph for the matcher (the one place the stereo pipeline makes a schema model:
+                    :class:`schemas.graph.ObservedGraphSpec`)
+``match``           the whole chain: the stereo graph matched to a design ([Topo23]_ Algorithms 1–2,
+                    by :func:`graphs.optimal.match`), judged against a synthetic sample's truth
+``overlay``         pictures of an observed graph or a match over the image
+==================  ============================================================================
 
 References
 ----------

@@ -31,7 +31,6 @@ References
 
 from __future__ import annotations
 
-import io
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -40,22 +39,26 @@ from typing import Any, Final, Literal, TypeVar
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from pydantic import BaseModel, ValidationError
 
 from perception.image.io import (
     DEFAULT_MAX_PIXELS,
     EmptyMask,
     InvalidImage,
-    check_image_size,
     read_image,
     read_mask,
 )
-from perception.stereo.depth import clean_disparity
-from schemas.errors import LoomError
+from perception.stereo.disparity_file import (
+    PNG_MAGIC,
+    check_part_size,
+    decode_disparity,
+    encode_disparity,
+    png_bytes,
+)
+from perception.stereo.problems import InvalidCalibration, InvalidSample
 from schemas.sample import (
     ATTACHMENT_LABEL,
-    DEFAULT_DISPARITY_SCALE,
     SampleTruth,
     StereoCalibration,
 )
@@ -89,23 +92,8 @@ FILE_NAMES: Final[Mapping[str, tuple[str, ...]]] = {
     "segments": ("segments.png",),
 }
 
-_TIFF_MAGIC: Final = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
-_PNG_MAGIC: Final = b"\x89PNG\r\n\x1a\n"
 
 M = TypeVar("M", bound=BaseModel)
-
-
-class InvalidSample(LoomError):
-    """A stereo sample with a missing, undecodable or inconsistent part."""
-
-    status = 422
-    title = "Invalid stereo sample"
-
-
-class InvalidCalibration(InvalidSample):
-    """A camera calibration that breaks the pinhole contract (e.g. a non-positive focal length)."""
-
-    title = "Invalid calibration"
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -255,7 +243,7 @@ def read_sample_files(
     for part in ("image", "disparity", "background", "mask", "segments"):
         data = bg_bytes if part == "background" else files.get(part)
         if data:  # every part's size, before any part is decoded
-            _check_size(data, part, max_pixels)
+            check_part_size(data, part, max_pixels)
     image = read_image(files["image"], field="image", max_pixels=max_pixels)
     disparity = decode_disparity(
         files["disparity"], scale=calib.disparity_scale, max_pixels=max_pixels
@@ -315,7 +303,7 @@ def write_sample(
     root.mkdir(parents=True, exist_ok=True)
     scale = sample.calibration.disparity_scale
     parts: dict[str, tuple[str, bytes]] = {
-        "image": ("image.png", _png(sample.image)),
+        "image": ("image.png", png_bytes(sample.image)),
         "disparity": (
             f"disparity.{disparity_format}",
             encode_disparity(sample.disparity, format=disparity_format, scale=scale),
@@ -326,15 +314,15 @@ def write_sample(
         ),
     }
     if sample.background is not None:
-        parts["background"] = ("background.png", _png(sample.background))
+        parts["background"] = ("background.png", png_bytes(sample.background))
     if sample.mask is not None:
-        parts["mask"] = ("mask.png", _png(sample.mask.astype(np.uint8) * 255))
+        parts["mask"] = ("mask.png", png_bytes(sample.mask.astype(np.uint8) * 255))
     if sample.truth is not None:
         truth = sample.truth.model_dump(mode="json", by_alias=True)
         truth["topology"] = sample.truth.topology.to_json_dict()
         parts["truth"] = ("truth.json", _json(truth))
     if sample.segments is not None:
-        parts["segments"] = ("segments.png", _png(sample.segments.astype(np.uint16)))
+        parts["segments"] = ("segments.png", png_bytes(sample.segments.astype(np.uint16)))
     written = {name for name, _ in parts.values()}
     for names in FILE_NAMES.values():
         for name in names:
@@ -369,114 +357,6 @@ def stereo_calibration(station: StationCalibration) -> StereoCalibration:
             field="calibration.baseline_m",
         )
     return StereoCalibration.model_validate(station.model_dump())
-
-
-def decode_disparity(
-    data: bytes, *, scale: float = DEFAULT_DISPARITY_SCALE, max_pixels: int = DEFAULT_MAX_PIXELS
-) -> NDArray[np.float32]:
-    """Decode a float TIFF or a 16-bit PNG disparity map into float32 pixels, NaN = invalid.
-
-    The format is told from the content: a TIFF must hold floats (its values are pixels); a
-    PNG must be 16-bit single channel, ``d = value · scale``. Zero, negative and non-finite
-    values become NaN (:func:`perception.stereo.depth.clean_disparity`).
-
-    Parameters
-    ----------
-    data : bytes
-        The file's content.
-    scale : float
-        Pixels per unit of a PNG (Nerian's 1/16 by default); a TIFF ignores it.
-    max_pixels : int, optional
-        Most pixels the map may declare (over every TIFF page), checked before decoding.
-
-    Returns
-    -------
-    (H, W) ndarray of float32
-        Pixels, NaN = invalid.
-
-    Raises
-    ------
-    InvalidSample
-        Neither format, undecodable, or not a single-channel map (``field="disparity"``).
-    ImageTooLarge
-        The header declares more than ``max_pixels``.
-    """
-    raw = bytes(data)
-    if not raw:
-        raise InvalidSample("the disparity file is empty", field="disparity")
-    if raw[:4] in _TIFF_MAGIC or raw.startswith(_PNG_MAGIC):
-        _check_size(raw, "disparity", max_pixels)
-    if raw[:4] in _TIFF_MAGIC:
-        values = _decode_tiff(raw)
-    elif raw.startswith(_PNG_MAGIC):
-        decoded = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)
-        if decoded is None:
-            raise InvalidSample("cannot decode the disparity PNG", field="disparity")
-        if decoded.dtype != np.uint16 or decoded.ndim != 2:
-            raise InvalidSample(
-                "a PNG disparity must be 16-bit single channel (value × disparity_scale = px), "
-                f"got {decoded.dtype} with shape {decoded.shape}",
-                field="disparity",
-            )
-        values = decoded.astype(np.float32) * np.float32(scale)
-        values[decoded == 0] = np.nan
-    else:
-        raise InvalidSample(
-            "the disparity must be a float32 TIFF or a 16-bit PNG", field="disparity"
-        )
-    return clean_disparity(values)
-
-
-def encode_disparity(
-    disparity: ArrayLike,
-    *,
-    format: Literal["tiff", "png"] = "tiff",
-    scale: float = DEFAULT_DISPARITY_SCALE,
-) -> bytes:
-    """The bytes of ``disparity.tiff`` (float32, NaN kept) or ``disparity.png`` (16-bit).
-
-    PNG values are ``round(d / scale)``, invalid pixels 0; a valid disparity below half a
-    unit is written as 1 so it stays valid.
-
-    Parameters
-    ----------
-    disparity : (H, W) array_like of float
-        Pixels; any invalid marker (0, negative, non-finite).
-    format : {"tiff", "png"}
-        The file format.
-    scale : float
-        Pixels per PNG unit.
-
-    Returns
-    -------
-    bytes
-        The file's content.
-
-    Raises
-    ------
-    InvalidSample
-        A disparity beyond the 16-bit range at ``scale`` (65535 · scale px).
-    """
-    values = clean_disparity(disparity)
-    if format == "tiff":
-        import tifffile
-
-        buffer = io.BytesIO()
-        tifffile.imwrite(buffer, values, photometric="minisblack")
-        return buffer.getvalue()
-    if format != "png":
-        raise ValueError(f"format must be 'tiff' or 'png', got {format!r}")
-    valid = np.isfinite(values)
-    units = np.zeros(values.shape, np.float64)
-    units[valid] = np.rint(values[valid] / scale)
-    if valid.any() and units.max() > 65535:
-        raise InvalidSample(
-            f"disparity {float(np.nanmax(values)):.1f} px exceeds the 16-bit PNG range "
-            f"{65535 * scale:.1f} px at disparity_scale {scale}",
-            field="disparity",
-        )
-    units[valid] = np.maximum(units[valid], 1)
-    return _png(units.astype(np.uint16))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -581,52 +461,16 @@ def _parse(model: type[M], data: bytes, part: str) -> M:
         raise error(first_message + more, field=first_field, problems=problems) from None
 
 
-def _decode_tiff(raw: bytes) -> NDArray[np.float32]:
-    import tifffile
-
-    try:
-        values = np.asarray(tifffile.imread(io.BytesIO(raw)))
-    except Exception as exc:  # tifffile raises many kinds on broken files
-        raise InvalidSample(f"cannot decode the disparity TIFF: {exc}", field="disparity") from None
-    if values.ndim == 3 and values.shape[-1] == 1:
-        values = values[..., 0]
-    if values.ndim != 2:
-        raise InvalidSample(
-            f"a disparity TIFF must hold one (H, W) page, got shape {values.shape}",
-            field="disparity",
-        )
-    if not np.issubdtype(values.dtype, np.floating):
-        raise InvalidSample(
-            f"a disparity TIFF must be float32 pixels, got {values.dtype} "
-            "(16-bit fixed point belongs in disparity.png)",
-            field="disparity",
-        )
-    return values.astype(np.float32, copy=False)
-
-
-def _check_size(data: bytes, part: str, max_pixels: int) -> None:
-    """The header check of :func:`perception.image.io.check_image_size`; a header that
-    cannot be read is left to the part's decoder to refuse in its own words."""
-    check_image_size(bytes(data), max_pixels=max_pixels, field=part, require_header=False)
-
-
 def _decode_segments(raw: bytes, max_pixels: int) -> NDArray[np.int32]:
-    if not bytes(raw).startswith(_PNG_MAGIC):
+    if not bytes(raw).startswith(PNG_MAGIC):
         raise InvalidSample("segments.png must be a PNG", field="segments")
-    _check_size(raw, "segments", max_pixels)
+    check_part_size(raw, "segments", max_pixels)
     decoded = cv2.imdecode(np.frombuffer(bytes(raw), np.uint8), cv2.IMREAD_UNCHANGED)
     if decoded is None or decoded.ndim != 2 or decoded.dtype not in (np.uint8, np.uint16):
         raise InvalidSample(
             "segments.png must be a single-channel 8- or 16-bit PNG", field="segments"
         )
     return decoded.astype(np.int32)
-
-
-def _png(array: NDArray[Any]) -> bytes:
-    ok, encoded = cv2.imencode(".png", array)
-    if not ok:  # pragma: no cover - OpenCV encodes every uint8/uint16 array
-        raise RuntimeError("OpenCV could not encode a PNG")
-    return encoded.tobytes()
 
 
 def _json(doc: Any) -> bytes:
