@@ -26,3 +26,4 @@ bench: setup
 	$(VENV)/bin/python bench/instances.py
 	$(VENV)/bin/python bench/scene.py
 	$(VENV)/bin/python bench/service.py
+	$(VENV)/bin/python bench/guards.py

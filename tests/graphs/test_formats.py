@@ -9,11 +9,11 @@ from __future__ import annotations
 import json
 import math
 import re
-import time
 from pathlib import Path
 
 import pytest
 
+from bench.guards import billion_laughs
 from graphs.formats import FORMATS, ImportResult, _xsd, detect_format, read_topology
 from graphs.topology import _degrees, build_topology, summarize
 from schemas.errors import InvalidTopology, LoomError, UnsupportedFormat
@@ -236,24 +236,12 @@ def test_content_above_max_bytes_is_refused() -> None:
     assert read_topology(content, max_bytes=len(content)).format == "json"
 
 
-def _billion_laughs(levels: int = 10) -> str:
-    entities = ['<!ENTITY lol "lol">']
-    for i in range(1, levels):
-        entities.append(f'<!ENTITY lol{i} "{("&lol" + (str(i - 1) if i > 1 else "") + ";") * 10}">')
-    return (
-        '<?xml version="1.0"?>\n<!DOCTYPE KBL_container [\n'
-        + "\n".join(entities)
-        + f"\n]>\n<KBL_container>&lol{levels - 1};</KBL_container>"
-    )
-
-
 @pytest.mark.parametrize("encoding", ["utf-8", "utf-16", "utf-32"])
-def test_billion_laughs_is_refused_in_milliseconds(encoding: str) -> None:
-    content = _billion_laughs().encode(encoding)
-    start = time.perf_counter()
+def test_billion_laughs_is_refused_before_parsing(encoding: str) -> None:
+    # how fast: bench/guards.py (a timing bound fails on a busy machine)
+    content = billion_laughs().encode(encoding)
     with pytest.raises(UnsupportedFormat, match="DOCTYPE"):
         read_topology(content)
-    assert time.perf_counter() - start < 0.1
 
 
 def test_external_entity_is_refused() -> None:

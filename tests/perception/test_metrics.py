@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -252,25 +250,3 @@ def test_extra_predictions_never_lower_pq_dlo(
     # Appended after the exact matches, an extra can at best tie, and ties go to the first.
     assert pq_dlo(gt + extra, gt) == 1.0
     assert panoptic_quality(gt + extra, gt) <= 1.0
-
-
-def test_pairwise_scoring_is_fast() -> None:
-    """~10 instances on 896 × 504: all three scores well under 5 ms."""
-    rng = np.random.default_rng(7)
-    h, w = 504, 896
-    gt = []
-    for _ in range(10):
-        mask = np.zeros((h, w), bool)
-        r0, c0 = rng.integers(0, h - 60), rng.integers(0, w - 400)
-        mask[r0 : r0 + 12, c0 : c0 + 400] = True  # a 12 px wide cable
-        mask[r0 : r0 + 60, c0 : c0 + 12] = True
-        gt.append(mask)
-    pred = [np.roll(m, 3, axis=1) for m in gt]
-    gt_mask = foreground(gt)
-    score_image(pred, gt, gt_mask)  # warm-up
-    times = []
-    for _ in range(15):
-        start = time.perf_counter()
-        score_image(pred, gt, gt_mask)
-        times.append(time.perf_counter() - start)
-    assert float(np.median(times)) < 5e-3

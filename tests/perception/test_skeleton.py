@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -393,15 +392,12 @@ def test_bwh_masks(loom_data: Path, name: str) -> None:
     if not path.exists():
         pytest.skip(f"{path} not in this copy of the data")
     mask = read_mask(path)
-    t0 = time.perf_counter()
-    sk = skeletonize_mask(mask)
-    elapsed = time.perf_counter() - t0
+    sk = skeletonize_mask(mask)  # how fast: bench/guards.py
     check_invariants(sk)
     assert sk.merge_distance == 4
     assert len(sk.intersections) >= 1  # every BWH image holds a branched harness
     assert len(sk.free_ends) >= 3  # a bifurcation has at least three terminals
     assert all(i.degree >= 2 for i in sk.intersections)
-    assert elapsed < 2.0  # generous: a few tens of ms on one core
 
 
 def bar_with_bump(bump: int) -> NDArray[np.uint8]:
