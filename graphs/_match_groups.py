@@ -29,7 +29,7 @@ from graphs._match_views import Chain
 from graphs.cost import lengths_only
 from graphs.topology import Segment
 
-__all__ = ["GROUP_MIN", "LeafBlock", "SortedParts", "assign_by_class"]
+__all__ = ["GROUP_MIN", "ClassBlock", "LeafBlock", "SortedParts", "assign_by_class", "blocks_at"]
 
 #: Nodes with at least this many children are assigned class by class.
 GROUP_MIN = 64
@@ -106,24 +106,43 @@ def leaf_block(
     )
 
 
+#: One class at a node: its rows, its columns and, when its costs are 1-D, the sorted block.
+ClassBlock = tuple[list[int], list[Segment], LeafBlock | None]
+
+
+def blocks_at(
+    problem: ProblemView, g: str, t: str, via: Segment | None, scale: float
+) -> list[ClassBlock] | None:
+    """The class blocks of g's children with g ↦ t (arriving by ``via``), cached on the problem.
+
+    The dynamic programme and every partitioned solution at the same state share them.
+    """
+    key = (g, t, None if via is None else via.id, scale)
+    if key in problem.group_blocks:
+        return problem.group_blocks[key]
+    kids = problem.children(g)
+    blocks = class_blocks(problem, kids, t, problem.branches(t, via))
+    found = None
+    if blocks is not None:
+        found = [(r, c, leaf_block(problem, kids, t, r, c, scale)) for r, c in blocks]
+    problem.group_blocks[key] = found
+    return found
+
+
 def assign_by_class(
-    problem: ProblemView,
-    kids: Sequence[tuple[Chain, str]],
-    t: str,
-    branches: Sequence[Segment],
-    scale: float,
+    problem: ProblemView, g: str, t: str, via: Segment | None, scale: float
 ) -> Entry:
-    """The min-cost assignment of ``kids`` to ``branches``, class by class (full view).
+    """The min-cost assignment of g's children to t's branches, class by class (full view).
 
     The same optimum as one assignment over all children (pairs across classes are
     forbidden there); a block of leaves with length-only costs is paired by sorting.
     """
-    blocks = class_blocks(problem, kids, t, branches)
+    kids = problem.children(g)
+    blocks = blocks_at(problem, g, t, via, scale)
     if blocks is None:
         return BIG, ()
     picked: list[tuple[float, ChildChoice | None]] = [(BIG, None)] * len(kids)
-    for rows, cols in blocks:
-        leaf = leaf_block(problem, kids, t, rows, cols, scale)
+    for rows, cols, leaf in blocks:
         if leaf is not None:
             pairs = zip(leaf.x_order, leaf.y_order, strict=True)
             for r, c in pairs:
@@ -149,8 +168,9 @@ class _Sweep:
     ``Δ(b) = 2w·|{t between x_a and y_b : D(t) has the wrong sign}|``, where
     ``D(t) = #{free x ≤ t} − #{free y ≤ t}`` (the L1 cost of a 1-D pairing is ∫|D|; taking
     x_a and y_b out changes D by one between them). Δ grows as y_b moves away from x_a, so
-    the best column is the nearest allowed one on either side: a walk from x_a, with D from
-    a Fenwick tree over the merged order. Rows leave the free set in BFS order.
+    the best column is the nearest allowed one on either side: a walk from x_a over the
+    free entries only (a doubly linked list of the merged order; D is constant between
+    them), with D at x_a from a Fenwick tree. Rows leave the free set in BFS order.
     """
 
     def __init__(self, leaf: LeafBlock, pos: np.ndarray, image: np.ndarray) -> None:
@@ -158,70 +178,91 @@ class _Sweep:
         values = np.concatenate((leaf.x, leaf.y))
         order = np.argsort(values, kind="stable")
         self.values: list[float] = values[order].tolist()
-        self.where = np.empty(2 * n, dtype=np.int64)
-        self.where[order] = np.arange(2 * n)
+        where = np.empty(2 * n, dtype=np.int64)
+        where[order] = np.arange(2 * n)
         self.ident: list[int] = np.where(order < n, order, order - n).tolist()
-        self.contrib = [0] * (2 * n)  # +1 a free row's x, -1 a free column's y
-        self.tree = [0] * (2 * n + 1)
-        self.image = image
-        self.leaving = np.argsort(pos, kind="stable").tolist()  # rows in BFS order
-        self.pos = pos
+        contrib = np.zeros(2 * n, dtype=np.int64)  # +1 a free row's x, -1 a free column's y
+        contrib[where[:n]] = 1
+        contrib[where[n + image]] = -1
+        self.contrib: list[int] = contrib.tolist()
+        self.tree: list[int] = _fenwick(contrib)
+        self.next: list[int] = list(range(1, 2 * n + 1))  # 2n: past the end
+        self.prev: list[int] = list(range(-1, 2 * n - 1))  # -1: before the start
+        self.where: list[int] = where.tolist()
+        self.image: list[int] = image.tolist()
+        self.leaving: list[int] = np.argsort(pos, kind="stable").tolist()  # rows in BFS order
+        self.pos: list[int] = pos.tolist()
         self.weight = leaf.weight
         self.left = 0
-        for r in range(n):
-            self._set(int(self.where[r]), 1)
-            self._set(int(self.where[n + image[r]]), -1)
         self.n = n
 
-    def _set(self, q: int, value: int) -> None:
-        change = value - self.contrib[q]
-        self.contrib[q] = value
-        i = q + 1
-        while i < len(self.tree):
-            self.tree[i] += change
+    def _remove(self, q: int) -> None:
+        """Entry q leaves the free set: out of the list and of D."""
+        change = -self.contrib[q]
+        self.contrib[q] = 0
+        tree, i, size = self.tree, q + 1, len(self.tree)
+        while i < size:
+            tree[i] += change
             i += i & -i
+        after, before = self.next[q], self.prev[q]
+        if before >= 0:
+            self.next[before] = after
+        if after < self.n * 2:
+            self.prev[after] = before
 
     def _prefix(self, q: int) -> int:
-        total, i = 0, q + 1
+        total, i, tree = 0, q + 1, self.tree
         while i > 0:
-            total += self.tree[i]
+            total += tree[i]
             i -= i & -i
         return total
 
     def best(self, row: int, at: int, banned: set[int]) -> tuple[float, int] | None:
         """(Δ, column) of the cheapest allowed column for ``row``, the rows before ``at`` out."""
-        while self.left < self.n and self.pos[self.leaving[self.left]] < at:
-            r = self.leaving[self.left]
-            self._set(int(self.where[r]), 0)
-            self._set(int(self.where[self.n + self.image[r]]), 0)
+        n, pos, leaving = self.n, self.pos, self.leaving
+        while self.left < n and pos[leaving[self.left]] < at:
+            r = leaving[self.left]
+            self._remove(self.where[r])
+            self._remove(self.where[n + self.image[r]])
             self.left += 1
-        p = int(self.where[row])
+        p = self.where[row]
         d = self._prefix(p)
         values, contrib, ident = self.values, self.contrib, self.ident
-        end = len(values) - 1
+        nxt, prv = self.next, self.prev
+        end = 2 * n
         candidates = []
         q, dq, gap = p, d, 0.0  # right: wrong sign is D <= 0 on [x_a, y_b)
-        while q < end:
+        while nxt[q] < end:
+            after = nxt[q]
             if dq <= 0:
-                gap += values[q + 1] - values[q]
-            q += 1
+                gap += values[after] - values[q]
+            q = after
             dq += contrib[q]
             if contrib[q] == -1 and ident[q] not in banned:
                 candidates.append((gap, ident[q]))
                 break
-        q, dq, gap = p - 1, d - 1, 0.0  # left: wrong sign is D >= 0 on [y_b, x_a)
-        while q >= 0:
+        cur, dq, gap = p, d - 1, 0.0  # left: wrong sign is D >= 0 on [y_b, x_a)
+        while prv[cur] >= 0:
+            q = prv[cur]
             if dq >= 0:
-                gap += values[q + 1] - values[q]
+                gap += values[cur] - values[q]
             if contrib[q] == -1 and ident[q] not in banned:
                 candidates.append((gap, ident[q]))
                 break
             dq -= contrib[q]
-            q -= 1
+            cur = q
         if not candidates:
             return None
         gap, col = min(candidates)
         return 2.0 * self.weight * gap, col
+
+
+def _fenwick(values: np.ndarray) -> list[int]:
+    """The Fenwick tree (1-based) of ``values`` in O(n): node i sums (i − lowbit(i), i]."""
+    prefix = np.concatenate(([0], np.cumsum(values)))
+    i = np.arange(len(prefix))
+    tree = prefix - prefix[i - (i & -i)]
+    return tree.tolist()
 
 
 def _free_by_length(
@@ -335,7 +376,8 @@ class SortedParts:
             choices = dict(solution.choices)
             new = {c.far: c for c in solution.choices[parent]}
             paired_rows, paired_cols = _pairing(rows, cols, a, b)
-            for r, c in zip(paired_rows.tolist(), paired_cols.tolist(), strict=True):
+            moved = image[paired_rows] != paired_cols  # a leaf keeping its column keeps its choice
+            for r, c in zip(paired_rows[moved].tolist(), paired_cols[moved].tolist(), strict=True):
                 chain, far = kids[leaf.rows[r]]
                 _, choice = problem.best_path(chain, far, t, leaf.cols[c], scale)
                 assert choice is not None
@@ -357,13 +399,12 @@ class SortedParts:
         kids = problem.children(parent)
         _, t, via_id = solution.states[parent]
         via = None if via_id is None else problem.design.topology.segment(via_id)
-        blocks = class_blocks(problem, kids, t, problem.branches(t, via))
-        if len(kids) < GROUP_MIN or blocks is None:
+        blocks = None if len(kids) < GROUP_MIN else blocks_at(problem, parent, t, via, self.scale)
+        if blocks is None:
             self._blocks.update(dict.fromkeys((far for _, far in kids), None))
             return None
         by_far = {c.far: c for c in solution.choices[parent]}
-        for rows, cols in blocks:
-            leaf = leaf_block(problem, kids, t, rows, cols, self.scale)
+        for rows, cols, leaf in blocks:
             fars = [kids[i][1] for i in rows]
             found = None
             if leaf is not None:

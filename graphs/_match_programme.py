@@ -22,7 +22,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from graphs._match_groups import GROUP_MIN, assign_by_class
+from graphs._match_groups import GROUP_MIN, ClassBlock, assign_by_class
 from graphs._match_types import BIG, ChildChoice, Entry, Key, Solution
 from graphs._match_views import Chain, DesignView, JointClasses, ObservedView, centre_of
 from graphs.cost import CostWeights, align_chain
@@ -59,6 +59,7 @@ class Problem:
         self.parent: dict[str, str | None] = self._observed_parents()
         if full:
             self.classes = JointClasses(design, observed, self.root)
+        self.group_blocks: dict[tuple[str, str, str | None, float], list[ClassBlock] | None] = {}
         self._memo: dict[Key, Entry] = {}
         self._memo_scale: float | None = None
 
@@ -192,7 +193,7 @@ class Problem:
         if len(kids) > len(branches) or (self.full and len(kids) != len(branches)):
             return BIG, ()
         if self.full and len(kids) >= GROUP_MIN:
-            return assign_by_class(self, kids, t, branches, scale)
+            return assign_by_class(self, g, t, via, scale)
         options = [
             [self.best_path(chain, far, t, b, scale) for b in branches] for chain, far in kids
         ]

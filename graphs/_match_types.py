@@ -62,6 +62,7 @@ class ProblemView(Protocol):
     weights: CostWeights
     full: bool
     classes: JointClasses
+    group_blocks: dict  # cache of :func:`graphs._match_groups.blocks_at`
 
     def children(self, g: str) -> list[tuple[Chain, str]]: ...
 

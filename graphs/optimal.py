@@ -73,6 +73,7 @@ from graphs._long_chains import BANDED_WARNING, fits_band, longest_chain
 from graphs._match_alternatives import k_best
 from graphs._match_programme import Problem, Solution
 from graphs._match_views import DesignView, ObservedView
+from graphs.collector import collector_paused
 from graphs.cost import CostWeights, fit_scale
 from graphs.observed import ObservedGraph
 from graphs.recursion import ensure_recursion_limit
@@ -188,7 +189,19 @@ def match(
         raise ValueError(f"k must be >= 0, got {k}")
     if max_hidden < 0:
         raise ValueError(f"max_hidden must be >= 0, got {max_hidden}")
-    weights = weights or CostWeights()
+    with collector_paused():  # see graphs.collector: it halves a 30,000-leaf match
+        return _match(topology, graph, k, weights or CostWeights(), partial, max_hidden)
+
+
+def _match(
+    topology: Topology,
+    graph: ObservedGraph,
+    k: int,
+    weights: CostWeights,
+    partial: bool | None,
+    max_hidden: int,
+) -> MatchResult:
+    """:func:`match` after its arguments are checked."""
     started = time.perf_counter()
     design = DesignView(topology)
     observed = ObservedView(graph)

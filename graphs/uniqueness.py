@@ -55,6 +55,7 @@ from decimal import Decimal
 
 from graphs._collapsed_tree import CollapsedTree, flip_pairs, sorted_groups
 from graphs._matchings import UnionFind, edges_in_some_perfect_matching, perfect_matching
+from graphs.collector import collector_paused
 from graphs.recursion import ensure_recursion_limit
 from graphs.topology import Segment, Topology
 
@@ -253,20 +254,21 @@ def uniqueness(
     >>> u.zeta == 1 / 9, u.automorphisms, u.unique, u.zeta_feature
     (True, 8, ('s1',), 1.0)
     """
-    structure = structure or uniqueness_structure(topology)
-    tree, result, k = structure.tree, structure.result, structure.segments
-    orbits = result.orbits
-    if tolerances is None or not tolerances.active:
-        return result
-    groups = _FeatureAmbiguity(tree, tolerances).groups()
-    n_ambiguous = sum(len(g) for g in groups)
-    return Uniqueness(
-        zeta=result.zeta,
-        automorphisms=result.automorphisms,
-        orbits=orbits,
-        zeta_feature=(k - n_ambiguous) / k,
-        ambiguous=groups,
-    )
+    with collector_paused():
+        structure = structure or uniqueness_structure(topology)
+        tree, result, k = structure.tree, structure.result, structure.segments
+        orbits = result.orbits
+        if tolerances is None or not tolerances.active:
+            return result
+        groups = _FeatureAmbiguity(tree, tolerances).groups()
+        n_ambiguous = sum(len(g) for g in groups)
+        return Uniqueness(
+            zeta=result.zeta,
+            automorphisms=result.automorphisms,
+            orbits=orbits,
+            zeta_feature=(k - n_ambiguous) / k,
+            ambiguous=groups,
+        )
 
 
 def count_automorphisms(topology: Topology) -> int:

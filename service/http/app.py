@@ -10,12 +10,10 @@ from __future__ import annotations
 import gc
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Any
 
 from fastapi import FastAPI
 from sqlalchemy import ColumnElement, func, select, true
 
-from schemas.topology import HarnessTopology
 from service.http.api import health, instances, jobs, matches, results, scenes, stations, topologies
 from service.http.api import metrics as metrics_api
 from service.http.middleware.limits import BodyLimit
@@ -26,8 +24,8 @@ from service.http.problems import install_problem_handlers
 from service.jobs import sandbox
 from service.jobs.pool import WorkerPool
 from service.settings import Settings, get_settings
-from service.store import migrate
-from service.store.db import Job, TopologyVersion, make_engine, make_sessionmaker
+from service.store import migrate, storage
+from service.store.db import Job, make_engine, make_sessionmaker
 from service.store.design_cache import VersionCache
 from service.version import VERSION
 
@@ -48,14 +46,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         sessions = make_sessionmaker(engine)
         sandbox.configure(sandbox.Limits.of(settings))  # every job's child process
 
-        def documents(job: Job) -> dict[str, Any]:
+        def documents(job: Job) -> str:
+            """The job's design as stored JSON text: the job's child decodes and checks it."""
             if job.topology_id is None:
-                return {}
+                return ""
+            assert job.topology_version is not None
             with sessions() as session:
-                row = session.get(TopologyVersion, (job.topology_id, job.topology_version))
-                assert row is not None
-                HarnessTopology.model_validate(row.document)
-                return row.document
+                return storage.document_text(
+                    session=session, topology_id=job.topology_id, version=job.topology_version
+                )
 
         pool = WorkerPool(
             sessions,

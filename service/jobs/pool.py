@@ -13,6 +13,7 @@ at least once per lease period, so an expired lease is picked up within one.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import socket
@@ -24,7 +25,10 @@ from typing import Any
 
 from sqlalchemy.orm import sessionmaker
 
-from schemas.errors import LoomError
+from graphs.collector import collector_paused
+from schemas.errors import InvalidTopology, LoomError
+from schemas.topology import HarnessTopology
+from schemas.validation import validate_as
 from service.jobs.kinds.match import run_match
 from service.jobs.kinds.sample_match import run_sample_match
 from service.jobs.kinds.scene import run_scene
@@ -32,9 +36,9 @@ from service.jobs.request_ids import current_request_id
 from service.jobs.requests import MatchRequest, SampleMatchRequest, SceneRequest
 from service.jobs.sandbox import JobLimitError, Sandbox, shared_sandbox
 from service.store import storage
-from service.store.db import Job, utcnow
+from service.store.db import EncodedJSON, Job, utcnow
 
-__all__ = ["WORKS", "Work", "WorkerPool", "problem_of"]
+__all__ = ["WORKS", "Work", "WorkerPool", "problem_of", "run_encoded"]
 
 log = logging.getLogger("loom.jobs")
 
@@ -52,6 +56,28 @@ WORKS: dict[str, Work] = {
     SampleMatchRequest.KIND: run_sample_match,
     SceneRequest.KIND: run_scene,
 }
+
+
+def run_encoded(
+    work: Work,
+    document: str | dict[str, Any],
+    request: dict[str, Any],
+    files: dict[str, bytes],
+) -> tuple[EncodedJSON, dict[str, Any], bytes | None]:
+    """``work`` as a job's child runs it: the design decoded here and the result encoded here.
+
+    Decoding a 100,000-segment design or encoding a 20,000-leaf match report is one call of
+    a few hundred milliseconds that holds the interpreter; in the service process nothing
+    (``/healthz`` included) would answer meanwhile. ``document`` is the stored JSON text
+    (``""`` or ``{}``: no design), checked against the schema before the work sees it.
+    Returns the content as JSON text, its ``timings_ms`` (for the metrics) and the overlay.
+    """
+    if isinstance(document, str):
+        document = json.loads(document) if document else {}
+    if document:
+        validate_as(HarnessTopology, document, InvalidTopology)
+    content, overlay = work(document, request, files)
+    return EncodedJSON(json.dumps(content)), content.get("timings_ms") or {}, overlay
 
 
 def problem_of(exc: Exception, *, request_id: str | None = None) -> dict[str, Any]:
@@ -98,7 +124,7 @@ class WorkerPool:
         *,
         workers: int,
         lease_s: float,
-        documents: Callable[[Job], dict[str, Any]],
+        documents: Callable[[Job], str | dict[str, Any]],
         poll_s: float = 0.5,
         observe: Callable[[str, float, dict[str, Any]], None] | None = None,
         sandbox: Sandbox | None = None,
@@ -167,10 +193,14 @@ class WorkerPool:
                 )
             with self.sessions() as session:
                 files = storage.job_files(session=session, job_id=job.id)
-            content, overlay = self.sandbox.run(work, self.documents(job), job.request, files)
+            with collector_paused():  # a large result is millions of objects: see graphs.collector
+                document = self.documents(job)
+                content, timings, overlay = self.sandbox.run(
+                    run_encoded, work, document, job.request, files
+                )
             if self.observe is not None:
-                self.observe(job.kind, time.perf_counter() - clock, content)
-            with self.sessions() as session:
+                self.observe(job.kind, time.perf_counter() - clock, {"timings_ms": timings})
+            with self.sessions() as session, collector_paused():
                 storage.store_completed(
                     session=session,
                     job=job,

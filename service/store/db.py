@@ -9,6 +9,7 @@ column once instead of passing a dozen keywords along.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -31,6 +32,7 @@ from sqlalchemy.types import TypeDecorator
 
 __all__ = [
     "Base",
+    "EncodedJSON",
     "Job",
     "JobFile",
     "JobSpec",
@@ -216,6 +218,19 @@ class Result(Base):
     note: Mapped[str | None] = mapped_column(Text, nullable=True)
 
 
+class EncodedJSON(str):
+    """JSON text encoded elsewhere (in a job's child process): a JSON column stores it as is.
+
+    Encoding a large result in the service process holds the interpreter for hundreds of
+    milliseconds in one call (nothing else answers meanwhile); the child encodes it instead.
+    """
+
+
+def _json_text(value: Any) -> str:
+    """The engines' JSON serializer: :class:`EncodedJSON` passes through, the rest is dumped."""
+    return str.__str__(value) if isinstance(value, EncodedJSON) else json.dumps(value)
+
+
 def make_engine(url: str) -> Engine:
     """An engine for ``url``; SQLite gets WAL, foreign keys and a busy timeout."""
     if url.startswith("sqlite"):
@@ -224,6 +239,7 @@ def make_engine(url: str) -> Engine:
             connect_args={"check_same_thread": False, "timeout": 30},
             pool_size=20,
             max_overflow=20,
+            json_serializer=_json_text,
         )
 
         @event.listens_for(engine, "connect")
@@ -237,7 +253,9 @@ def make_engine(url: str) -> Engine:
         return engine
     # No pre-ping: it would double the round trips of every request; a dropped
     # connection fails one request, and the pool then replaces it.
-    return create_engine(url, pool_size=20, max_overflow=20, pool_recycle=1800)
+    return create_engine(
+        url, pool_size=20, max_overflow=20, pool_recycle=1800, json_serializer=_json_text
+    )
 
 
 def make_sessionmaker(engine: Engine) -> sessionmaker:

@@ -10,8 +10,8 @@ import uuid
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import delete, func, or_, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy import Text, cast, delete, func, or_, select, update
+from sqlalchemy.orm import Session, defer
 
 from schemas.errors import Conflict, NotFound
 from service.store.db import (
@@ -128,6 +128,18 @@ def get_version(
             location="query",
         )
     return topology, row
+
+
+def document_text(*, session: Session, topology_id: str, version: int) -> str:
+    """A stored version's document as its JSON text, undecoded (for a child process to read)."""
+    text = session.scalar(
+        select(cast(TopologyVersion.document, Text)).where(
+            TopologyVersion.topology_id == topology_id, TopologyVersion.version == version
+        )
+    )
+    if text is None:
+        raise NotFound(f"design {topology_id!r} has no version {version}", field="version")
+    return text
 
 
 def resolve_version(
@@ -317,7 +329,9 @@ def _drop_files(session: Session, job_id: str) -> None:
 
 
 def get_job(*, session: Session, tenant: str, job_id: str) -> Job:
-    job = session.get(Job, job_id)
+    """A tenant's job, without its stored request (a large graph: decoding it on every poll
+    held the interpreter; the answer never shows it)."""
+    job = session.get(Job, job_id, options=[defer(Job.request, raiseload=True)])
     if job is None or job.tenant != tenant:
         raise NotFound(f"no job {job_id!r}", field="id", location="path")
     return job

@@ -8,6 +8,7 @@ large symmetric designs match correctly. No timings here: see ``bench/matching.p
 
 from __future__ import annotations
 
+import gc
 import math
 import random
 from decimal import Decimal
@@ -78,17 +79,31 @@ def test_grouped_assignment_and_its_alternatives_equal_the_general_ones(
     _same_ranking(grouped, general)
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize(("seed", "leaves", "k"), [(s, 7, 8) for s in range(4)] + [(9, 12, 25)])
 def test_sorted_star_equals_the_hungarian_one_with_k_best(
-    seed: int, monkeypatch: pytest.MonkeyPatch
+    seed: int, leaves: int, k: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     rng = random.Random(seed)
-    topo = star_topology([rng.uniform(0.05, 1.0) for _ in range(7)])
+    topo = star_topology([rng.uniform(0.05, 1.0) for _ in range(leaves)])
     seen = observe(topo, rng=rng, noise=0.3)
-    general = match(topo, seen.graph, k=8)
+    general = match(topo, seen.graph, k=k)
     monkeypatch.setattr(groups, "GROUP_MIN", 2)
     monkeypatch.setattr(programme, "GROUP_MIN", 2)
-    _same_ranking(match(topo, seen.graph, k=8), general)
+    _same_ranking(match(topo, seen.graph, k=k), general)
+
+
+def test_matching_leaves_the_garbage_collector_as_it_found_it() -> None:
+    topo = star_topology([0.1, 0.2, 0.3])
+    seen = observe(topo, rng=random.Random(1), noise=0.01)
+    assert gc.isenabled()
+    match(topo, seen.graph, k=1)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        match(topo, seen.graph, k=1)
+        assert not gc.isenabled()  # never turns on a collector someone turned off
+    finally:
+        gc.enable()
 
 
 def test_a_long_chain_matches_in_its_band() -> None:

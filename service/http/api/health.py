@@ -27,7 +27,7 @@ class Ready(BaseModel):
 
 
 @router.get("/healthz", response_model=Health, summary="The service is alive")
-def healthz() -> Health:
+async def healthz() -> Health:  # on the loop: no thread hop to wait for when threads are busy
     return Health(status="ok", version=VERSION)
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
-from fastapi.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
 from schemas.errors import LoomError
@@ -23,6 +22,7 @@ from service.http.api.common import (
     result_public,
 )
 from service.http.deps import SessionDep, SettingsDep, TenantDep
+from service.http.offload import off_loop
 from service.jobs.kinds.uploads import check_sizes
 from service.jobs.submit import Caller, Labels, submit_instances
 from service.store.db import Result
@@ -95,7 +95,7 @@ async def create_instances(
     files, mask_source = await _files(request)
     # the declared sizes, before a job is made or anything decoded (413 naming the part)
     check_sizes(files, _FILES, max_pixels=settings.max_pixels)
-    result = await run_in_threadpool(
+    result = await off_loop(
         submit_instances,
         Caller(session, tenant),
         labels=Labels(part_id, measurement_id),

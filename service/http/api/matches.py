@@ -12,7 +12,6 @@ from functools import partial
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Query, Request, Response
-from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.datastructures import UploadFile
@@ -29,6 +28,7 @@ from service.http.api.common import (
     result_public,
 )
 from service.http.deps import PoolDep, SessionDep, SettingsDep, TenantDep
+from service.http.offload import off_loop
 from service.jobs.kinds.sample_match import PARTS, MissingPart
 from service.jobs.requests import MAX_HIDDEN, SAMPLE_MASK_SOURCES, K, MatchOptions, View
 from service.jobs.submit import (
@@ -162,7 +162,7 @@ async def create_match(
         wants_async=_wants_async(prefer),
     )
     runner = Runner(pool, settings, request.app.state.metrics)
-    outcome = await run_in_threadpool(submit, Caller(session, tenant), runner, asked)
+    outcome = await off_loop(submit, Caller(session, tenant), runner, asked)
     return _answer(outcome, response)
 
 

@@ -26,7 +26,6 @@ from pathlib import PurePath
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
-from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.datastructures import UploadFile
@@ -41,6 +40,7 @@ from service.http.api.common import (
     media_type,
 )
 from service.http.deps import PoolDep, SessionDep, TenantDep
+from service.http.offload import off_loop
 from service.jobs.kinds.scene import SceneInputError
 from service.jobs.requests import (
     SURFACES,
@@ -114,7 +114,7 @@ async def create_scene(
 ) -> Any:
     files, text = await _form(request)
     job_request, stored = _manifest(files, text, principal_point)
-    job = await run_in_threadpool(
+    job = await off_loop(
         submit_scene,
         Caller(session, tenant),
         pool,

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
-from fastapi.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
 from graphs.json_input import decode_json
@@ -15,6 +14,7 @@ from schemas.station import MASK_SOURCES, StationCalibration, StationPublic, Sta
 from schemas.validation import validate_as
 from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType, media_type
 from service.http.deps import SessionDep, SettingsDep, TenantDep
+from service.http.offload import off_loop
 from service.store import storage
 from service.store.db import Station, StationVersion
 
@@ -225,7 +225,7 @@ async def create_station(
         )
         return _public(station, row)
 
-    return await run_in_threadpool(work)
+    return await off_loop(work)
 
 
 @router.get("", response_model=StationsPublic, summary="List stations (paged)")
@@ -284,7 +284,7 @@ async def put_station(
         )
         return _public(station, row)
 
-    return await run_in_threadpool(work)
+    return await off_loop(work)
 
 
 @router.delete("/{station_id}", status_code=204, summary="Delete a station (409 while in use)")

@@ -6,10 +6,9 @@ import math
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
-from fastapi.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
-from graphs.formats import ImportResult, read_topology
+from graphs.formats import ImportResult
 from graphs.uniqueness import Tolerances
 from schemas.errors import InvalidTopology, LoomError
 from schemas.service import TopologiesPublic, TopologyCreated, TopologyListItem, TopologyPublic
@@ -17,7 +16,9 @@ from schemas.topology import HarnessTopology
 from schemas.uniqueness import TopologySummaryReport, UniquenessReport
 from service.http.api.common import ERRORS, MAX_INT, UnsupportedMediaType, media_type
 from service.http.deps import SessionDep, SettingsDep, TenantDep
-from service.jobs.kinds.match import summary_of
+from service.http.offload import off_loop
+from service.jobs.kinds.designs import CHILD_SEGMENTS, import_design, uniqueness_json
+from service.jobs.sandbox import in_child
 from service.reports import UniquenessBasis, uniqueness_basis, uniqueness_report
 from service.store import storage
 from service.store.db import TopologyVersion
@@ -73,21 +74,11 @@ async def _design_upload(request: Request) -> tuple[bytes, str | None]:
     )
 
 
-def _import(content: bytes, name: str | None, settings: Any) -> ImportResult:
-    return read_topology(
-        content, name=name, xsd_dir=settings.resolved_xsd_dir(), max_bytes=settings.max_upload_bytes
+def _import(content: bytes, name: str | None, settings: Any) -> dict[str, Any]:
+    """The stored fields of an upload, read in a child process (see service.jobs.kinds.designs)."""
+    return in_child(
+        import_design, content, name, settings.resolved_xsd_dir(), settings.max_upload_bytes
     )
-
-
-def _version_fields(imported: ImportResult) -> dict[str, Any]:
-    """What a stored version keeps of an import."""
-    return {
-        "name": imported.topology.name,
-        "document": imported.topology.to_json_dict(),
-        "source_format": imported.format,
-        "warnings": list(imported.warnings),
-        "summary": summary_of(imported),
-    }
 
 
 def _created(row: TopologyVersion) -> TopologyCreated:
@@ -117,10 +108,10 @@ async def create_topology(
     content, stem = await _design_upload(request)
 
     def work() -> TopologyVersion:
-        fields = _version_fields(_import(content, stem, settings))
+        fields = _import(content, stem, settings)
         return storage.create_topology(session=session, tenant=tenant, **fields)
 
-    row = await run_in_threadpool(work)
+    row = await off_loop(work)
     response.headers["Location"] = f"/v1/topologies/{row.topology_id}"
     return _created(row)
 
@@ -185,12 +176,12 @@ async def put_topology(
 
     def work() -> TopologyVersion:
         storage.get_topology(session=session, tenant=tenant, topology_id=topology_id)
-        fields = _version_fields(_import(content, stem, settings))
+        fields = _import(content, stem, settings)
         return storage.new_version(
             session=session, tenant=tenant, topology_id=topology_id, **fields
         )
 
-    return _created(await run_in_threadpool(work))
+    return _created(await off_loop(work))
 
 
 @router.delete(
@@ -249,6 +240,20 @@ async def get_uniqueness(
     body = cache.peek(key)
     if body is None:
 
+        def in_a_child() -> bytes | None:
+            """A large design's report, computed in a child from the stored text."""
+            with request.app.state.sessions() as fresh:
+                _, row = storage.get_version(
+                    session=fresh, tenant=tenant, topology_id=topology_id, version=number
+                )
+                if row.summary.get("segments", 0) <= CHILD_SEGMENTS:
+                    return None
+                text = storage.document_text(session=fresh, topology_id=topology_id, version=number)
+                warnings, source_format = list(row.warnings), row.source_format
+            return in_child(
+                uniqueness_json, (topology_id, number), text, warnings, source_format, tolerances
+            )
+
         def load() -> tuple[ImportResult, UniquenessBasis]:
             with request.app.state.sessions() as fresh:
                 _, row = storage.get_version(
@@ -259,10 +264,13 @@ async def get_uniqueness(
             return imported, uniqueness_basis(imported)  # a cycle is refused here
 
         def compute() -> bytes:
+            large = in_a_child()
+            if large is not None:
+                return large
             # The tolerance-independent part is shared by every tolerance asked.
             imported, basis = cache.get(("uniqueness-basis", topology_id, number), load)
             report = uniqueness_report(imported, tolerances=tolerances, basis=basis)
             return report.model_dump_json(exclude_none=True).encode()
 
-        body = await run_in_threadpool(cache.get, key, compute)
+        body = await off_loop(cache.get, key, compute)
     return Response(body, media_type="application/json")
