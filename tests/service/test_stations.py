@@ -81,6 +81,8 @@ def test_bad_stations(client: TestClient) -> None:
         (post(files={"background": ("bg.png", b"not an image", "image/png")}), "background"),
         (post(files={"background": ("bg.png", png(32, 32), "image/png")}), "background"),
         (post(files={}), "background"),
+        (post(name="\tstation"), "name"),  # the spec forbids control characters, even at an end
+        (post(name="s" * 256 + " "), "name"),  # 257 characters as sent, over the limit
     ]
     for response, pointer in cases:
         assert response.status_code in (400, 422), response.text

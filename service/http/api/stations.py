@@ -121,7 +121,7 @@ async def _read_station(request: Request) -> _Upload:
     name = fields.get("name")
     if not isinstance(name, str) or not name.strip():
         raise InvalidStation("a station needs a name", field="name", location=location)
-    problem = text_problem(name.strip(), max_length=MAX_NAME)
+    problem = text_problem(name, max_length=MAX_NAME)  # as sent: a stripped "\tx" would pass
     if problem is not None:
         raise InvalidStation(f"name {problem}", field="name", location=location)
     mask_source = fields.get("mask_source", "background")
