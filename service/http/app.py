@@ -16,6 +16,7 @@ from sqlalchemy import ColumnElement, func, select, true
 
 from service.http.api import health, instances, jobs, matches, results, scenes, stations, topologies
 from service.http.api import metrics as metrics_api
+from service.http.docs import install_offline_docs
 from service.http.middleware.limits import BodyLimit
 from service.http.middleware.observability import Metrics, Observability, configure_logging
 from service.http.middleware.tenants import ApiKeys, KeyRing, parse_api_key_entries
@@ -80,11 +81,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=VERSION,
         summary="What a camera sees of a wire harness: designs, uniqueness and matching.",
         lifespan=lifespan,
+        docs_url=None,  # served from local assets: service.http.docs
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.cache = VersionCache()
     install_problem_handlers(app)
     install_openapi(app)
+    install_offline_docs(app)
     app.include_router(health.router)
     app.include_router(metrics_api.router)
     for router in (

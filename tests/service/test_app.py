@@ -36,3 +36,14 @@ def test_unknown_route_is_problem_json(client: TestClient) -> None:
 def test_settings_normalise_postgres_urls() -> None:
     s = Settings(database_url="postgresql://loom@localhost/loom")
     assert s.database_url == "postgresql+psycopg://loom@localhost/loom"
+
+
+def test_docs_pages_load_their_assets_from_the_service(client: TestClient) -> None:
+    for page, asset in (("/docs", "swagger-ui-bundle.js"), ("/redoc", "redoc.standalone.js")):
+        html = client.get(page)
+        assert html.status_code == 200 and "text/html" in html.headers["content-type"]
+        assert "cdn." not in html.text and "fonts.googleapis" not in html.text  # air-gapped
+        src = f"/docs-assets/{asset}"
+        assert src in html.text
+        script = client.get(src)
+        assert script.status_code == 200 and len(script.content) > 100_000
