@@ -60,6 +60,24 @@ def test_a_noisy_star_copy_is_assigned_leaf_by_leaf() -> None:
     assert len(set(maps)) == 4  # four different correspondences
 
 
+def test_the_3000_leaf_star_of_the_probe_is_matched_with_alternatives() -> None:
+    # The probe of issue 18: before, this match never finished (RSS past 10 GB).
+    rng = random.Random(18)
+    topo = star_topology([rng.uniform(0.05, 2.0) for _ in range(3_000)])
+    seen = observe(topo, rng=rng, noise=0.01)
+    result = match(topo, seen.graph, k=3)
+    costs = [result.best.cost, *(m.cost for m in result.alternatives)]
+    assert len(costs) == 4 and costs == sorted(costs)
+    maps = {tuple(sorted(m.node_map.items())) for m in (result.best, *result.alternatives)}
+    assert len(maps) == 4
+    # Sorted pairing is optimal for length-only costs: the best pairs the lengths by rank.
+    by_leaf = {a.segment: a.observed[0] for a in result.best.assignment}
+    design = sorted(topo.segments, key=lambda s: s.length)
+    lengths = {e.id: e.length for e in seen.graph.segments}
+    paired = [lengths[by_leaf[s.id]] for s in design]
+    assert paired == sorted(paired)
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_grouped_assignment_and_its_alternatives_equal_the_general_ones(
     seed: int, monkeypatch: pytest.MonkeyPatch
