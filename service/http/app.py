@@ -14,6 +14,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from sqlalchemy import ColumnElement, func, select, true
 
+from service.http import ui
 from service.http.api import health, instances, jobs, matches, results, scenes, stations, topologies
 from service.http.api import metrics as metrics_api
 from service.http.docs import install_offline_docs
@@ -91,6 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_offline_docs(app)
     app.include_router(health.router)
     app.include_router(metrics_api.router)
+    app.include_router(ui.router)
     for router in (
         topologies.router,
         matches.router,

@@ -2,7 +2,10 @@
 
 Every response carries ``X-Request-ID`` (the caller's, if it sent a sane one,
 else a new one); every request is logged as one JSON line (method, route,
-status, milliseconds, tenant, request id — never a key). Metrics live in a
+status, milliseconds, tenant, request id, the query with any ``key`` scrubbed — never a
+key: the viewer's links may carry one as ``?key=…``). Routes outside the API (``/docs``,
+``/openapi.json``, the docs' and viewer's assets) are logged by their path template too;
+only a path no route serves is ``unmatched``. Metrics live in a
 registry per app, so several apps in one process (tests) do not collide.
 
 Request counts and job states are kept per tenant; :meth:`Metrics.render` shows a
@@ -20,16 +23,28 @@ import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
+from urllib.parse import parse_qsl, urlencode
 
+import fastapi.routing
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import GaugeMetricFamily, Metric
 from prometheus_client.registry import Collector
 
 from service.jobs.request_ids import bind_request_id, release_request_id
 
-__all__ = ["JsonFormatter", "Metrics", "Observability", "configure_logging"]
+__all__ = [
+    "SECRET_PARAMS",
+    "JsonFormatter",
+    "Metrics",
+    "Observability",
+    "configure_logging",
+    "scrubbed_query",
+]
 
 _SANE_ID = re.compile(r"^[A-Za-z0-9._:-]{1,128}$")
+#: Query parameters whose values never reach the log.
+SECRET_PARAMS = frozenset({"key"})
+_SCRUBBED = "[scrubbed]"
 log = logging.getLogger("loom.access")
 
 
@@ -187,17 +202,43 @@ class _TenantView(Collector):
             yield out
 
 
-def _template(path: str, route_format: str | None) -> str:
-    """The route template of a request, e.g. ``/v1/topologies/{topology_id}``.
+def scrubbed_query(query_string: bytes) -> str:
+    """The query for the log, each secret parameter's value replaced (``key=[scrubbed]``)."""
+    pairs = parse_qsl(query_string.decode("latin-1"), keep_blank_values=True)
+    return urlencode([(k, _SCRUBBED if k.lower() in SECRET_PARAMS else v) for k, v in pairs])
 
-    Routes of included routers know their path below the include prefix only;
-    the prefix is the part of the request path before that template starts.
-    """
-    if route_format is None:
-        return "unmatched"
-    literal = route_format.split("{", 1)[0].rstrip("/") or "/"
-    at = path.find(literal) if literal != "/" else 0
-    return (path[:at] if at > 0 else "") + route_format
+
+#: ``(pattern, template)`` of every route of an app, in routing order.
+RouteTable = list[tuple[re.Pattern[str], str]]
+
+
+def route_table(app: Any) -> RouteTable:
+    """Every route's full path template (included routers flattened, mounts as
+    ``/docs-assets/{path}``), so a request is logged by the route that serves it, even one
+    answered before routing (a 401, the viewer's key redirect)."""
+    routes = list(getattr(app, "routes", ()))
+    flatten = getattr(fastapi.routing, "iter_route_contexts", None)
+    if flatten is not None:  # FastAPI keeps included routers nested: walk them
+        routes = list(flatten(routes))
+    table: RouteTable = []
+    for route in routes:
+        template = getattr(route, "path_format", None)
+        pattern = getattr(route, "path_regex", None)
+        if isinstance(template, str) and isinstance(pattern, re.Pattern):
+            table.append((pattern, template))
+    return table
+
+
+def _template(path: str, root: str, table: RouteTable) -> str:
+    """The route template of a request path (as it came, before routing rewrote the scope's
+    root path), e.g. ``/v1/topologies/{topology_id}``; a path no route serves is
+    ``unmatched`` (so a scan of random paths cannot grow the metrics)."""
+    if root and path.startswith(root):
+        path = path[len(root) :] or "/"
+    for pattern, template in table:
+        if pattern.match(path):
+            return template
+    return "unmatched"
 
 
 class Observability:
@@ -206,6 +247,7 @@ class Observability:
     def __init__(self, app: Any, *, metrics: Metrics) -> None:
         self.app = app
         self.metrics = metrics
+        self._routes: RouteTable | None = None  # the app's, read on the first request
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         if scope["type"] != "http":
@@ -216,6 +258,7 @@ class Observability:
         scope.setdefault("state", {})["request_id"] = request_id
         status = 500
         started = time.perf_counter()
+        path, root = scope.get("path", ""), scope.get("root_path", "")
 
         async def send_with_id(message: dict[str, Any]) -> None:
             nonlocal status
@@ -232,20 +275,22 @@ class Observability:
         finally:
             release_request_id(bound)
             seconds = time.perf_counter() - started
-            route = scope.get("route")
-            template = _template(scope.get("path", ""), getattr(route, "path_format", None))
+            if self._routes is None:
+                self._routes = route_table(scope.get("app"))
+            template = _template(path, root, self._routes)
             method = scope.get("method", "")
             tenant = scope.get("state", {}).get("tenant") or ""
             self.metrics.requests.labels(method, template, str(status), tenant).inc()
             self.metrics.latency.labels(method, template, tenant).observe(seconds)
-            log.info(
-                "request",
-                extra={
-                    "request_id": request_id,
-                    "method": method,
-                    "route": template,
-                    "status": status,
-                    "ms": round(seconds * 1e3, 2),
-                    "tenant": scope.get("state", {}).get("tenant"),
-                },
-            )
+            extra = {
+                "request_id": request_id,
+                "method": method,
+                "route": template,
+                "status": status,
+                "ms": round(seconds * 1e3, 2),
+                "tenant": scope.get("state", {}).get("tenant"),
+            }
+            query = scope.get("query_string", b"")
+            if query:
+                extra["query"] = scrubbed_query(query)
+            log.info("request", extra=extra)
