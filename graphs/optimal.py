@@ -81,7 +81,18 @@ from graphs.topology import Topology
 from graphs.uniqueness import count_automorphisms
 from schemas.errors import Unmatchable
 
-__all__ = ["Match", "MatchResult", "SegmentMatch", "match"]
+__all__ = [
+    "DOUBT_RATIO",
+    "Match",
+    "MatchResult",
+    "SegmentMatch",
+    "doubtful_segments",
+    "exchanged_segments",
+    "match",
+]
+
+#: A match is in doubt when its margin is below this share of its cost.
+DOUBT_RATIO = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,6 +133,42 @@ class MatchResult:
     scale: float | None
     timings_ms: Mapping[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+
+
+def exchanged_segments(best: Match, other: Match) -> tuple[str, ...]:
+    """The design segments ``other`` assigns differently from ``best``, in ``best``'s order.
+
+    A segment differs when its observed segment(s) or its direction differ, or when one of
+    the two leaves it unmatched (a partial view); what an alternative exchanges, so a person
+    can look at exactly those segments. Segments only ``other`` matches come last.
+
+    Examples
+    --------
+    >>> def m(*pairs):
+    ...     return Match(tuple(SegmentMatch(d, (o,), False) for d, o in pairs), 1.0, {}, {})
+    >>> exchanged_segments(m(("s1", "o1"), ("s2", "o2"), ("s3", "o3")),
+    ...                    m(("s1", "o2"), ("s2", "o1"), ("s3", "o3")))
+    ('s1', 's2')
+    """
+    theirs = {m.segment: m for m in other.assignment}
+    mine = {m.segment for m in best.assignment}
+    differ = [m.segment for m in best.assignment if theirs.get(m.segment) != m]
+    return (*differ, *(m.segment for m in other.assignment if m.segment not in mine))
+
+
+def doubtful_segments(result: MatchResult, *, ratio: float = DOUBT_RATIO) -> tuple[str, ...]:
+    """The design segments whose assignment is in doubt: what a person should look at.
+
+    The match is in doubt when the first alternative costs little more than the best: its
+    margin is below ``ratio`` of the best's cost (a perfect match, cost 0, is never in
+    doubt). The doubtful segments are then those the first alternative exchanges
+    (:func:`exchanged_segments`); otherwise none.
+    """
+    if not result.alternatives or result.margin is None:
+        return ()
+    if result.margin >= ratio * result.best.cost:
+        return ()
+    return exchanged_segments(result.best, result.alternatives[0])
 
 
 def match(
@@ -259,11 +306,10 @@ def _match(
 def _to_match(problem: Problem, solution: Solution) -> Match:
     """A solution of the programme as a public :class:`Match` (assignment in design order)."""
     assignment: dict[str, SegmentMatch] = {}
-    residuals = {"length": 0.0, "diameter": 0.0, "color": 0.0}
+    residuals = dict.fromkeys(_compared_features(problem), 0.0)
     for block in solution.blocks:
-        residuals["length"] += block.length
-        residuals["diameter"] += block.diameter
-        residuals["color"] += block.color
+        for feature in residuals:
+            residuals[feature] += getattr(block, feature)
         if len(block.design) == 1:
             d, forward = block.design[0], block.design_forward[0]
             ids = [o.id for o in block.observed]
@@ -286,6 +332,24 @@ def _to_match(problem: Problem, solution: Solution) -> Match:
         residuals=residuals,
         node_map=dict(solution.node_map),
     )
+
+
+def _compared_features(problem: Problem) -> tuple[str, ...]:
+    """The features the cost compared: length, and diameter / colour where both sides know one.
+
+    A feature neither graph states costs nothing; reporting its residual as 0.0 would read
+    as a perfect fit.
+    """
+    design = problem.design.topology.segments
+    observed = problem.observed.graph.segments
+    features = ["length"]
+    if any(s.diameter is not None for s in design) and any(
+        e.diameter is not None for e in observed
+    ):
+        features.append("diameter")
+    if any(s.color for s in design) and any(e.color for e in observed):
+        features.append("color")
+    return tuple(features)
 
 
 def _fit_scale(problem: Problem, best: Solution, scale: float) -> tuple[Solution, float]:

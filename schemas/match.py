@@ -31,10 +31,15 @@ class AssignmentItem(BaseModel):
 
 
 class AlternativeReport(BaseModel):
-    """A ranked alternative correspondence."""
+    """A ranked alternative correspondence, and what it exchanges compared with the best."""
 
     assignment: list[AssignmentItem]
     cost: float
+    exchanges: list[str] = Field(
+        default_factory=list,
+        description="Design segments assigned differently from the best (another observed "
+        "segment or direction, or seen in only one of the two), in the best's order",
+    )
 
 
 class SolutionReport(BaseModel):
@@ -49,7 +54,10 @@ class MatchReport(BaseModel):
 
     assignment: list[AssignmentItem]
     cost: float = Field(description="Feature cost f(X); metres for m/mm graphs")
-    residuals: dict[str, float] = Field(description="Cost per feature: length, diameter, color")
+    residuals: dict[str, float] = Field(
+        description="Cost per feature compared: length, and diameter / color where both the "
+        "design and the observed graph state them"
+    )
     alternatives: list[AlternativeReport] = Field(description="Up to k, best excluded, by cost")
     solution_count: str = Field(
         description="Full correspondences (or embeddings for a partial view), decimal string"

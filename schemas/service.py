@@ -54,8 +54,11 @@ class TopologyPublic(TopologyCreated):
 
 
 class TopologyListItem(BaseModel):
+    """A design in a list: its latest version's name, part number and summary."""
+
     id: str
     name: str
+    part_number: str | None = None
     latest_version: int
     created_at: datetime
     summary: TopologySummaryReport

@@ -63,6 +63,11 @@ class HarnessTopology(BaseModel):
     model_config = _STRICT
 
     name: Name
+    part_number: Name | None = Field(
+        default=None,
+        description="The harness's part number (KBL `Harness/Part_number`, VEC `PartNumber`); "
+        "designs can be looked up by it",
+    )
     units: Literal["m", "mm"] = "m"
     nodes: list[TopologyNode]
     segments: list[TopologySegment] = Field(json_schema_extra={"minItems": 1})

@@ -21,6 +21,7 @@ class TopologySummaryReport(BaseModel):
     """Counts of a design; ``nodes`` includes inliners, lengths in metres."""
 
     name: str
+    part_number: str | None = Field(default=None, description="The harness's part number")
     format: str | None = Field(default=None, description="json, kbl, vec or trackdlo")
     nodes: int
     segments: int
@@ -41,4 +42,9 @@ class UniquenessReport(BaseModel):
     zeta_feature: float | None = Field(default=None, ge=0, le=1)
     ambiguous: list[list[str]] | None = Field(
         default=None, description="Groups that features within tolerance cannot tell apart"
+    )
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="Why the answer may not hold: lengths implausible for the design's units "
+        "(e.g. typed in millimetres, labelled metres)",
     )

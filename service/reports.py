@@ -8,7 +8,8 @@ from dataclasses import dataclass
 from graphs.cost import CostWeights, block_cost
 from graphs.formats import ImportResult
 from graphs.observed import ObservedGraph
-from graphs.optimal import MatchResult, SegmentMatch
+from graphs.optimal import MatchResult, SegmentMatch, exchanged_segments
+from graphs.plausibility import is_plausibility_warning
 from graphs.topology import Topology, build_topology, summarize
 from graphs.uniqueness import (
     Tolerances,
@@ -22,6 +23,7 @@ from schemas.uniqueness import TopologySummaryReport, UniquenessReport
 
 __all__ = [
     "UniquenessBasis",
+    "describe_exchanges",
     "match_report",
     "solution_cost",
     "summary_report",
@@ -34,6 +36,7 @@ def summary_report(imported: ImportResult) -> TopologySummaryReport:
     s = summarize(imported.topology, imported.warnings)
     return TopologySummaryReport(
         name=s.name,
+        part_number=imported.topology.part_number,
         format=imported.format,
         nodes=s.nodes,
         segments=s.segments,
@@ -68,7 +71,11 @@ def uniqueness_report(
     tolerances: Tolerances | None = None,
     basis: UniquenessBasis | None = None,
 ) -> UniquenessReport:
-    """ζ, automorphisms and orbits; ``zeta_feature``/``ambiguous`` when tolerances are set."""
+    """ζ, automorphisms and orbits; ``zeta_feature``/``ambiguous`` when tolerances are set.
+
+    ``warnings`` are the import's plausibility warnings (kept with a stored design), so the
+    CLI, the service and its child processes, all building the report here, agree.
+    """
     basis = basis or uniqueness_basis(imported)
     u = uniqueness(basis.topology, tolerances=tolerances, structure=basis.structure)
     return UniquenessReport(
@@ -77,6 +84,7 @@ def uniqueness_report(
         orbits=[list(o) for o in u.orbits],
         zeta_feature=u.zeta_feature,
         ambiguous=None if u.ambiguous is None else [list(g) for g in u.ambiguous],
+        warnings=[w for w in imported.warnings if is_plausibility_warning(w)],
     )
 
 
@@ -125,7 +133,11 @@ def match_report(
         cost=result.best.cost,
         residuals=dict(result.best.residuals),
         alternatives=[
-            AlternativeReport(assignment=_assignment(m.assignment), cost=m.cost)
+            AlternativeReport(
+                assignment=_assignment(m.assignment),
+                cost=m.cost,
+                exchanges=list(exchanged_segments(result.best, m)),
+            )
             for m in result.alternatives
         ],
         solution_count=format_count(result.solution_count),
@@ -145,3 +157,25 @@ def match_report(
             for pairs, cost in solutions
         ],
     )
+
+
+def describe_exchanges(report: MatchReport, alternative: AlternativeReport) -> str:
+    """What an alternative exchanges, for people: ``s4 ↔ s7`` for a swap, else a list.
+
+    A swap is two segments, each taking the other's observed segment(s) in the best.
+    """
+    moved = alternative.exchanges
+    if not moved:
+        return "nothing"
+    if len(moved) == 2:
+        best = {a.segment: a.observed for a in report.assignment}
+        theirs = {a.segment: a.observed for a in alternative.assignment}
+        first, second = moved
+        if (
+            first in best
+            and second in best
+            and theirs.get(first) == best[second]
+            and theirs.get(second) == best[first]
+        ):
+            return f"{first} ↔ {second}"
+    return ", ".join(moved)

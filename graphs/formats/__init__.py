@@ -17,7 +17,9 @@ read and the rest is reported in :attr:`ImportResult.warnings`. Only what
 makes a topology impossible (no such format, unsafe or broken syntax, a
 segment without an end) raises. The result is always in metres and has
 passed :func:`graphs.topology.check_topology`, whose warnings (cycles,
-unknown lengths) are appended.
+unknown lengths) are appended, after those of
+:func:`graphs.plausibility.plausibility_warnings` (lengths implausible for the
+design's units, read before the conversion to metres).
 
 Examples
 --------
@@ -42,6 +44,7 @@ from graphs.formats.trackdlo import is_trackdlo, read_trackdlo
 from graphs.formats.vec import read_vec, vec_version
 from graphs.formats.xml_safety import DEFAULT_MAX_BYTES, check_size, parse_xml, wide_encoding
 from graphs.json_input import decode_json
+from graphs.plausibility import plausibility_warnings
 from graphs.topology import check_topology
 from schemas.errors import InvalidTopology, MalformedTopology, UnsupportedFormat
 from schemas.topology import HarnessTopology
@@ -149,6 +152,7 @@ def read_topology(
             )
         if xsd_dir is not None:
             warnings += _xsd.validate(root, fmt=fmt, version=version, xsd_dir=xsd_dir)
+    warnings += plausibility_warnings(spec)  # in the units as written
     spec = spec.in_metres()
     warnings += check_topology(spec)
     return ImportResult(topology=spec, warnings=tuple(warnings), format=fmt, format_version=version)

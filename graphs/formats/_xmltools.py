@@ -9,25 +9,34 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Iterator
+from typing import Any
 
 from lxml import etree
 
 from graphs.formats._units import Scale, area_to_diameter
+from schemas.bounds import MAX_NAME, text_problem
 from schemas.errors import InvalidTopology
+from schemas.topology import HarnessTopology
+from schemas.validation import validate_as
 
 __all__ = [
     "child",
     "children",
+    "harness_document",
     "id_index",
     "local",
     "number",
+    "part_number",
     "some_ids",
+    "storable",
     "text",
     "where",
     "xsi_type",
 ]
 
 _XSI_TYPE = "{http://www.w3.org/2001/XMLSchema-instance}type"
+#: What writers put in an empty text field (VOBES writes "/NULL").
+_NULLS = frozenset({"/NULL", "NULL", "-", "n/a"})
 
 
 def local(el: etree._Element) -> str | None:
@@ -94,6 +103,31 @@ def where(el: etree._Element) -> str:
     ident = el.get("id")
     label = f"{name} {ident!r}" if ident else name
     return f"{label} (line {el.sourceline})" if el.sourceline else label
+
+
+def part_number(value: str | None, *, source: str, warnings: list[str]) -> str | None:
+    """A harness part number fit to store and look up by, or ``None`` (with a warning).
+
+    A part number is bounded like a name (:mod:`schemas.bounds`); one that is not is left
+    out rather than failing the whole import.
+    """
+    if value is None or value in _NULLS:
+        return None
+    return storable(value, source=source, warnings=warnings, instead="without a part number")
+
+
+def storable(value: str | None, *, source: str, warnings: list[str], instead: str) -> str | None:
+    """``value`` if it is within the bounds of a name, else ``None`` and a warning.
+
+    ``instead`` says what the import does without it ("without a part number").
+    """
+    if value is None:
+        return None
+    problem = text_problem(value, max_length=MAX_NAME)
+    if problem is not None:
+        warnings.append(f"{source} {problem}; the design is read {instead}")
+        return None
+    return value
 
 
 def some_ids(ids: Iterable[str], *, limit: int = 5) -> str:
@@ -217,3 +251,27 @@ def first_positive_length(
         if length is not None:
             warnings.append(f"{what}: {length!r} m is not positive; ignored")
     return None
+
+
+def harness_document(
+    found_name: str | None,
+    *,
+    given: str | None,
+    source: str,
+    part_number: str | None,
+    nodes: list[dict[str, Any]],
+    segments: list[dict[str, Any]],
+    warnings: list[str],
+) -> HarnessTopology:
+    """The Loom JSON of a KBL/VEC harness, checked: the file's name if it can be stored,
+    else the name given, else ``"unnamed"`` (a warning says which)."""
+    instead = "under the name given instead"
+    name = storable(found_name, source=source, warnings=warnings, instead=instead)
+    document = {
+        "name": name or given or "unnamed",
+        "part_number": part_number,
+        "units": "m",
+        "nodes": nodes,
+        "segments": segments,
+    }
+    return validate_as(HarnessTopology, document, InvalidTopology)

@@ -24,6 +24,7 @@ What is read, and from where (KBL 2.3 SR-1, 2.4 and 2.5 agree on all of it):
   are joined with ", ".
 * **Name**: the first ``Harness``'s ``Part_number`` and ``Description``
   (VOBES writes "/NULL" for empty fields; those are skipped).
+* **Part number**: that ``Part_number`` alone (``part_number``, for lookups).
 """
 
 from __future__ import annotations
@@ -40,17 +41,17 @@ from graphs.formats._xmltools import (
     cross_section_diameter,
     end_node,
     first_positive_length,
+    harness_document,
     id_index,
     local,
     measured_value,
+    part_number,
     required_id,
     some_ids,
     text,
 )
 from graphs.formats._xmltools import where as _where
-from schemas.errors import InvalidTopology
 from schemas.topology import HarnessTopology
-from schemas.validation import validate_as
 
 __all__ = ["KNOWN_VERSIONS", "kbl_version", "read_kbl"]
 
@@ -164,13 +165,16 @@ def read_kbl(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
             f"(diameter unknown): {some_ids(no_diameter)}"
         )
 
-    document = {
-        "name": _harness_name(root, warnings) or name or "unnamed",
-        "units": "m",
-        "nodes": nodes,
-        "segments": segments,
-    }
-    return validate_as(HarnessTopology, document, InvalidTopology), warnings
+    spec = harness_document(
+        _harness_name(root, warnings),
+        given=name,
+        source="KBL Harness Part_number and Description",
+        part_number=_harness_part_number(root, warnings),
+        nodes=nodes,
+        segments=segments,
+        warnings=warnings,
+    )
+    return spec, warnings
 
 
 def _unit(el: etree._Element) -> Scale | None:
@@ -270,3 +274,12 @@ def _harness_name(root: etree._Element, warnings: list[str]) -> str | None:
     parts = [text(harnesses[0], tag) for tag in ("Part_number", "Description")]
     words = [p for p in parts if p and p not in _NULLS]
     return " ".join(words) or None
+
+
+def _harness_part_number(root: etree._Element, warnings: list[str]) -> str | None:
+    harness = child(root, "Harness")
+    if harness is None:
+        return None
+    return part_number(
+        text(harness, "Part_number"), source="KBL Harness/Part_number", warnings=warnings
+    )

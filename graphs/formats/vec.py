@@ -21,6 +21,8 @@ What is read, and from where (VEC 2.1.0 names):
 * **Name**: the ``PartNumber`` of a ``PartVersion`` whose primary type is
   "Harness", else the ``DocumentNumber`` of the document holding the
   topology.
+* **Part number**: that ``PartNumber`` (``part_number``, for lookups); none when
+  no ``PartVersion`` is a harness.
 
 VEC describes the "150 %" harness: segments that belong only to some
 variants (``ConfigurationConstraint/ConstrainedElements``) are all imported,
@@ -41,18 +43,18 @@ from graphs.formats._xmltools import (
     cross_section_diameter,
     end_node,
     first_positive_length,
+    harness_document,
     id_index,
     local,
     measured_value,
+    part_number,
     required_id,
     some_ids,
     text,
     where,
     xsi_type,
 )
-from schemas.errors import InvalidTopology
 from schemas.topology import HarnessTopology
-from schemas.validation import validate_as
 
 __all__ = ["VEC_NAMESPACE", "read_vec", "vec_version"]
 
@@ -155,13 +157,16 @@ def read_vec(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
             f"{len(variant)} of {len(segments)} VEC segments belong only to some variants "
             f"(ConfigurationConstraint): {some_ids(variant)}; all variants are imported together"
         )
-    document = {
-        "name": _harness_name(root, specs) or name or "unnamed",
-        "units": "m",
-        "nodes": nodes,
-        "segments": segments,
-    }
-    return validate_as(HarnessTopology, document, InvalidTopology), warnings
+    spec = harness_document(
+        _harness_name(root, specs),
+        given=name,
+        source="VEC harness PartNumber (or DocumentNumber)",
+        part_number=_harness_part_number(root, warnings),
+        nodes=nodes,
+        segments=segments,
+        warnings=warnings,
+    )
+    return spec, warnings
 
 
 def _unit(el: etree._Element) -> Scale | None:
@@ -281,4 +286,13 @@ def _harness_name(root: etree._Element, specs: list[etree._Element]) -> str | No
         document = spec.getparent()
         if document is not None and text(document, "DocumentNumber"):
             return text(document, "DocumentNumber")
+    return None
+
+
+def _harness_part_number(root: etree._Element, warnings: list[str]) -> str | None:
+    for part in children(root, "PartVersion"):
+        if (text(part, "PrimaryPartType") or "").lower() == "harness":
+            found = text(part, "PartNumber")
+            if found:
+                return part_number(found, source="VEC PartVersion/PartNumber", warnings=warnings)
     return None

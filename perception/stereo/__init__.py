@@ -48,10 +48,11 @@ from perception.stereo.match import (
     leaf_count,
     match_overlay,
     match_sample,
+    match_title,
     min_leaf_length,
     true_segments,
 )
-from perception.stereo.overlay import colour_of, draw_graph
+from perception.stereo.overlay import colour_of, draw_graph, palette
 from perception.stereo.sample import (
     FILE_NAMES,
     PARTS,
@@ -111,8 +112,10 @@ __all__ = [
     "leaf_count",
     "match_overlay",
     "match_sample",
+    "match_title",
     "merge_to_branches",
     "min_leaf_length",
+    "palette",
     "pixel_length",
     "polyline_length",
     "prune_to_leaves",

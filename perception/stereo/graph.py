@@ -329,6 +329,8 @@ def _observed_spec(
 
     Lengths run along the smoothed 3D path, plus a leaf's tip beyond where thinning stops and a
     branch end's run to the junction centre; node positions are at the junction centres.
+    Segments are ``o0…`` and nodes ``on0…``: never a design's ``s…`` / ``n…``, so a match
+    report or an overlay cannot mistake an observed id for a designed one.
     """
     deg = tree.degree()
     centres = _junction_centres(tree, depth.dist)
@@ -363,8 +365,8 @@ def _observed_spec(
         segments.append(
             {
                 "id": sid,
-                "from": f"n{seg.a}",
-                "to": f"n{seg.b}",
+                "from": f"on{seg.a}",
+                "to": f"on{seg.b}",
                 "length": round(length, 5),
                 "polyline": [[round(float(v), 5) for v in p] for p in pts[::step]],
                 "diameter": width_m,
@@ -372,7 +374,7 @@ def _observed_spec(
                 "features": {"length_fps_m": round(fps, 5), "pixels": len(seg.pixels)},
             }
         )
-    nodes = [{"id": f"n{k}", "position": node_xyz[k]} for k in sorted(node_xyz)]
+    nodes = [{"id": f"on{k}", "position": node_xyz[k]} for k in sorted(node_xyz)]
     spec = ObservedGraphSpec.model_validate(
         {"units": "m", "frame": "camera", "nodes": nodes, "segments": segments}
     )

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from graphs.cost import CostWeights
 from graphs.observed import build_observed
-from graphs.optimal import MatchResult, match
+from graphs.optimal import MatchResult, doubtful_segments, match
 from graphs.topology import NodeKind, Topology
 from perception.stereo.graph import StereoGraph, StereoOptions, stereo_graph
 from perception.stereo.overlay import draw_graph
@@ -41,6 +41,7 @@ __all__ = [
     "leaf_count",
     "match_overlay",
     "match_sample",
+    "match_title",
     "min_leaf_length",
     "true_segments",
 ]
@@ -189,6 +190,8 @@ def match_sample(
 def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.uint8]:
     """Each observed segment in its own colour; leaves ringed, branch nodes with degree.
 
+    The title counts segments, leaves and branch nodes; the legend gives each segment's colour.
+
     Parameters
     ----------
     image : (H, W, 3) ndarray of uint8
@@ -201,13 +204,26 @@ def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.ui
         BGR.
     """
     leaves, branches = _nodes(graph)
+    title = (
+        f"observed: {len(graph.pixels)} segments | {len(leaves)} leaves | "
+        f"{len(branches)} branch nodes"
+    )
     return draw_graph(
-        image, graph.pixels, leaves=leaves, branches=branches, thickness=_thickness(graph)
+        image,
+        graph.pixels,
+        leaves=leaves,
+        branches=branches,
+        thickness=_thickness(graph),
+        title=title,
     )
 
 
 def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.uint8]:
     """Each observed segment in the colour (and with the name) of its design segment.
+
+    The title gives the cost, the margin and the solution count; the legend each design
+    segment's colour; segments of :func:`graphs.optimal.doubtful_segments` (those the first
+    alternative exchanges when the margin is under half the cost) are outlined and hatched.
 
     Parameters
     ----------
@@ -226,6 +242,7 @@ def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.ui
         for observed in item.observed:
             labels[observed] = item.segment
     leaves, branches = _nodes(found.graph)
+    result = found.result
     return draw_graph(
         image,
         found.graph.pixels,
@@ -233,7 +250,24 @@ def match_overlay(image: NDArray[np.uint8], found: StereoMatch) -> NDArray[np.ui
         leaves=leaves,
         branches=branches,
         thickness=_thickness(found.graph),
+        title=match_title(result),
+        doubtful=doubtful_segments(result),
+        names=[a.segment for a in result.best.assignment] + list(result.unmatched_segments),
     )
+
+
+def match_title(result: MatchResult) -> str:
+    """An overlay's title line: cost, margin, solution count (and what was not seen)."""
+    margin = "none" if result.margin is None else f"{result.margin:.4f}"
+    count = str(result.solution_count)
+    count = count if len(count) <= 12 else f"{result.solution_count:.3e}"
+    parts = [f"cost {result.best.cost:.4f}", f"margin {margin}", f"{count} solutions"]
+    reversed_ = sum(a.reversed for a in result.best.assignment)
+    if reversed_:
+        parts.append(f"{reversed_} reversed")
+    if result.unmatched_segments:
+        parts.append(f"{len(result.unmatched_segments)} not seen")
+    return " | ".join(parts)
 
 
 def _thickness(graph: StereoGraph) -> int:

@@ -84,9 +84,20 @@ class _VersionedHead:
 
 
 class Topology(_VersionedHead, Base):
-    """A design (recipe); its content lives in immutable versions."""
+    """A design (recipe); its content lives in immutable versions.
+
+    ``name`` and ``part_number`` are the latest version's, indexed per tenant: an MES looks a
+    design up by them (``GET /v1/topologies?name=…&part_number=…``).
+    """
 
     __tablename__ = "topologies"
+
+    part_number: Mapped[str | None] = mapped_column(String(256), nullable=True)
+
+    __table_args__ = (
+        Index("ix_topologies_tenant_name", "tenant", "name"),
+        Index("ix_topologies_tenant_part_number", "tenant", "part_number"),
+    )
 
 
 class TopologyVersion(Base):
@@ -101,6 +112,9 @@ class TopologyVersion(Base):
     source_format: Mapped[str] = mapped_column(String(20))
     warnings: Mapped[list[str]] = mapped_column(JSON)
     summary: Mapped[dict[str, Any]] = mapped_column(JSON)
+    # SHA-256 of the stored document's canonical JSON: an upload of the same content answers
+    # this version instead of storing another (null for versions stored before migration 0005).
+    content_hash: Mapped[str | None] = mapped_column(String(64), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 
     __table_args__ = (ForeignKeyConstraint(["topology_id"], ["topologies.id"]),)

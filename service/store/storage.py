@@ -33,6 +33,7 @@ __all__ = [
     "create_topology",
     "delete_station",
     "delete_topology",
+    "find_identical",
     "finish_job",
     "get_job",
     "get_result",
@@ -69,8 +70,12 @@ def create_topology(
     source_format: str,
     warnings: list[str],
     summary: dict[str, Any],
+    part_number: str | None = None,
+    content_hash: str | None = None,
 ) -> TopologyVersion:
-    topology = Topology(id=new_id(), tenant=tenant, name=name, latest_version=1)
+    topology = Topology(
+        id=new_id(), tenant=tenant, name=name, part_number=part_number, latest_version=1
+    )
     version = TopologyVersion(
         topology_id=topology.id,
         version=1,
@@ -78,12 +83,40 @@ def create_topology(
         source_format=source_format,
         warnings=warnings,
         summary=summary,
+        content_hash=content_hash,
     )
     session.add(topology)
     session.flush()
     session.add(version)
     session.commit()
     return version
+
+
+def find_identical(
+    *, session: Session, tenant: str, name: str, content_hash: str
+) -> TopologyVersion | None:
+    """The latest version of a live design called ``name`` whose content has this hash.
+
+    What an upload of an already stored design answers instead of storing it again (the
+    oldest such design, should concurrent uploads have stored two). Only latest versions
+    count: an upload equal to an older version is what the design used to be, not what it is.
+    """
+    return session.scalars(
+        select(TopologyVersion)
+        .join(
+            Topology,
+            (TopologyVersion.topology_id == Topology.id)
+            & (TopologyVersion.version == Topology.latest_version),
+        )
+        .where(
+            Topology.tenant == tenant,
+            Topology.name == name,
+            Topology.deleted_at.is_(None),
+            TopologyVersion.content_hash == content_hash,
+        )
+        .order_by(Topology.created_at, Topology.id)
+        .limit(1)
+    ).first()
 
 
 def _visible(
@@ -182,11 +215,23 @@ def new_version(
     source_format: str,
     warnings: list[str],
     summary: dict[str, Any],
-) -> TopologyVersion:
-    """Add an immutable version (row-locked on PostgreSQL so versions never collide)."""
+    part_number: str | None = None,
+    content_hash: str | None = None,
+) -> tuple[TopologyVersion, bool]:
+    """Add an immutable version (row-locked on PostgreSQL so versions never collide).
+
+    Returns the version and whether it is new: content equal to the latest version's
+    (``content_hash``) stores nothing and answers the latest version.
+    """
     topology = _visible(session, Topology, tenant, topology_id, "design", lock=True)
+    if content_hash is not None:
+        latest = session.get(TopologyVersion, (topology_id, topology.latest_version))
+        if latest is not None and latest.content_hash == content_hash:
+            session.commit()  # releases the row lock
+            return latest, False
     topology.latest_version += 1
     topology.name = name
+    topology.part_number = part_number
     row = TopologyVersion(
         topology_id=topology_id,
         version=topology.latest_version,
@@ -194,10 +239,11 @@ def new_version(
         source_format=source_format,
         warnings=warnings,
         summary=summary,
+        content_hash=content_hash,
     )
     session.add(row)
     session.commit()
-    return row
+    return row, True
 
 
 def _list_latest(
@@ -209,9 +255,15 @@ def _list_latest(
     tenant: str,
     limit: int,
     offset: int,
+    where: tuple[Any, ...] = (),
 ) -> tuple[int, list[tuple[Any, Any]]]:
-    """A page of a tenant's live versioned objects with their latest versions."""
+    """A page of a tenant's live versioned objects with their latest versions.
+
+    ``where``: further conditions on the head row (``count`` counts only what meets them).
+    """
     visible = (head.tenant == tenant) & head.deleted_at.is_(None)
+    for condition in where:
+        visible = visible & condition
     count = session.scalar(select(func.count()).select_from(head).where(visible)) or 0
     rows = session.execute(
         select(head, version)
@@ -256,8 +308,20 @@ def _refuse_in_use(used: int, force: bool, what: str, key: str) -> None:
 
 
 def list_topologies(
-    *, session: Session, tenant: str, limit: int, offset: int
+    *,
+    session: Session,
+    tenant: str,
+    limit: int,
+    offset: int,
+    name: str | None = None,
+    part_number: str | None = None,
 ) -> tuple[int, list[tuple[Topology, TopologyVersion]]]:
+    """A page of designs, optionally only those of this exact ``name`` and/or ``part_number``."""
+    where = []
+    if name is not None:
+        where.append(Topology.name == name)
+    if part_number is not None:
+        where.append(Topology.part_number == part_number)
     return _list_latest(
         session,
         Topology,
@@ -266,6 +330,7 @@ def list_topologies(
         tenant=tenant,
         limit=limit,
         offset=offset,
+        where=tuple(where),
     )
 
 

@@ -17,6 +17,7 @@ from bench.guards import billion_laughs
 from graphs.formats import FORMATS, ImportResult, _xsd, detect_format, read_topology
 from graphs.topology import _degrees, build_topology, summarize
 from schemas.errors import InvalidTopology, LoomError, UnsupportedFormat
+from tests.conftest import require_data
 
 BEETLE = "kbl/2018-12-27-volkswagen-vobesng-old-beetle"
 KBL_FILES = {
@@ -52,9 +53,7 @@ MINIMAL = {
 
 def _read(harness_dir: Path, rel: str) -> bytes:
     path = harness_dir / rel
-    if not path.exists():
-        pytest.skip(f"{path} not shipped")
-    return path.read_bytes()
+    return require_data("harness", path).read_bytes()
 
 
 def _leaves(result: ImportResult) -> set[str]:

@@ -19,6 +19,7 @@ from perception.scene.camera import (
     holo_camera,
     read_holo_pose,
 )
+from tests.conftest import require_data
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:
@@ -156,8 +157,7 @@ def labd(loom_data: Path) -> tuple[Path, list]:
 
     root = loom_data / "cvf-dlo" / "LABD_Syn"
     design = loom_data / "cvf-dlo" / "LABD_design_cables"
-    if not (root / "json").is_dir() or not design.is_dir():
-        pytest.skip(f"no LABD_Syn / LABD_design_cables under {loom_data / 'cvf-dlo'}")
+    require_data("LABD-Syn", root / "json", design)
     return root, read_design_dir(design)
 
 

@@ -20,6 +20,7 @@ from perception.evaluation.datasets import (
     read_soft_mask,
 )
 from perception.evaluation.metrics import dice, panoptic_quality, pq_dlo
+from tests.conftest import require_data
 
 H, W = 12, 16
 
@@ -229,9 +230,7 @@ SETS = {
 @pytest.mark.parametrize("name", sorted(SETS))
 def test_shipped_set_loads_and_scores_itself_perfectly(loom_data: Path, name: str) -> None:
     folder, tiers, (lo, hi) = SETS[name]
-    root = loom_data / "cvf-dlo" / folder
-    if not root.is_dir():
-        pytest.skip(f"{root} is absent")
+    root = require_data(folder, loom_data / "cvf-dlo" / folder)
     ds = open_dataset(name, root)
     assert ds.warnings == []
     assert set(ds.tiers) == tiers
@@ -255,8 +254,8 @@ def test_shipped_set_loads_and_scores_itself_perfectly(loom_data: Path, name: st
 
 def test_shipped_quirks(loom_data: Path) -> None:
     cvf = loom_data / "cvf-dlo"
-    if not (cvf / "SBHC").is_dir() or not (cvf / "EWD").is_dir():
-        pytest.skip(f"SBHC or EWD absent under {cvf}")
+    require_data("SBHC", cvf / "SBHC")
+    require_data("EWD", cvf / "EWD")
     img8 = open_dataset("sbhc", cvf / "SBHC")["S2_img8"]  # EXIF-rotated JPEG
     assert img8.shape == (896, 672)
     ewd = open_dataset("ewd", cvf / "EWD")

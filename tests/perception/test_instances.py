@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from perception.image.io import InvalidImage
 from perception.instances import Instances, LoomOptions, segment_instances
 from schemas.graph import ObservedGraphSpec
+from tests.conftest import require_data
 
 WIDTH = 9
 
@@ -114,8 +115,7 @@ def test_bwh_images(loom_data: Path) -> None:
     names = ["b2_0", "b3_1"] if (root / "imgs" / "b3_1.jpg").exists() else ["b2_0", "b2_1"]
     for name in names:
         img_path, mask_path = root / "imgs" / f"{name}.jpg", root / "masks" / f"{name}.png"
-        if not img_path.exists() or not mask_path.exists():
-            pytest.skip(f"{name} not in {root}")
+        require_data("BWH", img_path, mask_path)
         img = cv2.imread(str(img_path), cv2.IMREAD_COLOR)
         gt = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE) > 127
         segment_instances(img, gt)  # warm-up

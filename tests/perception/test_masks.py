@@ -35,6 +35,7 @@ from perception.image.masks import (
 )
 from perception.image.model import ModelError, OnnxMaskModel
 from schemas.errors import LoomError
+from tests.conftest import require_data
 
 if TYPE_CHECKING:
     from onnx import ModelProto, NodeProto, TensorProto
@@ -581,18 +582,13 @@ def test_onnx_bad_files_and_models(tmp_path: Path) -> None:
 
 
 def _sbhc(loom_data: Path) -> Path:
-    root = loom_data / "cvf-dlo" / "SBHC"
-    if not root.is_dir():
-        pytest.skip(f"no SBHC under {root}")
-    return root
+    return require_data("SBHC", loom_data / "cvf-dlo" / "SBHC")
 
 
 @pytest.mark.parametrize(("part", "k"), [("S1", 0), ("S2", 1), ("S3", 2), ("S3", 25)])
 def test_color_mask_on_sbhc(loom_data: Path, part: str, k: int) -> None:
     root = _sbhc(loom_data)
-    img_path = root / part / "images" / f"img{k}.jpg"
-    if not img_path.exists():
-        pytest.skip(f"{img_path} not in this copy of the data")
+    img_path = require_data("SBHC", root / part / "images" / f"img{k}.jpg")
     truth = read_mask(root / part / "gt_labels" / f"img{k}.npy", threshold=1)
     mask = color_mask(read_image(img_path))
     assert iou(mask, truth) > 0.9
@@ -601,9 +597,7 @@ def test_color_mask_on_sbhc(loom_data: Path, part: str, k: int) -> None:
 @pytest.mark.parametrize(("part", "k"), [("S2", 1), ("S3", 25), ("S3", 37)])
 def test_authors_ranges_reproduce_the_sbhc_ground_truth(loom_data: Path, part: str, k: int) -> None:
     root = _sbhc(loom_data)
-    img_path = root / part / "images" / f"img{k}.jpg"
-    if not img_path.exists():
-        pytest.skip(f"{img_path} not in this copy of the data")
+    img_path = require_data("SBHC", root / part / "images" / f"img{k}.jpg")
     truth = read_mask(root / part / "gt_labels" / f"img{k}.npy", threshold=1)
     img = read_image(img_path)
     authors = iou(color_mask(img, hsv_ranges=SBHC_HSV_RANGES), truth)
@@ -612,9 +606,7 @@ def test_authors_ranges_reproduce_the_sbhc_ground_truth(loom_data: Path, part: s
 
 def test_sbhc_exif_rotated_image_matches_its_labels(loom_data: Path) -> None:
     root = _sbhc(loom_data)
-    img_path = root / "S2" / "images" / "img8.jpg"
-    if not img_path.exists():
-        pytest.skip(f"{img_path} not in this copy of the data")
+    img_path = require_data("SBHC", root / "S2" / "images" / "img8.jpg")
     img = read_image(img_path)
     truth = read_mask(root / "S2" / "gt_labels" / "img8.npy", threshold=1)
     assert img.shape[:2] == truth.shape == (896, 672)
@@ -624,8 +616,7 @@ def test_sbhc_exif_rotated_image_matches_its_labels(loom_data: Path) -> None:
 def test_ewd_labels_and_soft_masks(loom_data: Path) -> None:
     root = loom_data / "cvf-dlo" / "EWD"
     label, soft = root / "test_labels" / "c1_0.png", root / "test_masks_r101" / "c1_0.png"
-    if not (label.exists() and soft.exists()):
-        pytest.skip(f"EWD c1_0 not under {root}")
+    require_data("EWD", label, soft)
     truth = given_mask(label, threshold=1)  # any non-black label pixel
     assert truth.shape == read_image(root / "test_imgs" / "c1_0.png").shape[:2]
     holes = cv2.connectedComponentsWithStats((~truth).astype(np.uint8), connectivity=4)[2]
@@ -637,8 +628,7 @@ def test_ewd_labels_and_soft_masks(loom_data: Path) -> None:
 def test_bwh_soft_masks_match_the_ground_truth(loom_data: Path) -> None:
     root = loom_data / "cvf-dlo" / "BWH"
     names = ["b2_0", "b3_1", "b4_2"]
-    if not all((root / "masks_r101" / f"{n}.png").exists() for n in names):
-        pytest.skip(f"BWH masks not under {root}")
+    require_data("BWH", *(root / "masks_r101" / f"{n}.png" for n in names))
     scores = [
         iou(
             given_mask(root / "masks_r101" / f"{n}.png", soft=True),

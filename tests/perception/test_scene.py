@@ -29,6 +29,7 @@ from perception.scene.carry import scene_pairs
 from perception.scene.path3d import resample
 from perception.scene.surfaces import Surfaces, plane_mesh
 from schemas.scene import DesignedRoute, SceneResult
+from tests.conftest import require_data
 
 W, H, F = 320, 240, 400.0
 WALL_Z = 1.0
@@ -306,8 +307,7 @@ def labd_net(loom_data: Path):
 
     root = loom_data / "cvf-dlo" / "LABD_Syn"
     design = loom_data / "cvf-dlo" / "LABD_design_cables"
-    if not root.is_dir() or not design.is_dir():
-        pytest.skip(f"no LABD data under {loom_data / 'cvf-dlo'}")
+    require_data("LABD-Syn", root, design)
     designed = read_design_dir(design)
     views = read_labd_views(root)
     return designed, run_scene(views, load_surfaces("ribbon", designed=designed), designed=designed)

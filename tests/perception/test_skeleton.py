@@ -23,6 +23,7 @@ from perception.dlo.skeleton import (
     skeletonize_mask,
 )
 from perception.image.io import read_mask
+from tests.conftest import require_data
 
 WIDTH = 7  # cable width of the constructed shapes, px
 
@@ -388,9 +389,7 @@ def test_random_line_drawings_satisfy_the_invariants(
 
 @pytest.mark.parametrize("name", ["b2_0", "b3_1", "b4_2"])
 def test_bwh_masks(loom_data: Path, name: str) -> None:
-    path = loom_data / "cvf-dlo" / "BWH" / "masks" / f"{name}.png"
-    if not path.exists():
-        pytest.skip(f"{path} not in this copy of the data")
+    path = require_data("BWH", loom_data / "cvf-dlo" / "BWH" / "masks" / f"{name}.png")
     mask = read_mask(path)
     sk = skeletonize_mask(mask)  # how fast: bench/guards.py
     check_invariants(sk)

@@ -15,6 +15,7 @@ from perception.stereo.tree import (
     prune_to_leaves,
     skeleton_tree,
 )
+from tests.conftest import require_data
 
 
 def star(angles_deg, lengths, *, width=9, size=420, centre=(210, 210)) -> np.ndarray:
@@ -96,9 +97,7 @@ GNN = "gnn-dmlo/masks"
 
 
 def _gnn_masks(loom_data: Path) -> list[Path]:
-    folder = loom_data / GNN
-    if not folder.is_dir():
-        pytest.skip(f"real harness masks absent: {folder} (set LOOM_DATA)")
+    folder = require_data("GNN_DMLO masks", loom_data / GNN)
     return sorted(folder.glob("*.png"))
 
 

@@ -21,6 +21,7 @@ from perception.scene.surfaces import (
     read_mesh,
     ribbon_mesh,
 )
+from tests.conftest import require_data
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -197,9 +198,7 @@ def test_labd_cable_file_reader(tmp_path: Path) -> None:
 def test_labd_design_cables(loom_data: Path) -> None:
     from perception.scene.design_routes import read_design_dir
 
-    folder = loom_data / "cvf-dlo" / "LABD_design_cables"
-    if not folder.is_dir():
-        pytest.skip(f"no {folder}")
+    folder = require_data("LABD-Syn", loom_data / "cvf-dlo" / "LABD_design_cables")
     routes = read_design_dir(folder)
     assert len(routes) == 14
     for r in routes:

@@ -79,7 +79,9 @@ def test_kbl_upload_raw_and_multipart(client: TestClient, harness_dir: Path) -> 
     assert raw.status_code == 201, raw.text
     assert raw.json()["summary"]["segments"] == 30 and raw.json()["summary"]["format"] == "kbl"
     form = client.post("/v1/topologies", files={"file": ("movo.kbl", kbl, "application/xml")})
-    assert form.status_code == 201 and form.json()["summary"]["leaves"] == 20
+    # the same content under the same name: the design already stored answers
+    assert form.status_code == 200 and form.json()["summary"]["leaves"] == 20
+    assert form.json()["id"] == raw.json()["id"]
 
 
 def test_vec_with_a_cycle_imports_with_a_warning(client: TestClient, harness_dir: Path) -> None:
@@ -92,7 +94,7 @@ def test_vec_with_a_cycle_imports_with_a_warning(client: TestClient, harness_dir
 
 
 def test_paging(client: TestClient) -> None:
-    ids = [create(client)["id"] for _ in range(5)]
+    ids = [create(client, {**PAPER, "name": f"paper-{i}"})["id"] for i in range(5)]
     page = client.get("/v1/topologies?limit=2&offset=2").json()
     assert page["count"] == 5 and [i["id"] for i in page["items"]] == ids[2:4]
     is_problem(client.get("/v1/topologies?limit=0"), 422)

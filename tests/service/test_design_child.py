@@ -13,8 +13,8 @@ from service.jobs.kinds.designs import import_design, uniqueness_json
 from service.store.db import EncodedJSON
 
 
-def _store(client: TestClient) -> str:
-    r = client.post("/v1/topologies", json=paper_harness().to_json_dict())
+def _store(client: TestClient, name: str) -> str:
+    r = client.post("/v1/topologies", json={**paper_harness().to_json_dict(), "name": name})
     assert r.status_code == 201, r.text
     return r.json()["id"]
 
@@ -23,9 +23,9 @@ def _store(client: TestClient) -> str:
 def test_a_large_designs_uniqueness_from_the_child_equals_the_in_process_one(
     client: TestClient, monkeypatch: pytest.MonkeyPatch, query: str
 ) -> None:
-    small = client.get(f"/v1/topologies/{_store(client)}/uniqueness{query}")
+    small = client.get(f"/v1/topologies/{_store(client, 'small')}/uniqueness{query}")
     monkeypatch.setattr(topologies_api, "CHILD_SEGMENTS", 1)  # every design is "large" now
-    large = client.get(f"/v1/topologies/{_store(client)}/uniqueness{query}")
+    large = client.get(f"/v1/topologies/{_store(client, 'large')}/uniqueness{query}")
     assert small.status_code == large.status_code == 200
     assert large.json() == small.json()
 
@@ -36,9 +36,7 @@ def test_an_import_in_the_child_gives_the_stored_text_ready_to_keep() -> None:
     assert isinstance(fields["document"], EncodedJSON)
     assert json.loads(fields["document"]) == paper_harness().to_json_dict()
     assert fields["summary"]["segments"] == 9 and fields["source_format"] == "json"
-    again = uniqueness_json(
-        ("x", 1), fields["document"], [], "json", topologies_api.Tolerances()
-    )
+    again = uniqueness_json(("x", 1), fields["document"], [], "json", topologies_api.Tolerances())
     assert json.loads(again)["automorphisms"] == "8"
 
 

@@ -1,4 +1,11 @@
-"""Designs (recipes): upload, list, fetch, version, delete; their uniqueness."""
+"""Designs (recipes): upload, list, fetch, version, delete; their uniqueness.
+
+Uploads are idempotent: the same content under the same name (the stored document's content
+hash, :func:`service.jobs.kinds.designs.content_hash`) answers the design already stored with
+``200`` and its id instead of storing another (``201``); a ``PUT`` equal to the latest version
+answers that version with ``200``. An MES can therefore post a design on every run, and look
+designs up by name or part number (``GET /v1/topologies?name=…&part_number=…``).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +17,7 @@ from starlette.datastructures import UploadFile
 
 from graphs.formats import ImportResult
 from graphs.uniqueness import Tolerances
+from schemas.bounds import MAX_NAME
 from schemas.errors import InvalidTopology, LoomError
 from schemas.service import TopologiesPublic, TopologyCreated, TopologyListItem, TopologyPublic
 from schemas.topology import HarnessTopology
@@ -81,6 +89,14 @@ def _import(content: bytes, name: str | None, settings: Any) -> dict[str, Any]:
     )
 
 
+_SAME: dict[int | str, dict[str, Any]] = {
+    200: {
+        "model": TopologyCreated,
+        "description": "The same content is already stored under this name: its version",
+    }
+}
+
+
 def _created(row: TopologyVersion) -> TopologyCreated:
     return TopologyCreated(
         id=row.topology_id,
@@ -95,7 +111,9 @@ def _created(row: TopologyVersion) -> TopologyCreated:
     "",
     status_code=201,
     response_model=TopologyCreated,
-    summary="Store a design: Loom JSON, KBL or VEC (raw body or multipart field `file`)",
+    responses=_SAME,
+    summary="Store a design: Loom JSON, KBL or VEC (raw body or multipart field `file`); "
+    "the same content under the same name answers the stored design (200)",
     openapi_extra=_DESIGN_BODY,
 )
 async def create_topology(
@@ -107,24 +125,52 @@ async def create_topology(
 ) -> TopologyCreated:
     content, stem = await _design_upload(request)
 
-    def work() -> TopologyVersion:
+    def work() -> tuple[TopologyVersion, bool]:
         fields = _import(content, stem, settings)
-        return storage.create_topology(session=session, tenant=tenant, **fields)
+        same = storage.find_identical(
+            session=session, tenant=tenant, name=fields["name"], content_hash=fields["content_hash"]
+        )
+        if same is not None:
+            return same, False
+        return storage.create_topology(session=session, tenant=tenant, **fields), True
 
-    row = await off_loop(work)
+    row, new = await off_loop(work)
     response.headers["Location"] = f"/v1/topologies/{row.topology_id}"
+    if not new:
+        response.status_code = 200
     return _created(row)
 
 
-@router.get("", response_model=TopologiesPublic, summary="List designs (paged)")
+@router.get(
+    "",
+    response_model=TopologiesPublic,
+    summary="List designs (paged), optionally those of one name and/or part number",
+)
 def list_topologies(
     session: SessionDep,
     tenant: TenantDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=MAX_INT)] = 0,
+    name: Annotated[
+        str | None,
+        Query(min_length=1, max_length=MAX_NAME, description="Exactly this name (latest version)"),
+    ] = None,
+    part_number: Annotated[
+        str | None,
+        Query(
+            min_length=1,
+            max_length=MAX_NAME,
+            description="Exactly this part number (latest version; from KBL/VEC or the JSON)",
+        ),
+    ] = None,
 ) -> TopologiesPublic:
     count, rows = storage.list_topologies(
-        session=session, tenant=tenant, limit=limit, offset=offset
+        session=session,
+        tenant=tenant,
+        limit=limit,
+        offset=offset,
+        name=name,
+        part_number=part_number,
     )
     return TopologiesPublic(
         count=count,
@@ -132,6 +178,7 @@ def list_topologies(
             TopologyListItem(
                 id=t.id,
                 name=t.name,
+                part_number=t.part_number,
                 latest_version=t.latest_version,
                 created_at=t.created_at,
                 summary=TopologySummaryReport.model_validate(v.summary),
@@ -162,26 +209,32 @@ def get_topology(
     "/{topology_id}",
     status_code=201,
     response_model=TopologyCreated,
-    summary="Store a new version of a design (versions are immutable)",
+    responses={200: {**_SAME[200], "description": "Equal to the latest version: that version"}},
+    summary="Store a new version of a design (versions are immutable); one equal to the "
+    "latest answers it (200)",
     openapi_extra=_DESIGN_BODY,
 )
 async def put_topology(
     topology_id: str,
     request: Request,
+    response: Response,
     session: SessionDep,
     settings: SettingsDep,
     tenant: TenantDep,
 ) -> TopologyCreated:
     content, stem = await _design_upload(request)
 
-    def work() -> TopologyVersion:
+    def work() -> tuple[TopologyVersion, bool]:
         storage.get_topology(session=session, tenant=tenant, topology_id=topology_id)
         fields = _import(content, stem, settings)
         return storage.new_version(
             session=session, tenant=tenant, topology_id=topology_id, **fields
         )
 
-    return _created(await off_loop(work))
+    row, new = await off_loop(work)
+    if not new:
+        response.status_code = 200
+    return _created(row)
 
 
 @router.delete(

@@ -14,6 +14,7 @@ the same child costs only the feature part.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections import OrderedDict
 from pathlib import Path
@@ -26,7 +27,13 @@ from service.jobs.kinds.match import summary_of
 from service.reports import UniquenessBasis, uniqueness_basis, uniqueness_report
 from service.store.db import EncodedJSON
 
-__all__ = ["CHILD_SEGMENTS", "import_design", "stored_fields", "uniqueness_json"]
+__all__ = [
+    "CHILD_SEGMENTS",
+    "content_hash",
+    "import_design",
+    "stored_fields",
+    "uniqueness_json",
+]
 
 #: Designs with more segments than this get their uniqueness in a child process; smaller
 #: ones are answered in the service (a child round trip would cost more than the work).
@@ -50,14 +57,29 @@ def import_design(
 
 
 def stored_fields(imported: ImportResult) -> dict[str, Any]:
-    """What a stored version keeps of an import: name, document, format, warnings, summary."""
+    """What a stored version keeps of an import: name, part number, document, its
+    :func:`content_hash`, format, warnings, summary."""
+    document = imported.topology.to_json_dict()
     return {
         "name": imported.topology.name,
-        "document": imported.topology.to_json_dict(),
+        "part_number": imported.topology.part_number,
+        "document": document,
+        "content_hash": content_hash(document),
         "source_format": imported.format,
         "warnings": list(imported.warnings),
         "summary": summary_of(imported),
     }
+
+
+def content_hash(document: dict[str, Any]) -> str:
+    """SHA-256 (hex) of a stored document's canonical JSON (sorted keys, no spaces).
+
+    Equal for the same design however it was sent: key order, whitespace and format (a KBL
+    file and the Loom JSON it converts to give the same document) do not change it; the
+    name does (it is part of the document).
+    """
+    text = json.dumps(document, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def uniqueness_json(

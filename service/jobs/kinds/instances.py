@@ -128,13 +128,16 @@ def _content(found: Any, source: str) -> dict[str, Any]:
 
 
 def _overlay(image: np.ndarray, routes: Any) -> bytes:
-    """The image darkened, each route's mask in its own colour (seeded: the same each time)."""
+    """The image darkened, each route's mask in its own colour (no repeat up to 40 routes)."""
     import cv2
 
+    from perception.stereo.overlay import palette
+
     overlay = (image * 0.4).astype(np.uint8)
-    rng = np.random.default_rng(0)
-    for r in routes:
-        colour = rng.integers(60, 256, size=3)
+    routes = list(routes)
+    colours = palette(f"r{i}" for i in range(len(routes)))
+    for i, r in enumerate(routes):
+        colour = np.array(colours[f"r{i}"], dtype=float)
         overlay[r.mask] = (0.4 * overlay[r.mask] + 0.6 * colour).astype(np.uint8)
     ok, png = cv2.imencode(".png", overlay)
     assert ok

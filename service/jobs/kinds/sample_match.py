@@ -19,11 +19,11 @@ import numpy as np
 
 from graphs.cost import CostWeights
 from graphs.observed import build_observed
-from graphs.optimal import match
+from graphs.optimal import doubtful_segments, match
 from graphs.topology import build_topology
 from perception.image.io import read_image
 from perception.image.masks import background_mask, color_mask, given_mask
-from perception.stereo.match import leaf_count, match_overlay, match_sample
+from perception.stereo.match import leaf_count, match_overlay, match_sample, match_title
 from perception.stereo.overlay import draw_graph
 from perception.stereo.sample import read_sample_files, stereo_calibration
 from perception.stereo.tree import fit_leaves, pixel_length, skeleton_tree
@@ -177,14 +177,14 @@ def _image(
             "units": "px",
             "frame": "image",
             "nodes": [
-                {"id": f"n{k}", "position": [float(tree.nodes[k][1]), float(tree.nodes[k][0])]}
+                {"id": f"on{k}", "position": [float(tree.nodes[k][1]), float(tree.nodes[k][0])]}
                 for k in sorted(tree.nodes)
             ],
             "segments": [
                 {
                     "id": f"o{i}",
-                    "from": f"n{s.a}",
-                    "to": f"n{s.b}",
+                    "from": f"on{s.a}",
+                    "to": f"on{s.b}",
                     "length": round(
                         max(pixel_length(s.pixels), 1.0)
                         + 0.5 * tree.width_px * ((deg[s.a] == 1) + (deg[s.b] == 1)),
@@ -214,6 +214,9 @@ def _image(
         labels=labels,
         leaves=[tree.nodes[n] for n, d in deg.items() if d == 1],
         branches=[(tree.nodes[n], d) for n, d in deg.items() if d >= 3],
+        title=match_title(result),
+        doubtful=doubtful_segments(result),
+        names=[a.segment for a in result.best.assignment] + list(result.unmatched_segments),
     )
     return _content(result, spec, "image", source, tuple(warnings)), _png(overlay)
 
