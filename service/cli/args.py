@@ -38,8 +38,10 @@ def tolerance(text: str) -> float:
     return value
 
 
-def require_folder(path: Path, field: str) -> Path:
-    """``path`` if it is a folder, else a clear error naming the argument."""
+def require_folder(path: Path, option: str, expected: str = "a folder") -> Path:
+    """``path`` if it is a folder, else an error naming the option and what was expected."""
+    if path.is_file():
+        raise FileProblem(f"{path} is a file; expected {expected}", field=option)
     if not path.is_dir():
-        raise FileProblem(f"no such folder: {path}", field=field)
+        raise FileProblem(f"no such folder: {path} (expected {expected})", field=option)
     return path

@@ -21,6 +21,7 @@ from service.cli import scene as cli_scene
 from service.cli import stereo as cli_stereo
 from service.cli.args import require_folder, tolerance, whole_number
 from service.cli.eval.instances import MASK_CHOICES
+from service.cli.output import print_error
 from service.jobs.requests import MATCH_VIEWS, MAX_HIDDEN, VIEWS, K
 from service.settings import Settings, get_settings
 from service.version import VERSION
@@ -31,11 +32,19 @@ __all__ = ["main"]
 _tolerance = tolerance
 _count = whole_number(0)
 _XSD_HELP = "folder of KBL/VEC XSDs to validate against (LOOM_XSD_DIR)"
+_FILE_HELP = "the design: Loom JSON, KBL, VEC or trackDLO (detected by content)"
+_DESCRIPTION = (
+    "Loom tells which segment of a wire harness a camera sees is which branch of the "
+    "harness's design: it reads and scores designs (Loom JSON, KBL, VEC, trackDLO), matches "
+    "observed graphs and stereo samples to them, evaluates the pipelines on public data and "
+    "runs the HTTP service."
+)
+_EPILOG = "Run 'loom COMMAND -h' for a command's options; README.md has a walk-through."
 
 
 def _parser() -> argparse.ArgumentParser:
     """The ``loom`` argument parser: one builder per command group, in ``loom -h`` order."""
-    parser = argparse.ArgumentParser(prog="loom", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="loom", description=_DESCRIPTION, epilog=_EPILOG)
     parser.add_argument("--version", action="version", version=f"loom {VERSION}")
     commands = parser.add_subparsers(dest="command", required=True)
     _add_serve(commands)
@@ -49,7 +58,11 @@ def _parser() -> argparse.ArgumentParser:
 def _add_serve(commands: Any) -> None:
     """``loom serve``."""
     serve = commands.add_parser("serve", help="run the HTTP service (OpenAPI at /docs)")
-    serve.add_argument("--host", help="interface to bind (LOOM_HOST, default 127.0.0.1)")
+    serve.add_argument(
+        "--host",
+        help="interface to bind (LOOM_HOST, default 127.0.0.1: this machine only); 0.0.0.0 "
+        "for stations on other hosts, then set LOOM_API_KEYS",
+    )
     serve.add_argument("--port", type=int, help="port (LOOM_PORT, default 8000)")
     serve.add_argument("--database-url", help="SQLAlchemy URL (LOOM_DATABASE_URL)")
     serve.add_argument("--data-dir", type=Path, help="embedded database folder (LOOM_DATA_DIR)")
@@ -61,12 +74,12 @@ def _add_topology(commands: Any) -> None:
     sub = topology.add_subparsers(dest="action", required=True)
 
     show = sub.add_parser("show", help="counts of a design")
-    show.add_argument("file", type=Path)
+    show.add_argument("file", type=Path, help=_FILE_HELP)
     show.add_argument("--json", action="store_true", help="print JSON")
     show.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
 
     uniq = sub.add_parser("uniqueness", help="topological (and feature-aware) uniqueness")
-    uniq.add_argument("file", type=Path)
+    uniq.add_argument("file", type=Path, help=_FILE_HELP)
     uniq.add_argument("--length-tol", type=_tolerance, metavar="M", help="absolute, metres")
     uniq.add_argument("--length-rel-tol", type=_tolerance, metavar="R", help="relative, fraction")
     uniq.add_argument("--diameter-tol", type=_tolerance, metavar="M", help="absolute, metres")
@@ -74,8 +87,10 @@ def _add_topology(commands: Any) -> None:
     uniq.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
 
     convert = sub.add_parser("convert", help="write a design as Loom JSON (metres)")
-    convert.add_argument("file", type=Path)
-    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.json")
+    convert.add_argument("file", type=Path, help=_FILE_HELP)
+    convert.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT.json", help="the Loom JSON"
+    )
     convert.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
 
 
@@ -84,7 +99,9 @@ def _add_match(commands: Any) -> None:
     match = commands.add_parser("match", help="which observed segment is which design segment")
     match.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
     observed = match.add_mutually_exclusive_group(required=True)
-    observed.add_argument("--graph", type=Path, help="observed graph JSON")
+    observed.add_argument(
+        "--graph", type=Path, metavar="G.json", help="observed graph JSON (docs/MATCHING.md)"
+    )
     observed.add_argument("--sample", type=Path, metavar="DIR", help="a stereo sample folder")
     match.add_argument(
         "--overlay", type=Path, metavar="OUT.png", help="with --sample: segments by design segment"
@@ -116,6 +133,7 @@ def _add_match(commands: Any) -> None:
     )
     match.add_argument("--json", action="store_true", help="print JSON")
     match.add_argument("--xsd-dir", type=Path, help=_XSD_HELP)
+    match.set_defaults(usage_error=match.error)
 
 
 def _add_eval(commands: Any) -> None:
@@ -123,15 +141,27 @@ def _add_eval(commands: Any) -> None:
     evaluate = commands.add_parser("eval", help="evaluate a pipeline on a public data set")
     eval_sub = evaluate.add_subparsers(dest="action", required=True)
     inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
-    inst.add_argument("--dataset", required=True, choices=("bwh", "ewd", "sbhc", "labd"))
-    inst.add_argument("--root", required=True, type=Path, help="the data-set folder, e.g. …/BWH")
+    inst.add_argument(
+        "--dataset",
+        required=True,
+        choices=("bwh", "ewd", "sbhc", "labd"),
+        help="which CVF-DLO set's layout --root has (README, section Data)",
+    )
+    inst.add_argument(
+        "--root", required=True, type=Path, help="the data-set folder, e.g. $LOOM_DATA/cvf-dlo/BWH"
+    )
     inst.add_argument(
         "--mask",
         default="gt",
         choices=MASK_CHOICES,
         help="color: Loom's colour rule; color-authors: the CVF-DLO authors' SBHC thresholds",
     )
-    inst.add_argument("--method", default="loom", choices=("loom", "faithful"))
+    inst.add_argument(
+        "--method",
+        default="loom",
+        choices=("loom", "faithful"),
+        help="Loom's pipeline (default) or the faithful CVF-DLO one",
+    )
     inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
     inst.add_argument(
@@ -164,7 +194,7 @@ def _settings(args: argparse.Namespace) -> Settings:
 def _read(args: argparse.Namespace, settings: Settings) -> Any:
     from service.cli.files import read_topology_file
 
-    return read_topology_file(args.file, settings=settings)
+    return read_topology_file(args.file, settings=settings, option="file")
 
 
 def _print_json(data: Any) -> None:
@@ -210,6 +240,8 @@ def _uniqueness(args: argparse.Namespace, settings: Settings) -> None:
         print(f"zeta_feature   {report.zeta_feature:.4f}")
         for group in report.ambiguous or []:
             print(f"  alike within tolerance: {', '.join(group)}")
+    for warning in report.warnings:
+        print(f"warning: {warning}")
 
 
 def _convert(args: argparse.Namespace, settings: Settings) -> None:
@@ -226,20 +258,21 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     from graphs.optimal import match
     from graphs.topology import build_topology
     from service.cli.files import read_graph_file, read_topology_file
+    from service.cli.output import match_json
     from service.reports import match_report, solution_cost
 
     if args.sample is not None:
         report, extras = cli_stereo.run_match(args, settings)
         if args.json:
-            _print_json({**report.model_dump(), **extras})
+            _print_json(match_json(report, **extras))
             return
         _print_match(report)
         for warning in extras["perception"]["warnings"]:
             print(f"  warning: {warning}")
         return
-    imported = read_topology_file(args.topology, settings=settings, field="topology")
+    imported = read_topology_file(args.topology, settings=settings, option="--topology")
     topology = build_topology(imported.topology)
-    graph = read_graph_file(args.graph, settings=settings)
+    graph = read_graph_file(args.graph, settings=settings, option="--graph")
     from service.jobs.kinds.match import check_segments
 
     check_segments(
@@ -259,7 +292,7 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
         ]
     report = match_report(result, solutions=solutions)
     if args.json:
-        _print_json(report.model_dump())
+        _print_json(match_json(report))
         return
     _print_match(report)
 
@@ -277,8 +310,10 @@ def _print_match(report: Any) -> None:
         print(f"  {item.segment:>12} -> {observed}{' (reversed)' if item.reversed else ''}")
     if report.unmatched_segments:
         print(f"  not seen: {', '.join(report.unmatched_segments)}")
+    from service.reports import describe_exchanges
+
     for i, alt in enumerate(report.alternatives, 1):
-        print(f"alternative {i}: cost {alt.cost:.4f}")
+        print(f"alternative {i}: cost {alt.cost:.4f}, exchanges {describe_exchanges(report, alt)}")
     for i, sol in enumerate(report.solutions or [], 1):
         pairs = ", ".join(f"{a.segment}->{a.observed}" for a in sol.assignment)
         print(f"solution {i}: cost {sol.cost:.4f}: {pairs}")
@@ -287,7 +322,7 @@ def _print_match(report: Any) -> None:
 def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
     from service.cli.eval.instances import evaluate_instances, progress_bar
 
-    require_folder(args.root, "root")
+    require_folder(args.root, "--root", "a data-set folder, e.g. $LOOM_DATA/cvf-dlo/BWH")
     report = evaluate_instances(
         args.dataset,
         args.root,
@@ -330,6 +365,11 @@ def _serve(args: argparse.Namespace, settings: Settings) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the process exit status (1 for a Loom error)."""
     args = _parser().parse_args(argv)
+    if args.command == "match" and args.overlay is not None and args.sample is None:
+        args.usage_error(
+            "--overlay needs --sample: the overlay is drawn on the sample's image, and an "
+            "observed graph (--graph) has none"
+        )
     settings = _settings(args)
     handlers = {"show": _show, "uniqueness": _uniqueness, "convert": _convert}
     try:
@@ -350,7 +390,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             handlers[args.action](args, settings)
     except LoomError as exc:
-        print(f"loom: error: {exc}", file=sys.stderr)
+        print_error(exc, sys.stderr)
         return 1
     return 0
 

@@ -62,8 +62,8 @@ def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
     from service.cli.eval.scene import evaluate_scene, print_scene_report
 
     del settings  # nothing configurable beyond the arguments
-    for name in ("root", "design"):
-        require_folder(getattr(args, name), name)
+    require_folder(args.root, "--root", "a LABD-Syn-like scene folder (imgs/, masks/, json/)")
+    require_folder(args.design, "--design", "a folder of W0x_y.json designed cables")
     report = evaluate_scene(
         args.root,
         args.design,

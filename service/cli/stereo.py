@@ -24,17 +24,34 @@ def add_parsers(commands: Any) -> None:
     synth = commands.add_parser("synth", help="synthesize stereo samples of a harness design")
     synth.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
     synth.add_argument("--seed", type=_seed, default=0, help="seed of the first sample")
-    synth.add_argument("--out", type=Path, required=True, metavar="DIR")
+    synth.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="folder to write sample_0000/, sample_0001/, ... into (about 9 MB each)",
+    )
     synth.add_argument("--count", type=_positive, default=1, help="samples (default 1)")
     synth.add_argument("--partial", action="store_true", help="part of the harness out of frame")
 
     graph = commands.add_parser("graph", help="a stereo sample -> the observed graph (metres)")
-    graph.add_argument("--sample", type=Path, required=True, metavar="DIR")
+    graph.add_argument(
+        "--sample",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="one sample folder: image.png, disparity.tiff or .png, calibration.json, "
+        "background.png or mask.png (docs/STEREO.md)",
+    )
     graph.add_argument(
         "--expected-leaves", type=_positive, metavar="N", help="prune to the design's leaf count"
     )
-    graph.add_argument("--overlay", type=Path, metavar="OUT.png", help="write a picture")
-    graph.add_argument("-o", "--output", type=Path, required=True, metavar="G.json")
+    graph.add_argument(
+        "--overlay", type=Path, metavar="OUT.png", help="draw the graph on the sample's image"
+    )
+    graph.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="G.json", help="the graph, JSON"
+    )
 
 
 def add_eval_parser(eval_sub: Any) -> None:
@@ -42,7 +59,12 @@ def add_eval_parser(eval_sub: Any) -> None:
     ev = eval_sub.add_parser("stereo", help="synthetic stereo samples -> matching accuracy")
     ev.add_argument("--topology", type=Path, required=True, help="design: JSON, KBL, VEC")
     ev.add_argument("--samples", type=_positive, default=20, help="samples to synthesize")
-    ev.add_argument("--seed", type=_seed, default=0)
+    ev.add_argument(
+        "--seed",
+        type=_seed,
+        default=0,
+        help="seed of the first synthesized sample; sample i uses seed + i (default 0)",
+    )
     ev.add_argument("--partial", action="store_true", help="partial views")
     ev.add_argument("--root", type=Path, help="evaluate a saved set instead (loom synth --out)")
     ev.add_argument("--json", action="store_true", help="print JSON")
@@ -52,14 +74,49 @@ def _design(path: Path, settings: Settings):  # -> Topology
     from graphs.topology import build_topology
     from service.cli.files import read_topology_file
 
-    return build_topology(read_topology_file(path, settings=settings, field="topology").topology)
+    imported = read_topology_file(path, settings=settings, option="--topology")
+    return build_topology(imported.topology)
+
+
+_SAMPLE = "a sample folder (image.png, disparity.tiff or disparity.png, calibration.json, ...)"
+
+
+def _check_sample_folder(path: Path) -> None:
+    """Say what is wrong with a folder that is not one sample, naming the files it lacks."""
+    from perception.stereo.sample import FILE_NAMES
+
+    def has(part: str, folder: Path = path) -> bool:
+        return any((folder / name).is_file() for name in FILE_NAMES[part])
+
+    if not any(has(part) for part in FILE_NAMES):
+        samples = sorted(p for p in path.iterdir() if p.is_dir() and has("image", p))
+        if samples:
+            raise FileProblem(
+                f"{path} is a folder of {len(samples)} samples, not one sample; give one, "
+                f"e.g. --sample {samples[0]} (loom eval stereo --root takes the whole folder)",
+                field="--sample",
+            )
+        raise FileProblem(f"{path} holds no sample; expected {_SAMPLE}", field="--sample")
+    missing = [
+        " or ".join(FILE_NAMES[part])
+        for part in ("image", "disparity", "calibration")
+        if not has(part)
+    ]
+    if not (has("background") or has("mask")):
+        missing.append("background.png or mask.png")
+    if missing:
+        raise FileProblem(
+            f"the sample {path} has no {'; no '.join(missing)} (docs/STEREO.md)",
+            field="--sample",
+        )
 
 
 def _sample(path: Path, settings: Settings):  # -> StereoSample
     """The sample folder, its images refused above ``LOOM_MAX_PIXELS`` before decoding."""
     from perception.stereo.sample import read_sample
 
-    return read_sample(require_folder(path, "sample"), max_pixels=settings.max_pixels)
+    _check_sample_folder(require_folder(path, "--sample", _SAMPLE))
+    return read_sample(path, max_pixels=settings.max_pixels)
 
 
 def _write_png(path: Path, image: Any) -> None:
@@ -67,7 +124,7 @@ def _write_png(path: Path, image: Any) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), image):
-        raise FileProblem(f"cannot write {path}", field="overlay")
+        raise FileProblem(f"cannot write {path}", field="--overlay")
 
 
 def run_synth(args: argparse.Namespace, settings: Settings) -> None:
@@ -84,6 +141,7 @@ def run_synth(args: argparse.Namespace, settings: Settings) -> None:
         knobs=SynthKnobs(partial=args.partial),
         progress=lambda done, total, path: bar(done, total, Path(path).name),
     )
+    bar(len(written), len(written), "done")  # the bar reports each sample as it starts
     print(f"{len(written)} sample(s) in {args.out}")
 
 
@@ -130,7 +188,7 @@ def run_eval(args: argparse.Namespace, settings: Settings) -> None:
     from service.cli.eval.stereo import evaluate_stereo
 
     if args.root is not None:
-        require_folder(args.root, "root")
+        require_folder(args.root, "--root", "a folder of samples (loom synth --out)")
     topology = _design(args.topology, settings)
     report = evaluate_stereo(
         topology,

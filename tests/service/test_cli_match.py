@@ -64,9 +64,9 @@ def test_match_json_contract(files, capsys) -> None:
     assert out["solution_count"] == "8" and out["partial"] is False
     assert len(out["alternatives"]) == 2 and out["margin"] > 0
     assert out["unmatched_segments"] == [] and out["scale"] is None
-    assert set(out["residuals"]) == {"length", "diameter", "color"}
+    assert set(out["residuals"]) == {"length"}  # no diameters or colours: nothing compared
     assert all(isinstance(a["reversed"], bool) for a in out["assignment"])
-    assert "solutions" not in out or out["solutions"] is None
+    assert "solutions" not in out  # only with --enumerate
 
 
 def test_match_enumerate_lists_every_solution(files, capsys) -> None:

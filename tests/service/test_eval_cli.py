@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from service.cli.main import main
+from tests.conftest import require_data
 
 
 def _bwh_copy(root: Path) -> None:
@@ -89,9 +90,7 @@ def test_eval_instances_method(
 
 def test_sbhc_with_the_authors_colour_thresholds(loom_data: Path, capsys) -> None:
     """The CVF-DLO authors' SBHC colour rule is the mask their code and the paper's rows use."""
-    root = loom_data / "cvf-dlo" / "SBHC"
-    if not root.is_dir():
-        pytest.skip(f"SBHC absent: {root} (set LOOM_DATA)")
+    root = require_data("SBHC", loom_data / "cvf-dlo" / "SBHC")
     code = main(
         [
             "eval",

@@ -12,6 +12,7 @@ import pytest
 
 from service.cli.eval.scene import evaluate_scene, print_scene_report
 from service.cli.scene import add_scene_eval_parser, run_eval_scene
+from tests.conftest import require_data
 
 KEYS = {
     "views",
@@ -29,8 +30,7 @@ KEYS = {
 def labd(loom_data: Path) -> tuple[Path, Path]:
     root = loom_data / "cvf-dlo" / "LABD_Syn"
     design = loom_data / "cvf-dlo" / "LABD_design_cables"
-    if not (root / "json").is_dir() or not design.is_dir():
-        pytest.skip(f"no LABD_Syn / LABD_design_cables under {loom_data / 'cvf-dlo'}")
+    require_data("LABD-Syn", root / "json", design)
     return root, design
 
 
