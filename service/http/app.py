@@ -89,10 +89,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.cache = VersionCache()
     install_problem_handlers(app)
     install_openapi(app)
-    install_offline_docs(app)
     app.include_router(health.router)
     app.include_router(metrics_api.router)
-    app.include_router(ui.router)
     for router in (
         topologies.router,
         matches.router,
@@ -103,6 +101,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         results.router,
     ):
         app.include_router(router, prefix="/v1")
+    # After the API: routes are tried in order, and the API's are the hot ones.
+    app.include_router(ui.router)
+    install_offline_docs(app)
     ring = KeyRing(parse_api_key_entries(settings.api_keys))
     app.state.metrics = metrics = Metrics(
         job_states=lambda tenant: _job_states(app, tenant),

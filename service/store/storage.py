@@ -406,7 +406,8 @@ def claim_job(*, session: Session, owner: str, lease_s: float, max_attempts: int
     """Claim the oldest waiting job (or one whose lease expired) for ``owner``.
 
     The claim is one conditional ``UPDATE … WHERE id = (SELECT … LIMIT 1) AND <still
-    claimable> RETURNING``, the first statement of its transaction: on SQLite (one writer
+    claimable> RETURNING``, the first statement of its transaction (after a read, in a
+    transaction of its own, that finds something to claim): on SQLite (one writer
     at a time) a second worker's update sees the first one's claim and takes the next
     job; on PostgreSQL the sub-select holds ``FOR UPDATE SKIP LOCKED``, so concurrent
     workers of several replicas pass over each other's rows. Either way no two workers
@@ -417,6 +418,14 @@ def claim_job(*, session: Session, owner: str, lease_s: float, max_attempts: int
     claimable = (Job.state == "processing") & or_(
         Job.lease_expires_at.is_(None), Job.lease_expires_at < now
     )
+    # An idle worker polls: a read says whether there is anything to claim, so an idle
+    # service writes nothing. The read runs on a connection of its own, outside the
+    # claim's transaction (on SQLite a read transaction upgraded to a write one can fail
+    # at once, busy timeout or not).
+    with session.get_bind().connect() as connection:
+        waiting = connection.scalar(select(Job.id).where(claimable).limit(1))
+    if waiting is None:
+        return None
     aborted = session.scalars(
         update(Job)
         .where(claimable, Job.attempts >= max_attempts)
