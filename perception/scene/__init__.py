@@ -23,6 +23,8 @@ goes through them:
                     §III-C over the whole scene
 ``identify``        the designed cables assigned among the candidate routes, route errors as
                     Fig. 8, deviation profiles (beyond [CVF-DLO]_, on §IV-D's experiment)
+``metrics``         every designed cable's route error (identified or not) and the reprojection
+                    error of the path3Ds into the views that see them
 ``pipeline``        :func:`run_scene`: all of the above in one call
 ``wire``            the results as ``schemas.scene`` models (the one place they are converted)
 ``plot``            a picture of designed and estimated routes (PNG)

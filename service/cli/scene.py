@@ -2,7 +2,10 @@
 :mod:`service.cli.eval.scene` (kept apart so ``loom -h`` does not import the scene pipeline).
 
 ``loom eval scene --root DIR --design DIR [--surface ribbon|cylinder|none|MESHFILE]
-[--principal-point file|center] [--no-refine] [--plot OUT.png] [--json]``
+[--principal-point file|center] [--no-refine] [--shuffle-masks SEED] [--plot OUT.png] [--json]``
+
+``--surface ribbon`` is a surface built from the design: for checking the pipeline, not a
+measurement; a ribbon run warns on stderr (and in ``warnings`` of ``--json``).
 """
 
 from __future__ import annotations
@@ -27,10 +30,11 @@ def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
     )
     scene.add_argument(
         "--surface",
-        default="ribbon",
-        metavar="ribbon|cylinder|none|MESHFILE",
-        help="laying surface: design ribbons (default), the README's cabin cylinder, none "
-        "(triangulate across views) or a mesh file (OBJ, PLY, STL, GLB, FBX)",
+        default="cylinder",
+        metavar="cylinder|none|MESHFILE|ribbon",
+        help="laying surface: the README's cabin cylinder (default), none (triangulate across "
+        "views), a mesh file (OBJ, PLY, STL, GLB, FBX), or design ribbons — ribbon is a surface "
+        "built from the design: for checking the pipeline, not a measurement",
     )
     scene.add_argument(
         "--principal-point",
@@ -49,6 +53,13 @@ def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
         dest="refine",
         action="store_false",
         help="project onto a cylinder or mesh alone, without refining by triangulation",
+    )
+    scene.add_argument(
+        "--shuffle-masks",
+        type=int,
+        metavar="SEED",
+        help="control that must fail: give each view another view's mask (a derangement "
+        "seeded by SEED); almost no cable may be identified",
     )
     scene.add_argument("--plot", type=Path, metavar="OUT.png", help="draw the routes in 3-D")
     scene.add_argument("--json", action="store_true", help="print JSON")
@@ -72,8 +83,11 @@ def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
         orientation=args.ribbon_orientation,
         refine=args.refine,
         plot=args.plot,
+        shuffle=args.shuffle_masks,
         progress=progress_bar(sys.stderr),
     )
+    for line in report["warnings"]:
+        print(f"warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=2))
         return

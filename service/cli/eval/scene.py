@@ -9,9 +9,21 @@ Keys (``--json``): ``views``, ``candidate_routes``, ``cables_designed``,
 ``cables_identified`` (the assigned route lies within 30 mm of ≥ 80 % of the designed
 centreline, and no other cable has it), ``route_error_median_m`` / ``route_error_p90_m``
 (200 points spread along each identified route, distance to the nearest point of its
-designed centreline, pooled over the cables, as [CVF-DLO]_ Fig. 8), ``per_cable``,
-``seconds`` (the whole run, reading and imports done inside included), plus ``surface``,
-``principal_point`` and ``problems`` (one line per view that was left out or stands alone).
+designed centreline, pooled over the cables, as [CVF-DLO]_ Fig. 8),
+``route_error_all_median_m`` / ``route_error_all_p90_m`` (the same, pooled over *every*
+designed cable: its assigned route, identified or not, or without one its nearest candidate —
+:func:`perception.scene.metrics.all_cable_errors` — so identifying fewer cables cannot look
+better), ``reprojection_error_px_median`` (median over the network's path3Ds of each one's
+median pixel distance, projected into every view that sees it, to its skeleton paths:
+:func:`perception.scene.metrics.reprojection_errors`), ``per_cable``, ``seconds`` (the whole
+run, reading and imports done inside included), plus ``surface``, ``principal_point``,
+``shuffle_masks``, ``problems`` (one line per view that was left out or stands alone) and
+``warnings``.
+
+``--surface ribbon`` is a surface built from the design: for checking the pipeline, not a
+measurement (every ray that hits a ribbon lands within 30 mm of a designed centreline); its
+runs carry a warning. ``--shuffle-masks SEED`` is the control that must fail: each view gets
+another view's mask (a derangement drawn with ``SEED``), and almost nothing may be identified.
 
 References
 ----------
@@ -34,18 +46,25 @@ import numpy as np
 from schemas.errors import LoomError
 
 __all__ = [
+    "RIBBON_WARNING",
     "SURFACE_CHOICES",
     "MissingScene",
     "evaluate_scene",
     "load_surfaces",
     "print_scene_report",
     "read_labd_views",
+    "shuffle_masks",
 ]
 
 #: ``--surface`` choices besides a mesh file.
 SURFACE_CHOICES = ("ribbon", "cylinder", "none")
 #: The LABD figures of [CVF-DLO]_ §IV-D.
 ANCHORS = {"candidate_routes": 84, "cables": 14, "error": "mostly < 20 mm (Fig. 8)"}
+#: What ``--surface ribbon`` is (``--help``, the docs and the warning of every ribbon run).
+RIBBON_WARNING = (
+    "--surface ribbon is a surface built from the design: for checking the pipeline, "
+    "not a measurement"
+)
 
 
 class MissingScene(LoomError):
@@ -105,6 +124,35 @@ def read_labd_views(
     return out
 
 
+def shuffle_masks(views: Sequence[Any], seed: int) -> list[Any]:
+    """The views with their masks deranged: each loaded view gets another loaded view's mask.
+
+    The control that must fail: a pipeline that identifies cables from masks that belong to
+    other cameras is reading the design, not the images. The derangement is drawn with
+    ``numpy.random.default_rng(seed)`` (uniform permutations until none has a fixed point);
+    failed views and a scene of fewer than two loaded views are left as they are. A mask of
+    another size is resized to the view's (nearest neighbour).
+    """
+    from perception.scene import SceneView
+
+    loaded = [i for i, v in enumerate(views) if isinstance(v, SceneView)]
+    out = list(views)
+    if len(loaded) < 2:
+        return out
+    rng = np.random.default_rng(seed)
+    while True:
+        perm = rng.permutation(len(loaded))
+        if not np.any(perm == np.arange(len(loaded))):
+            break
+    for k, i in enumerate(loaded):
+        v, mask = views[i], views[loaded[perm[k]]].mask
+        if mask.shape != v.mask.shape:
+            (h, w), (hv, wv) = mask.shape, v.mask.shape
+            mask = mask[(np.arange(hv) * h) // hv][:, (np.arange(wv) * w) // wv]
+        out[i] = SceneView(v.name, v.image, mask, v.camera)
+    return out
+
+
 def load_surfaces(
     surface: str,
     *,
@@ -144,21 +192,37 @@ def evaluate_scene(
     orientation: str = "wall",
     refine: bool = True,
     plot: Path | None = None,
+    shuffle: int | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run the scene pipeline on a LABD-style folder and score it; the keys of ``--json``."""
+    """Run the scene pipeline on a LABD-style folder and score it; the keys of ``--json``.
+
+    ``shuffle``: a seed for :func:`shuffle_masks` (the control), ``None`` for the real masks.
+    """
     start = time.perf_counter()
     from perception.scene import read_design_dir, run_scene, scene_png, view_reports
+    from perception.scene.metrics import all_cable_errors, reprojection_errors
 
     if not Path(design).is_dir():
         raise MissingScene(f"no such design folder: {design}", field="design", location="query")
     designed = read_design_dir(design)
     views = read_labd_views(Path(root), principal_point=principal_point, progress=progress)
+    if shuffle is not None:
+        views = shuffle_masks(views, shuffle)
     surfaces = load_surfaces(surface, designed=designed, orientation=orientation)
     net, found = run_scene(views, surfaces, designed=designed, refine=refine)
     assert found is not None
     per_cable, pooled = _per_cable(net, found, designed)
     errors_all = np.concatenate(pooled) if pooled else np.empty(0)
+    every = list(all_cable_errors(net, found, designed).values())
+    errors_every = np.concatenate(every) if every else np.empty(0)
+    reprojection = list(reprojection_errors(net).values())
+    warnings = [RIBBON_WARNING] if surface == "ribbon" else []
+    if shuffle is not None:
+        warnings.append(
+            f"--shuffle-masks {shuffle}: every view has another view's mask (a control that "
+            "must identify almost nothing)"
+        )
     reports = view_reports(net)
     problems = [f"{v.name}: {v.problem}" for v in reports if v.problem]
     seconds = time.perf_counter() - start
@@ -174,10 +238,20 @@ def evaluate_scene(
         "cables_identified": sum(c.identified for c in found),
         "route_error_median_m": float(np.median(errors_all)) if len(errors_all) else None,
         "route_error_p90_m": float(np.percentile(errors_all, 90)) if len(errors_all) else None,
+        "route_error_all_median_m": _stat(errors_every, 50),
+        "route_error_all_p90_m": _stat(errors_every, 90),
+        "reprojection_error_px_median": _stat(np.asarray(reprojection), 50),
+        "shuffle_masks": shuffle,
         "per_cable": per_cable,
         "problems": problems,
+        "warnings": warnings,
         "seconds": seconds,
     }
+
+
+def _stat(values: Any, q: float) -> float | None:
+    """A percentile, ``None`` of nothing."""
+    return float(np.percentile(values, q)) if len(values) else None
 
 
 def _per_cable(
@@ -226,8 +300,13 @@ def print_scene_report(report: dict[str, Any], stream: TextIO = sys.stdout) -> N
     )
     w(
         f"route error: median {mm(report['route_error_median_m'])} mm, "
-        f"p90 {mm(report['route_error_p90_m'])} mm (paper: {ANCHORS['error']})\n"
+        f"p90 {mm(report['route_error_p90_m'])} mm (paper: {ANCHORS['error']}); "
+        f"over all {report['cables_designed']} cables: median "
+        f"{mm(report['route_error_all_median_m'])} mm, p90 {mm(report['route_error_all_p90_m'])}"
+        " mm\n"
     )
+    px = report["reprojection_error_px_median"]
+    w(f"reprojection error: median {'—' if px is None else f'{px:.2f}'} px over the path3Ds\n")
     widths = [("cable", "<8"), ("route", ">6"), ("ok", ">3"), ("cover", ">6")]
     widths += [("med mm", ">7"), ("p90 mm", ">7"), ("ends mm", ">13")]
     w(" ".join(format(name, spec) for name, spec in widths) + "\n")
@@ -240,6 +319,8 @@ def print_scene_report(report: dict[str, Any], stream: TextIO = sys.stdout) -> N
         )
     for line in report["problems"]:
         w(f"  note: {line}\n")
+    for line in report["warnings"]:
+        w(f"  warning: {line}\n")
 
 
 def _first(folder: Path, stem: str) -> Path | None:
