@@ -23,7 +23,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from graphs._match_groups import GROUP_MIN, ClassBlock, assign_by_class
-from graphs._match_types import BIG, ChildChoice, Entry, Key, Solution
+from graphs._match_types import BIG, ChildChoice, Entry, Key, SegmentMatch, Solution, block_matches
 from graphs._match_views import Chain, DesignView, JointClasses, ObservedView, centre_of
 from graphs.cost import CostWeights, align_chain
 from graphs.topology import Segment
@@ -60,6 +60,10 @@ class Problem:
         if full:
             self.classes = JointClasses(design, observed, self.root)
         self.group_blocks: dict[tuple[str, str, str | None, float], list[ClassBlock] | None] = {}
+        #: A pairing no choice may make (:func:`graphs.confidence.segment_confidence`).
+        self.forbid: SegmentMatch | None = None
+        self._unforbidden: dict[Key, Entry] | None = None  # the memo without ``forbid``
+        self._toward: dict[str, str] = {}  # design node -> its segment toward ``forbid``
         self._memo: dict[Key, Entry] = {}
         self._memo_scale: float | None = None
 
@@ -139,9 +143,31 @@ class Problem:
         key = (g, t, None if via is None else via.id)
         hit = self._memo.get(key)
         if hit is None:
-            hit = self._embed(g, t, via, scale)
+            if self._unforbidden is not None and via is not None and self._toward[t] == via.id:
+                # The forbidden segment is behind ``via``: this sub-tree cannot make the
+                # forbidden pairing, so its unconstrained entry holds.
+                hit = self._unforbidden.get(key)
+            if hit is None:
+                hit = self._embed(g, t, via, scale)
             self._memo[key] = hit
         return hit
+
+    def solve_forbidding(self, pairing: SegmentMatch, *, scale: float) -> Solution | None:
+        """The best correspondence that does not make ``pairing``.
+
+        Entries of design sub-trees that do not contain the pairing's segment are taken
+        from the unconstrained memo; only those that do are solved again.
+        """
+        if self._memo_scale != scale:
+            self._memo, self._memo_scale = {}, scale
+        saved = self._memo, self.forbid
+        self._toward = self.design.toward(pairing.segment)
+        self._unforbidden, self._memo, self.forbid = self._memo, {}, pairing
+        try:
+            return self.best_root(scale, exclude=frozenset())
+        finally:
+            self._memo, self.forbid = saved
+            self._unforbidden, self._toward = None, {}
 
     def solve(self, *, scale: float) -> Solution | None:
         """The best correspondence at this scale."""
@@ -192,7 +218,7 @@ class Problem:
         branches = self.branches(t, via)
         if len(kids) > len(branches) or (self.full and len(kids) != len(branches)):
             return BIG, ()
-        if self.full and len(kids) >= GROUP_MIN:
+        if self.full and len(kids) >= GROUP_MIN and self.forbid is None:
             return assign_by_class(self, g, t, via, scale)
         options = [
             [self.best_path(chain, far, t, b, scale) for b in branches] for chain, far in kids
@@ -243,6 +269,8 @@ class Problem:
             cost, blocks = align_chain(
                 path, chain, truncated_end=truncated, scale=scale, weights=self.weights
             )
+            if self.forbid is not None and any(self.forbid in block_matches(b) for b in blocks):
+                continue
             total = cost + sub
             if total < best[0]:
                 best = (total, ChildChoice(chain, far, y, path[-1][0], first.id, blocks))

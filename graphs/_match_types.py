@@ -14,13 +14,52 @@ from graphs._match_views import Chain, DesignView, JointClasses, ObservedView
 from graphs.cost import Block, CostWeights
 from graphs.topology import Segment
 
-__all__ = ["BIG", "ChildChoice", "Entry", "Key", "ProblemView", "Solution"]
+__all__ = [
+    "BIG",
+    "ChildChoice",
+    "Entry",
+    "Key",
+    "ProblemView",
+    "SegmentMatch",
+    "Solution",
+    "block_matches",
+]
 
 BIG = 1e18  # a forbidden pairing in an assignment matrix
 
 
 Key = tuple[str, str, str | None]  # (observed node, design node, arriving design segment)
 Entry = tuple[float, tuple["ChildChoice", ...]]
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentMatch:
+    """Design segment → observed segment(s).
+
+    ``observed`` has one id, or several (in order from the design segment's
+    ``from`` end) where several observed segments make up this design segment.
+    ``reversed``: the design segment's ``from`` maps to the observed segment's
+    ``to`` (always false for a list, which is already ordered from ``from``).
+    """
+
+    segment: str
+    observed: tuple[str, ...]
+    reversed: bool
+
+
+def block_matches(block: Block) -> list[SegmentMatch]:
+    """What one matched block says of each of its design segments."""
+    if len(block.design) == 1:
+        d, forward = block.design[0], block.design_forward[0]
+        ids = [o.id for o in block.observed]
+        if len(ids) == 1:
+            return [SegmentMatch(d.id, tuple(ids), reversed=forward != block.observed_forward[0])]
+        return [SegmentMatch(d.id, tuple(ids if forward else ids[::-1]), reversed=False)]
+    o, o_forward = block.observed[0], block.observed_forward[0]
+    return [
+        SegmentMatch(d.id, (o.id,), reversed=forward != o_forward)
+        for d, forward in zip(block.design, block.design_forward, strict=True)
+    ]
 
 
 @dataclass(frozen=True, slots=True)

@@ -41,6 +41,19 @@ class DesignView:
         self.visible = [n for n in topology.nodes if len(self.adjacency[n]) != 2]
         self._chains: dict[tuple[str, str], tuple[list[tuple[Segment, bool]], str]] = {}
 
+    def toward(self, segment: str) -> dict[str, str]:
+        """Each design node's first segment on its way to ``segment`` (its own at its ends)."""
+        seg = self.topology.segment(segment)
+        out = {seg.parent: segment, seg.child: segment}
+        stack = [seg.parent, seg.child]
+        while stack:
+            node = stack.pop()
+            for s, other in self.adjacency[node]:
+                if other not in out:
+                    out[other] = s.id
+                    stack.append(other)
+        return out
+
     def degree(self, node: str) -> int:
         """Number of design segments at ``node``."""
         return len(self.adjacency[node])

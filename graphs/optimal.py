@@ -72,8 +72,11 @@ from dataclasses import dataclass, field
 from graphs._long_chains import BANDED_WARNING, fits_band, longest_chain
 from graphs._match_alternatives import k_best
 from graphs._match_programme import Problem, Solution
+from graphs._match_types import SegmentMatch, block_matches
 from graphs._match_views import DesignView, ObservedView
 from graphs.collector import collector_paused
+from graphs.confidence import MAX_SEGMENTS as CONFIDENCE_MAX_SEGMENTS
+from graphs.confidence import NoiseModel, SegmentConfidence, segment_confidence, verdict
 from graphs.cost import CostWeights, fit_scale
 from graphs.observed import ObservedGraph
 from graphs.recursion import ensure_recursion_limit
@@ -93,21 +96,6 @@ __all__ = [
 
 #: A match is in doubt when its margin is below this share of its cost.
 DOUBT_RATIO = 0.5
-
-
-@dataclass(frozen=True, slots=True)
-class SegmentMatch:
-    """Design segment → observed segment(s).
-
-    ``observed`` has one id, or several (in order from the design segment's
-    ``from`` end) where several observed segments make up this design segment.
-    ``reversed``: the design segment's ``from`` maps to the observed segment's
-    ``to`` (always false for a list, which is already ordered from ``from``).
-    """
-
-    segment: str
-    observed: tuple[str, ...]
-    reversed: bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,6 +121,10 @@ class MatchResult:
     scale: float | None
     timings_ms: Mapping[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    #: Per design segment of the best: margin, exchanges, sure (:mod:`graphs.confidence`);
+    #: empty above :data:`graphs.confidence.MAX_SEGMENTS` segments.
+    confidence: tuple[SegmentConfidence, ...] = ()
+    verdict: str | None = None  # "ok" | "doubtful" | "mismatch"; None without confidence
 
 
 def exchanged_segments(best: Match, other: Match) -> tuple[str, ...]:
@@ -179,6 +171,7 @@ def match(
     weights: CostWeights | None = None,
     partial: bool | None = None,
     max_hidden: int = 2,
+    noise: NoiseModel | None = None,
 ) -> MatchResult:
     """Find the best correspondence of ``graph`` to ``topology`` and k alternatives.
 
@@ -198,6 +191,9 @@ def match(
     max_hidden : int
         Partial views: design branch nodes an observed chain may pass whose
         other branches are unseen.
+    noise : NoiseModel, optional
+        The observed lengths' noise and the built lengths' tolerance that decide each
+        segment's ``sure`` and the ``verdict`` (:mod:`graphs.confidence`).
 
     Returns
     -------
@@ -237,7 +233,9 @@ def match(
     if max_hidden < 0:
         raise ValueError(f"max_hidden must be >= 0, got {max_hidden}")
     with collector_paused():  # see graphs.collector: it halves a 30,000-leaf match
-        return _match(topology, graph, k, weights or CostWeights(), partial, max_hidden)
+        return _match(
+            topology, graph, k, weights or CostWeights(), partial, max_hidden, noise or NoiseModel()
+        )
 
 
 def _match(
@@ -247,6 +245,7 @@ def _match(
     weights: CostWeights,
     partial: bool | None,
     max_hidden: int,
+    noise: NoiseModel,
 ) -> MatchResult:
     """:func:`match` after its arguments are checked."""
     started = time.perf_counter()
@@ -286,6 +285,20 @@ def _match(
 
     matches = [_to_match(problem, s) for s in ranked]
     matched = {m.segment for m in matches[0].assignment}
+    confidence: tuple[SegmentConfidence, ...] = ()
+    judged = None
+    if len(topology.segments) <= CONFIDENCE_MAX_SEGMENTS:
+        confidence = segment_confidence(
+            problem,
+            topology,
+            matches[0].assignment,
+            matches[0].cost,
+            scale,
+            noise,
+            lambda solution: _to_match(problem, solution).assignment,
+        )
+        judged = verdict(confidence, ranked[0].blocks, noise, weights.length)
+    confident = time.perf_counter()
     return MatchResult(
         best=matches[0],
         alternatives=tuple(matches[1:]),
@@ -299,7 +312,10 @@ def _match(
             "match": 1e3 * (solved - started),
             "alternatives": 1e3 * (ranked_done - solved),
             "count": 1e3 * (counted - ranked_done),
+            "confidence": 1e3 * (confident - counted),
         },
+        confidence=confidence,
+        verdict=judged,
     )
 
 
@@ -310,21 +326,8 @@ def _to_match(problem: Problem, solution: Solution) -> Match:
     for block in solution.blocks:
         for feature in residuals:
             residuals[feature] += getattr(block, feature)
-        if len(block.design) == 1:
-            d, forward = block.design[0], block.design_forward[0]
-            ids = [o.id for o in block.observed]
-            if len(ids) == 1:
-                assignment[d.id] = SegmentMatch(
-                    d.id, tuple(ids), reversed=forward != block.observed_forward[0]
-                )
-            else:
-                assignment[d.id] = SegmentMatch(
-                    d.id, tuple(ids if forward else ids[::-1]), reversed=False
-                )
-        else:
-            o, o_forward = block.observed[0], block.observed_forward[0]
-            for d, forward in zip(block.design, block.design_forward, strict=True):
-                assignment[d.id] = SegmentMatch(d.id, (o.id,), reversed=forward != o_forward)
+        for item in block_matches(block):
+            assignment[item.segment] = item
     order = [s.id for s in problem.design.topology.segments if s.id in assignment]
     return Match(
         assignment=tuple(assignment[s] for s in order),

@@ -12,6 +12,8 @@ References
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, Field
 
 __all__ = ["AlternativeReport", "AssignmentItem", "MatchReport", "SolutionReport"]
@@ -27,6 +29,22 @@ class AssignmentItem(BaseModel):
     )
     reversed: bool = Field(
         description="The design segment's `from` maps to the observed segment's `to`"
+    )
+    sure: bool | None = Field(
+        default=None,
+        description="Best correspondence only: whether the cheapest one assigning this segment "
+        "otherwise costs more than the noise model explains (docs/MATCHING.md); null where "
+        "not computed (designs above 64 segments)",
+    )
+    margin: float | None = Field(
+        default=None,
+        description="Best correspondence only: extra cost of the cheapest correspondence that "
+        "assigns this segment otherwise (exact); null if there is none or not computed",
+    )
+    exchanges_with: list[str] | None = Field(
+        default=None,
+        description="Best correspondence only: the design segments that correspondence assigns "
+        "otherwise too",
     )
 
 
@@ -63,6 +81,12 @@ class MatchReport(BaseModel):
         description="Full correspondences (or embeddings for a partial view), decimal string"
     )
     margin: float | None = Field(description="Second-best cost minus best; null if none")
+    verdict: Literal["ok", "doubtful", "mismatch"] | None = Field(
+        default=None,
+        description="ok: every segment sure and every length within tolerance; doubtful: some "
+        "segment not sure; mismatch: some length beyond tolerance (docs/MATCHING.md); null "
+        "where not computed",
+    )
     partial: bool
     unmatched_segments: list[str] = Field(description="Design segments not seen")
     scale: float | None = Field(description="Fitted px per metre for px graphs, else null")

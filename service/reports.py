@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from graphs.confidence import NoiseModel, SegmentConfidence
 from graphs.cost import CostWeights, block_cost
 from graphs.formats import ImportResult
 from graphs.observed import ObservedGraph
@@ -25,6 +26,7 @@ __all__ = [
     "UniquenessBasis",
     "describe_exchanges",
     "match_report",
+    "noise_model",
     "solution_cost",
     "summary_report",
     "uniqueness_basis",
@@ -88,15 +90,29 @@ def uniqueness_report(
     )
 
 
-def _assignment(items: Sequence[SegmentMatch]) -> list[AssignmentItem]:
-    return [
-        AssignmentItem(
-            segment=a.segment,
-            observed=a.observed[0] if len(a.observed) == 1 else list(a.observed),
-            reversed=a.reversed,
+def _assignment(
+    items: Sequence[SegmentMatch], confidence: Sequence[SegmentConfidence] = ()
+) -> list[AssignmentItem]:
+    known = {c.segment: c for c in confidence}
+    out = []
+    for a in items:
+        c = known.get(a.segment)
+        out.append(
+            AssignmentItem(
+                segment=a.segment,
+                observed=a.observed[0] if len(a.observed) == 1 else list(a.observed),
+                reversed=a.reversed,
+                sure=None if c is None else c.sure,
+                margin=None if c is None else c.margin,
+                exchanges_with=None if c is None else list(c.exchanges_with),
+            )
         )
-        for a in items
-    ]
+    return out
+
+
+def noise_model(length_tolerance_rel: float) -> NoiseModel:
+    """The matcher's noise model with the service's ``LOOM_LENGTH_TOLERANCE_REL``."""
+    return NoiseModel(length_tolerance_rel=length_tolerance_rel)
 
 
 def solution_cost(
@@ -129,8 +145,9 @@ def match_report(
 ) -> MatchReport:
     """The wire form of a match; ``solutions`` (pairs, cost) when enumerated."""
     return MatchReport(
-        assignment=_assignment(result.best.assignment),
+        assignment=_assignment(result.best.assignment, result.confidence),
         cost=result.best.cost,
+        verdict=result.verdict,
         residuals=dict(result.best.residuals),
         alternatives=[
             AlternativeReport(

@@ -54,6 +54,13 @@ class Settings(BaseSettings):
     max_segments: int = Field(
         default=20_000, ge=1, description="Largest design or observed graph accepted for matching"
     )
+    length_tolerance_rel: float = Field(
+        default=0.01,
+        ge=0,
+        le=1,
+        description="Manufacturing tolerance of a design length, relative: what a match's "
+        "per-segment `sure` and `verdict` allow a built length to deviate by",
+    )
     api_keys: str | None = Field(
         default=None,
         description="tenant:key,tenant:key or @/path/to/file; unset: no keys, one tenant",

@@ -259,7 +259,7 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     from graphs.topology import build_topology
     from service.cli.files import read_graph_file, read_topology_file
     from service.cli.output import match_json
-    from service.reports import match_report, solution_cost
+    from service.reports import match_report, noise_model, solution_cost
 
     if args.sample is not None:
         report, extras = cli_stereo.run_match(args, settings)
@@ -281,7 +281,13 @@ def _match(args: argparse.Namespace, settings: Settings) -> None:
     view = MATCH_VIEWS[args.view]
     weights = CostWeights()
     result = match(
-        topology, graph, k=args.k, partial=view, max_hidden=args.max_hidden, weights=weights
+        topology,
+        graph,
+        k=args.k,
+        partial=view,
+        max_hidden=args.max_hidden,
+        weights=weights,
+        noise=noise_model(settings.length_tolerance_rel),
     )
     solutions = None
     if args.enumerate:
@@ -305,9 +311,14 @@ def _print_match(report: Any) -> None:
     )
     if report.scale is not None:
         print(f"scale {report.scale:.2f} px/m")
+    if report.verdict is not None:
+        print(f"verdict {report.verdict}")
     for item in report.assignment:
         observed = item.observed if isinstance(item.observed, str) else " + ".join(item.observed)
-        print(f"  {item.segment:>12} -> {observed}{' (reversed)' if item.reversed else ''}")
+        doubt = ""
+        if item.sure is False:
+            doubt = f"  not sure: or {', '.join(item.exchanges_with or [])}"
+        print(f"  {item.segment:>12} -> {observed}{' (reversed)' if item.reversed else ''}{doubt}")
     if report.unmatched_segments:
         print(f"  not seen: {', '.join(report.unmatched_segments)}")
     from service.reports import describe_exchanges

@@ -15,7 +15,8 @@ from schemas.graph import ObservedGraphSpec
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service.jobs.requests import MATCH_VIEWS, MatchRequest
-from service.reports import match_report, summary_report
+from service.reports import match_report, noise_model, summary_report
+from service.settings import get_settings
 
 __all__ = ["MATCH_VIEWS", "check_segments", "match_size", "run_match", "summary_of"]
 
@@ -65,5 +66,6 @@ def run_match(
         partial=job.options.partial,
         max_hidden=job.options.max_hidden,
         weights=CostWeights(),
+        noise=noise_model(get_settings().length_tolerance_rel),
     )
     return match_report(result).model_dump(exclude={"solutions"}), None

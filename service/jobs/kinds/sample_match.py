@@ -35,7 +35,8 @@ from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service.jobs.kinds.uploads import check_sizes, image_limit
 from service.jobs.requests import MatchOptions, SampleMatchRequest
-from service.reports import match_report
+from service.reports import match_report, noise_model
+from service.settings import get_settings
 
 __all__ = ["IMAGE_PARTS", "PARTS", "MissingPart", "run_sample_match"]
 
@@ -203,6 +204,7 @@ def _image(
         k=options.k,
         partial=options.partial,
         max_hidden=options.max_hidden,
+        noise=noise_model(get_settings().length_tolerance_rel),
     )
     labels: dict[str, str | None] = {f"o{i}": None for i in range(len(tree.segments))}
     for item in result.best.assignment:
