@@ -343,6 +343,9 @@ class Verdict:
     segments_right: int
     segments: int
     wrong: tuple[str, ...]
+    right_or_flagged: bool = True  # every judged segment right, or not sure and its truth named
+    confidently_wrong: tuple[str, ...] = ()  # judged wrong while the match said sure
+    doubtful: tuple[str, ...] = ()  # judged segments the match said it is not sure of
 
 
 def judge(
@@ -351,14 +354,18 @@ def judge(
     observed_truth: Mapping[str, frozenset[str]],
     *,
     visible: set[str] | None = None,
-    tolerance_m: float = EXCHANGE_TOLERANCE_M,
+    tolerance_m: float = 0.0,
 ) -> Verdict:
     """Is every design segment assigned its true observed segment(s)?
 
-    A design segment counts right when each observed segment assigned to it truly lies on
-    it — or on a design segment it cannot be told from: lengths within ``tolerance_m`` and
-    equal diameters (see :func:`true_segments`). A design segment left unassigned while in
-    view is wrong.
+    Judged exactly by default: a design segment counts right when each observed segment
+    assigned to it truly lies on it (see :func:`true_segments`); with ``tolerance_m`` > 0,
+    also when it lies on a design segment whose length is within ``tolerance_m`` and whose
+    diameter is equal (the old exchange rule, :data:`EXCHANGE_TOLERANCE_M`). A design segment
+    left unassigned while in view is wrong. With the match's per-segment confidence
+    (:mod:`graphs.confidence`), a wrong segment the match called sure is *confidently wrong*;
+    one it was not sure of is *flagged* when the design segment it truly saw is among those it
+    ``exchanges_with``. Without confidence (large designs) every segment counts as sure.
 
     Parameters
     ----------
@@ -381,19 +388,35 @@ def judge(
     by_design: dict[str, tuple[str, ...]] = {
         a.segment: a.observed for a in found.result.best.assignment
     }
-    wrong = []
+    confidence = {c.segment: c for c in found.result.confidence}
+    wrong, unflagged, confidently_wrong, doubtful = [], [], [], []
     for seg_id in sorted(judged):
+        c = confidence.get(seg_id)
+        sure = c is None or c.sure
+        if not sure:
+            doubtful.append(seg_id)
         observed = by_design.get(seg_id, ())
-        if not observed or not all(
+        if observed and all(
             any(_alike(topology, seg_id, t, tolerance_m) for t in observed_truth.get(o, ()))
             for o in observed
         ):
-            wrong.append(seg_id)
+            continue
+        wrong.append(seg_id)
+        if sure:
+            confidently_wrong.append(seg_id)
+            unflagged.append(seg_id)
+            continue
+        truly = {t for o in observed for t in observed_truth.get(o, ())} - {seg_id}
+        if not observed or not truly or not truly <= set(c.exchanges_with if c else ()):
+            unflagged.append(seg_id)
     return Verdict(
         right=not wrong,
         segments_right=len(judged) - len(wrong),
         segments=len(judged),
         wrong=tuple(wrong),
+        right_or_flagged=not unflagged,
+        confidently_wrong=tuple(confidently_wrong),
+        doubtful=tuple(doubtful),
     )
 
 

@@ -1,8 +1,10 @@
 """``loom eval stereo``: synthesize (or read) stereo samples, perceive, match, judge.
 
 A sample is *right* when every design segment in view is assigned its true observed
-segment(s), exchanges between segments no camera can tell apart excepted
-(:func:`perception.stereo.match.judge`). Timing covers perception and matching only:
+segment(s), judged exactly (:func:`perception.stereo.match.judge`; no exchange rule). It is
+*right or flagged* when every wrong segment was one the match said it is not sure of, with
+the segment it truly saw among those it ``exchanges_with``; a wrong segment the match called
+sure is *confidently wrong*. Timing covers perception and matching only:
 synthesis and file reading are excluded, as the issue defines ``ms_per_sample_median``.
 """
 
@@ -82,8 +84,12 @@ class _Tally:
     """Running totals over the samples of one evaluation."""
 
     right: int = 0
+    right_or_flagged: int = 0
     segments_right: int = 0
     segments: int = 0
+    confidently_wrong: int = 0
+    doubtful: int = 0
+    verdicts: dict[str, int] = field(default_factory=dict)  # the match's verdict, counted
     errors: list[float] = field(default_factory=list)  # |estimate − truth| (m) per chain
     errors_fps: list[float] = field(default_factory=list)  # the same, farthest point sampling
     times: list[float] = field(default_factory=list)  # ms of perception and matching
@@ -124,8 +130,13 @@ def _score(
     visible = {s.id for s in truth.segments if s.visible_fraction * s.length_m >= shortest_seen}
     verdict = judge(topology, found, observed_truth, visible=visible)
     tally.right += verdict.right
+    tally.right_or_flagged += verdict.right_or_flagged
     tally.segments_right += verdict.segments_right
     tally.segments += verdict.segments
+    tally.confidently_wrong += len(verdict.confidently_wrong)
+    tally.doubtful += len(verdict.doubtful)
+    said = found.result.verdict or "none"
+    tally.verdicts[said] = tally.verdicts.get(said, 0) + 1
     if not verdict.right:
         tally.failures.append(
             {"sample": name, "reason": f"wrong segments: {', '.join(verdict.wrong)}"}
@@ -135,6 +146,10 @@ def _score(
         {
             "name": name,
             "right": verdict.right,
+            "right_or_flagged": verdict.right_or_flagged,
+            "verdict": found.result.verdict,
+            "confidently_wrong": list(verdict.confidently_wrong),
+            "doubtful": list(verdict.doubtful),
             "segments_right": verdict.segments_right,
             "segments": verdict.segments,
             "ms": round(tally.times[-1], 1),
@@ -170,7 +185,13 @@ def _report(tally: _Tally, n: int) -> dict[str, Any]:
     return {
         "samples": n,
         "accuracy": tally.right / n if n else 0.0,
+        "accuracy_sure": tally.right_or_flagged / n if n else 0.0,
         "segment_accuracy": tally.segments_right / tally.segments if tally.segments else 0.0,
+        "confidently_wrong_rate": (
+            tally.confidently_wrong / tally.segments if tally.segments else 0.0
+        ),
+        "doubtful_rate": tally.doubtful / tally.segments if tally.segments else 0.0,
+        "verdict_counts": dict(sorted(tally.verdicts.items())),
         "length_error_mean_m": statistics.fmean(tally.errors) if tally.errors else None,
         "length_error_fps_mean_m": (
             statistics.fmean(tally.errors_fps) if tally.errors_fps else None
