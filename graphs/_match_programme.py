@@ -61,7 +61,7 @@ class Problem:
             self.classes = JointClasses(design, observed, self.root)
         self.group_blocks: dict[tuple[str, str, str | None, float], list[ClassBlock] | None] = {}
         #: A pairing no choice may make (:func:`graphs.confidence.segment_confidence`).
-        self.forbid: SegmentMatch | None = None
+        self.forbid: frozenset[SegmentMatch] = frozenset()
         self._unforbidden: dict[Key, Entry] | None = None  # the memo without ``forbid``
         self._toward: dict[str, str] = {}  # design node -> its segment toward ``forbid``
         self._memo: dict[Key, Entry] = {}
@@ -152,17 +152,20 @@ class Problem:
             self._memo[key] = hit
         return hit
 
-    def solve_forbidding(self, pairing: SegmentMatch, *, scale: float) -> Solution | None:
-        """The best correspondence that does not make ``pairing``.
+    def solve_forbidding(
+        self, pairings: frozenset[SegmentMatch], *, scale: float
+    ) -> Solution | None:
+        """The best correspondence that makes none of ``pairings`` (all of one design segment).
 
-        Entries of design sub-trees that do not contain the pairing's segment are taken
-        from the unconstrained memo; only those that do are solved again.
+        Entries of design sub-trees that do not contain that segment are taken from the
+        unconstrained memo; only those that do are solved again.
         """
+        (segment,) = {p.segment for p in pairings}
         if self._memo_scale != scale:
             self._memo, self._memo_scale = {}, scale
         saved = self._memo, self.forbid
-        self._toward = self.design.toward(pairing.segment)
-        self._unforbidden, self._memo, self.forbid = self._memo, {}, pairing
+        self._toward = self.design.toward(segment)
+        self._unforbidden, self._memo, self.forbid = self._memo, {}, pairings
         try:
             return self.best_root(scale, exclude=frozenset())
         finally:
@@ -218,7 +221,7 @@ class Problem:
         branches = self.branches(t, via)
         if len(kids) > len(branches) or (self.full and len(kids) != len(branches)):
             return BIG, ()
-        if self.full and len(kids) >= GROUP_MIN and self.forbid is None:
+        if self.full and len(kids) >= GROUP_MIN and not self.forbid:
             return assign_by_class(self, g, t, via, scale)
         options = [
             [self.best_path(chain, far, t, b, scale) for b in branches] for chain, far in kids
@@ -269,7 +272,7 @@ class Problem:
             cost, blocks = align_chain(
                 path, chain, truncated_end=truncated, scale=scale, weights=self.weights
             )
-            if self.forbid is not None and any(self.forbid in block_matches(b) for b in blocks):
+            if self.forbid and any(m in self.forbid for b in blocks for m in block_matches(b)):
                 continue
             total = cost + sub
             if total < best[0]:

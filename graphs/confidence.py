@@ -5,7 +5,10 @@ one (another observed segment, or the other direction) is found exactly, by solv
 dynamic programme again with that one pairing forbidden
 (:meth:`graphs._match_programme.Problem.solve_forbidding`) — not sampled, and not limited to
 the k ranked alternatives. Its extra cost is s's ``margin``; the segments it assigns
-differently too are those s would be ``exchanges_with``.
+differently too are those s would be ``exchanges_with``. Where s is not sure, the next
+alternatives that assign s otherwise still (its images so far forbidden too) add their
+exchanges while they stay within their bound, up to :data:`MAX_ALTERNATIVES`: a camera that
+cannot tell s from two partners names both.
 
 A segment is ``sure`` when no such correspondence exists, or when its extra cost is more than
 the noise model can explain. An exchange X (s and the segments it exchanges with) changes the
@@ -34,6 +37,9 @@ from graphs.cost import Block
 from graphs.topology import Topology
 
 __all__ = ["NoiseModel", "SegmentConfidence", "segment_confidence", "verdict"]
+
+#: Most alternatives within the noise bound looked at for one segment's ``exchanges_with``.
+MAX_ALTERNATIVES = 8
 
 #: Designs above this many segments get no per-segment confidence: it costs one partial solve
 #: per segment (a 40-segment design about 50 ms, a 183-segment one 0.6 s on 2 cores).
@@ -82,19 +88,41 @@ def segment_confidence(
     lengths = {s.id: s.length for s in topology.segments}
     weight = problem.weights.length
     base = {m.segment: m for m in best}
+
+    def bound(changed: Sequence[str]) -> float:  # ``changed`` includes the segment itself
+        return 2.0 * weight * sum(noise.allowance(lengths.get(s)) for s in changed)
+
+    def changed_by(solution: Solution) -> tuple[dict[str, SegmentMatch], list[str]]:
+        theirs = {m.segment: m for m in assignment_of(solution)}
+        return theirs, [s for s, m in base.items() if theirs.get(s) != m]
+
     out = []
     for item in best:
-        other = problem.solve_forbidding(item, scale=scale)
+        forbidden = frozenset({item})
+        other = problem.solve_forbidding(forbidden, scale=scale)
         if other is None:
             out.append(SegmentConfidence(item.segment, None, (), True))
             continue
-        theirs = {m.segment: m for m in assignment_of(other)}
-        exchanged = tuple(s for s, m in base.items() if s != item.segment and theirs.get(s) != m)
         margin = max(0.0, other.cost - best_cost)
-        bound = (
-            2.0 * weight * sum(noise.allowance(lengths.get(s)) for s in (item.segment, *exchanged))
-        )
-        out.append(SegmentConfidence(item.segment, margin, exchanged, margin > bound))
+        theirs, changed = changed_by(other)
+        exchanged = [s for s in changed if s != item.segment]
+        if margin > bound(changed):
+            out.append(SegmentConfidence(item.segment, margin, tuple(exchanged), True))
+            continue
+        # Not sure: every further alternative within its bound names more possible partners
+        # (in cost order, until one is beyond its bound).
+        for _ in range(MAX_ALTERNATIVES - 1):
+            if item.segment not in theirs:
+                break  # it leaves the segment unseen: there is no image left to forbid
+            forbidden |= {theirs[item.segment]}
+            other = problem.solve_forbidding(forbidden, scale=scale)
+            if other is None:
+                break
+            theirs, changed = changed_by(other)
+            if other.cost - best_cost > bound(changed):
+                break
+            exchanged += [s for s in changed if s != item.segment and s not in exchanged]
+        out.append(SegmentConfidence(item.segment, margin, tuple(exchanged), False))
     return tuple(out)
 
 

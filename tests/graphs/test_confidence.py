@@ -40,16 +40,18 @@ def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_other
         assert c.margin == pytest.approx(first.cost - result.best.cost, abs=1e-12)
         theirs = {a.segment: a for a in first.assignment}
         changed = {s for s, a in best.items() if theirs.get(s) != a} - {c.segment}
-        costs_tie = [m for m in others if abs(m.cost - first.cost) < 1e-12]
-        assert (
-            any(
-                set(c.exchanges_with)
-                == {s for s, a in best.items() if {x.segment: x for x in m.assignment}.get(s) != a}
-                - {c.segment}
-                for m in costs_tie
-            )
-            or set(c.exchanges_with) == changed
+        ties = [m for m in others if abs(m.cost - first.cost) < 1e-12]
+        # What the cheapest alternative exchanges is named (any one of equally cheap ones);
+        # a segment that is not sure names the partners of further alternatives too.
+        named = set(c.exchanges_with)
+        assert any(
+            {s for s, a in best.items() if {x.segment: x for x in m.assignment}.get(s) != a}
+            - {c.segment}
+            <= named
+            for m in ties
         )
+        if c.sure:
+            assert named == changed or len(ties) > 1
 
 
 def test_a_swap_within_the_noise_is_not_sure_and_the_verdict_says_doubtful() -> None:
