@@ -268,7 +268,8 @@ def test_bad_designs(client: TestClient) -> None:
     )
 
 
-def test_xml_bomb_is_refused_fast(client: TestClient) -> None:
+def test_xml_bomb_is_refused(client: TestClient) -> None:
+    # How fast it is refused is a benchmark row (bench/guards.py), not a test.
     bomb = (
         b'<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol">'
         + b"".join(
@@ -278,9 +279,7 @@ def test_xml_bomb_is_refused_fast(client: TestClient) -> None:
         )
         + b"]><KBL_container>&lol9;</KBL_container>"
     )
-    start = time.perf_counter()
     r = client.post("/v1/topologies", content=bomb, headers={"content-type": "application/xml"})
-    assert time.perf_counter() - start < 1.0
     is_problem(r, 422)
 
 
