@@ -40,9 +40,16 @@ class DesignView:
             self.adjacency[s.child].append((s, s.parent))
         self.visible = [n for n in topology.nodes if len(self.adjacency[n]) != 2]
         self._chains: dict[tuple[str, str], tuple[list[tuple[Segment, bool]], str]] = {}
+        self._toward: dict[str, dict[str, str]] = {}  # cache of :meth:`toward`
 
     def toward(self, segment: str) -> dict[str, str]:
         """Each design node's first segment on its way to ``segment`` (its own at its ends)."""
+        hit = self._toward.get(segment)
+        if hit is None:
+            hit = self._toward[segment] = self._walk_toward(segment)
+        return hit
+
+    def _walk_toward(self, segment: str) -> dict[str, str]:
         seg = self.topology.segment(segment)
         out = {seg.parent: segment, seg.child: segment}
         stack = [seg.parent, seg.child]

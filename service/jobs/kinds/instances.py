@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from schemas.errors import LoomError
+from service.jobs.kinds.masks import MaskWording, mask_from
 from service.jobs.kinds.uploads import check_sizes, image_limit
 
 __all__ = ["MissingInput", "run_instances"]
@@ -72,40 +73,18 @@ def _segment(
         )
     image = read_image(files["image"], field="image", max_pixels=max_pixels)
     source = mask_source or ("given" if "mask" in files else "color")
-    mask = _mask(image, files, source, max_pixels)
+    mask = mask_from(
+        image, files, source, max_pixels=max_pixels, allow_empty=True, wording=_WORDING
+    )
     found = segment_instances(image, mask, branched=branched)
     return _content(found, source), _overlay(image, found.routes)
 
 
-def _mask(image: np.ndarray, files: dict[str, bytes], source: str, max_pixels: int) -> np.ndarray:
-    """The cable mask from ``source``: the mask sent, the background difference, the colours."""
-    from perception.image.io import read_image
-    from perception.image.masks import background_mask, color_mask, given_mask
-
-    if source == "given":
-        if "mask" not in files:
-            raise MissingInput(
-                "mask_source 'given' needs the form field 'mask'", field="mask", location="form"
-            )
-        return given_mask(
-            files["mask"],
-            shape=image.shape[:2],
-            allow_empty=True,
-            field="mask",
-            max_pixels=max_pixels,
-        )
-    if source == "background":
-        if "background" not in files:
-            raise MissingInput(
-                "mask_source 'background' needs the form field 'background'",
-                field="background",
-                location="form",
-            )
-        background = read_image(files["background"], field="background", max_pixels=max_pixels)
-        return background_mask(image, background, allow_empty=True)
-    if source == "color":
-        return color_mask(image, allow_empty=True)
-    raise MissingInput(f"unknown mask_source {source!r}", field="mask_source", location="form")
+_WORDING = MaskWording(
+    error=MissingInput,
+    part=lambda name: f"the form field {name!r}",
+    unknown=lambda source: f"unknown mask_source {source!r}",
+)
 
 
 def _content(found: Any, source: str) -> dict[str, Any]:

@@ -22,7 +22,6 @@ from graphs.observed import build_observed
 from graphs.optimal import doubtful_segments, match
 from graphs.topology import build_topology
 from perception.image.io import read_image
-from perception.image.masks import background_mask, color_mask, given_mask
 from perception.stereo.match import leaf_count, match_overlay, match_sample, match_title
 from perception.stereo.overlay import draw_graph
 from perception.stereo.sample import read_sample_files, stereo_calibration
@@ -33,6 +32,7 @@ from schemas.sample import StereoCalibration
 from schemas.station import StationCalibration
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
+from service.jobs.kinds.masks import MaskWording, mask_from
 from service.jobs.kinds.uploads import check_sizes, image_limit
 from service.jobs.requests import MatchOptions, SampleMatchRequest
 from service.reports import match_report, noise_model
@@ -89,28 +89,19 @@ def _run(
     return _image(topology, files, source, request.options, max_pixels)
 
 
+_WORDING = MaskWording(
+    error=MissingPart,
+    part=lambda name: f"the part {name!r}",
+    unknown=lambda source: (
+        f"mask_source {source!r} cannot be used for matching here; use given, background or color"
+    ),
+    background_hint=" (or a station with one)",
+)
+
+
 def _mask(image: np.ndarray, files: dict[str, bytes], source: str, max_pixels: int) -> np.ndarray:
-    if source == "given":
-        if "mask" not in files:
-            raise MissingPart(
-                "mask_source 'given' needs the part 'mask'", field="mask", location="form"
-            )
-        return given_mask(files["mask"], shape=image.shape[:2], field="mask", max_pixels=max_pixels)
-    if source == "background":
-        if "background" not in files:
-            raise MissingPart(
-                "mask_source 'background' needs the part 'background' (or a station with one)",
-                field="background",
-                location="form",
-            )
-        background = read_image(files["background"], field="background", max_pixels=max_pixels)
-        return background_mask(image, background)
-    if source == "color":
-        return color_mask(image)
-    raise MissingPart(
-        f"mask_source {source!r} cannot be used for matching here; use given, background or color",
-        field="mask_source",
-        location="form",
+    return mask_from(
+        image, files, source, max_pixels=max_pixels, allow_empty=False, wording=_WORDING
     )
 
 
