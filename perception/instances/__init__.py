@@ -9,6 +9,8 @@ the method named by ``method=`` from a table, with that method's options datacla
                   (Eqs. 2–8, Fig. 3), the route search (Algorithm 1), selection by C_R (Eq. 11)
                   and distance-based route masks
 ``loom``          Loom's method (the default): the same frame with the steps below
+``junctions``     each junction a crossing or a bifurcation, judged from the image
+                  (``branched="auto"``, the default), with the crossings thinning split merged
 ``cleanup``       spurs and false junctions resolved, gaps of the mask bridged
 ``end_matching``  End Pairs by minimum-cost matching with a turn limit (Eqs. 4–7)
 ``routes``        End Pairs → the route graph → routes, their C_R (Eq. 11) and centrelines,
@@ -27,6 +29,7 @@ References
    ``shared/seeds/000_960795ffa2cb823f.txt``).
 """
 
+from perception.instances.junctions import JUNCTION_KINDS, JunctionKind
 from perception.instances.options import (
     CROSSING_MERGE,
     LOOM_OPTIONS,
@@ -40,10 +43,12 @@ from perception.instances.segment import METHODS, segment_instances
 
 __all__ = [
     "CROSSING_MERGE",
+    "JUNCTION_KINDS",
     "LOOM_OPTIONS",
     "METHODS",
     "FaithfulOptions",
     "Instances",
+    "JunctionKind",
     "LoomOptions",
     "Method",
     "RouteInstance",

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from perception.dlo.skeleton import Intersection, Path, PathEnd, Skeleton
 
-__all__ = ["bridge_gaps", "line_between", "simplify_skeleton"]
+__all__ = ["bridge_gaps", "line_between", "rebuild_skeleton", "simplify_skeleton"]
 
 
 def simplify_skeleton(skeleton: Skeleton, *, spur_length: float) -> Skeleton:
@@ -114,16 +114,36 @@ def simplify_skeleton(skeleton: Skeleton, *, spur_length: float) -> Skeleton:
                 joined = np.concatenate([a, line_between(a[-1], b[0]), b])
                 paths[i] = [joined, False, far_a, far_b]
                 alive[j] = False
-    return _rebuild(skeleton, paths, alive, inters, inter_alive)
+    return rebuild_skeleton(skeleton, paths, alive, inters, inter_alive)
 
 
-def _rebuild(
+def rebuild_skeleton(
     skeleton: Skeleton,
     paths: list[list],
     alive: list[bool],
     inters: list[Intersection],
     inter_alive: list[bool],
 ) -> Skeleton:
+    """A skeleton with new paths and junctions, renumbered, its masks and arrays kept.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        Where the masks and arrays come from.
+    paths : list of [pixels, closed, junction at start, junction at end]
+        Each path's record; junctions are indices into ``inters`` (``None``: a free end).
+    alive : list of bool
+        Which records are kept.
+    inters : list of Intersection
+        Their centres, radii and pixels are kept; their ends are made from the records.
+    inter_alive : list of bool
+        Which junctions are kept; a record must not name one that is not.
+
+    Returns
+    -------
+    Skeleton
+        Paths and junctions numbered in order of the kept records and junctions.
+    """
     renum: dict[int, int] = {}
     for k, ok in enumerate(inter_alive):
         if ok:

@@ -39,6 +39,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Hashable
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -48,7 +49,9 @@ from graphs.routes import HSV, Route
 from perception.dlo.features import end_features
 from perception.dlo.pairing import Leftover, pair_ends
 from perception.dlo.skeleton import PathEnd, Skeleton, skeletonize_mask
-from perception.instances.cleanup import line_between
+from perception.instances.cleanup import line_between, simplify_skeleton
+from perception.instances.end_matching import end_directions
+from perception.instances.junctions import JunctionKind, crossing_settings, judge_junctions
 from perception.instances.options import FaithfulOptions
 from perception.instances.prepare import cable_width
 from perception.instances.result import Instances, RouteInstance
@@ -67,7 +70,7 @@ def segment_faithful(
     img: NDArray[np.uint8],
     fg: NDArray[np.bool_],
     *,
-    branched: bool,
+    branched: bool | Literal["auto"],
     window: int,
     options: FaithfulOptions,
 ) -> Instances:
@@ -79,8 +82,9 @@ def segment_faithful(
         The source image, BGR.
     fg : (H, W) ndarray of bool
         The cable mask, already cleaned where ``options.clean`` asks for it.
-    branched : bool
-        Keep every candidate route (a branched harness) instead of Eq. 11's selection.
+    branched : bool or "auto"
+        Keep every candidate route (a branched harness) instead of Eq. 11's selection;
+        ``"auto"``: branched where any junction is judged a bifurcation (:func:`_judged`).
     window : int
         Half-size of the end window of §III-A, px.
     options : FaithfulOptions
@@ -88,16 +92,26 @@ def segment_faithful(
     Returns
     -------
     Instances
-        An empty mask or one with no skeleton gives no route and a ``reason``.
+        An empty mask or one with no skeleton gives no route and a ``reason``;
+        :attr:`Instances.junctions` gives every junction the image's kind.
     """
+    skeleton = None
+    if branched == "auto":
+        skeleton, branched = _judged(fg, window, options)
     merge = options.merge_dist
     if merge is None and not branched and options.crossing_merge:
         merge = max(1, round(float(options.crossing_merge) * cable_width(fg)))
-    skeleton = skeletonize_mask(fg, merge_dist=merge, min_spur_length=int(options.min_spur_length))
+        skeleton = None
+    if skeleton is None:
+        skeleton = skeletonize_mask(
+            fg, merge_dist=merge, min_spur_length=int(options.min_spur_length)
+        )
     if not fg.any():
         return Instances((), skeleton, (), None, "empty mask")
     if not skeleton.paths:
         return Instances((), skeleton, (), None, "no skeleton")
+    kind: JunctionKind = "bifurcation" if branched else "crossing"
+    kinds = (kind,) * len(skeleton.intersections)
 
     features = end_features(
         skeleton,
@@ -140,7 +154,27 @@ def segment_faithful(
     drawer = _Drawer(skeleton)
     instances = tuple(drawer.instance(r, c) for r, c in kept)
     reason = None if instances else "no route"
-    return Instances(instances, skeleton, pairings, None, reason)
+    return Instances(instances, skeleton, pairings, None, reason, kinds)
+
+
+def _judged(fg: NDArray[np.bool_], window: int, options: FaithfulOptions) -> tuple[Skeleton, bool]:
+    """The paper's skeleton of ``fg`` and whether any of its junctions is a bifurcation.
+
+    The paper's pipeline has one switch per image, so ``branched="auto"`` sets it from the
+    junctions: they are judged (:func:`~perception.instances.junctions.judge_junctions`) on
+    the skeleton with its spurs dropped (thinning's stubs would each look like a Y) and with
+    Loom's width-scaled end directions (1.5 widths, at least ``window`` px).
+    """
+    skeleton = skeletonize_mask(
+        fg, merge_dist=options.merge_dist, min_spur_length=int(options.min_spur_length)
+    )
+    if not skeleton.intersections:
+        return skeleton, False
+    width = cable_width(fg)
+    simple = simplify_skeleton(skeleton, spur_length=width)
+    directions = end_directions(simple, max(window, round(1.5 * width)))
+    _, kinds = judge_junctions(simple, directions, width, **crossing_settings(options))
+    return skeleton, "bifurcation" in kinds
 
 
 class _Drawer:

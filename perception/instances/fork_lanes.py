@@ -12,7 +12,7 @@ ground truth of the BWH images gives the trunk to every route through it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Collection, Hashable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +33,7 @@ def split_fork_lanes(
     reach: float = 2.0,
     margin: float = 0.25,
     lookahead: float = 3.0,
+    at: Collection[int] | None = None,
 ) -> list[NDArray[np.bool_]]:
     """The route masks with each fork's lanes given to their own routes (see the module notes).
 
@@ -53,6 +54,9 @@ def split_fork_lanes(
         A route keeps pixels up to this far on the other side of the centreline.
     lookahead : float, optional
         How far along its branch a route is followed to see which side it leaves to.
+    at : collection of int, optional
+        The junctions (indices in :attr:`Skeleton.intersections`) that are forks; ``None``:
+        every junction. Elsewhere (a crossing) nothing is split.
 
     Returns
     -------
@@ -74,7 +78,7 @@ def split_fork_lanes(
             continue
         pixels: NDArray[np.intp] | None = None
         for end in path.ends:
-            if end.intersection is None:
+            if end.intersection is None or (at is not None and end.intersection not in at):
                 continue
             run = path.pixels if end.side == 0 else path.pixels[::-1]  # from the junction on
             run = run[: max(3, round((reach + 1.0) * width))]

@@ -2,23 +2,30 @@
 
 It keeps the frame of [CVF-DLO]_ §III-A, §III-C — skeleton, End Pairs, the route search of
 Algorithm 1, C_R of Eq. 11 — and changes the steps where the faithful method
-(:mod:`perception.instances.faithful`) loses routes, each a function of its own below:
+(:mod:`perception.instances.faithful`) loses routes, each a function of its own below. What a
+junction is decides how steps 3 and 4 treat it: with ``branched="auto"`` (the default) each
+junction is judged from the image a *crossing* of cables or a *bifurcation* of a harness
+(:func:`~perception.instances.junctions.judge_junctions`), ``True`` makes every junction a
+bifurcation and ``False`` every one a crossing, as the paper's one switch per data set did.
 
 1. :func:`_skeleton`: one distance transform gives the cable width (every length of
    :class:`~perception.instances.options.LoomOptions` is in widths) and the skeleton; spurs and
-   false junctions are resolved (:func:`~perception.instances.cleanup.simplify_skeleton`);
-2. :func:`_end_pairs`: free ends facing each other across a gap of the mask, or facing a
-   junction just beyond, are joined (:func:`~perception.instances.cleanup.bridge_gaps`); End
-   Pairs are the minimum-cost matching of each junction's ends with a turn limit, leftovers
-   attached (:func:`~perception.instances.end_matching.match_ends`);
-3. :func:`_kept_routes`: unbranched images keep Eq. 11's selection (or the cheapest sums of
-   End Pair costs); in branched images the candidates that swap between two cables running
-   together are dropped where colour decides it (:func:`~graphs.route_swaps.drop_swapped_routes`);
+   false junctions are resolved (:func:`~perception.instances.cleanup.simplify_skeleton`).
+   With ``branched=False`` junctions closer than ``crossing_merge`` widths are one crossing;
+2. :func:`_bridged`, :func:`_end_pairs`: free ends facing each other across a gap of the mask,
+   or facing a junction just beyond, are joined (:func:`~perception.instances.cleanup.bridge_gaps`);
+   with ``"auto"`` the junctions are judged here, the crossings that thinning split in two
+   merged; End Pairs are the minimum-cost matching of each junction's ends with a turn limit,
+   leftovers attached (:func:`~perception.instances.end_matching.match_ends`);
+3. :func:`_kept_routes`: a route through crossings only is kept by Eq. 11's selection (or the
+   cheapest sums of End Pair costs), the most consistent route of each end; a route through a
+   bifurcation by the branched rule, every candidate but those that swap between two cables
+   running together where colour decides it (:func:`~graphs.route_swaps.drop_swapped_routes`);
    chains of paths on no route (loops, knots closed through junctions) become routes;
 4. :func:`_route_instances`: route masks come from the mask itself
-   (:class:`~perception.instances.route_masks.ElementMasks`); in unbranched images the pixels of
-   a crossing go to the cable whose colour they show, in branched ones each route keeps its own
-   lane near a fork (:func:`~perception.instances.fork_lanes.split_fork_lanes`).
+   (:class:`~perception.instances.route_masks.ElementMasks`); the pixels of a crossing go to the
+   cable whose colour they show, and near a bifurcation each route keeps its own lane
+   (:func:`~perception.instances.fork_lanes.split_fork_lanes`).
 
 References
 ----------
@@ -31,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -44,6 +52,7 @@ from perception.dlo.skeleton import PathEnd, Skeleton, skeletonize_mask
 from perception.instances.cleanup import bridge_gaps, simplify_skeleton
 from perception.instances.end_matching import end_directions, fast_end_features, match_ends
 from perception.instances.fork_lanes import split_fork_lanes
+from perception.instances.junctions import JunctionKind, crossing_settings, judge_junctions
 from perception.instances.options import LoomOptions
 from perception.instances.prepare import mask_box
 from perception.instances.result import Instances, RouteInstance
@@ -61,13 +70,15 @@ __all__ = ["segment_loom"]
 
 #: A priced route: the route and its cost (C_R or the sum of its End Pairs'), or ``None``.
 Priced = tuple[Route, float | None]
+#: ``branched=`` of :func:`segment_loom`: ``"auto"`` or an override for every junction.
+Branched = bool | Literal["auto"]
 
 
 def segment_loom(
     img: NDArray[np.uint8],
     fg: NDArray[np.bool_],
     *,
-    branched: bool,
+    branched: Branched,
     window: int,
     options: LoomOptions,
 ) -> Instances:
@@ -79,8 +90,11 @@ def segment_loom(
         The source image, BGR.
     fg : (H, W) ndarray of bool
         The cable mask, already cleaned where ``options.clean`` asks for it.
-    branched : bool
-        A branched harness: every candidate route but the swaps, instead of Eq. 11's selection.
+    branched : bool or "auto"
+        ``"auto"``: each junction is judged a crossing or a bifurcation
+        (:func:`~perception.instances.junctions.judge_junctions`) and treated as one.
+        ``True``: every junction a bifurcation (every candidate route but the swaps, instead
+        of Eq. 11's selection); ``False``: every junction a crossing.
     window : int
         Half-size of the end window of §III-A, px (the least direction window).
     options : LoomOptions
@@ -88,39 +102,55 @@ def segment_loom(
     Returns
     -------
     Instances
-        An empty mask or one with no skeleton gives no route and a ``reason``.
+        An empty mask or one with no skeleton gives no route and a ``reason``;
+        :attr:`Instances.junctions` holds what each junction was taken for.
     """
-    skeleton, width, reason = _skeleton(fg, branched=branched, options=options)
+    skeleton, width, reason = _skeleton(fg, merge=branched is False, options=options)
     if reason is not None:
         return Instances((), skeleton, (), None, reason)
-    skeleton, features, pairings = _end_pairs(skeleton, img, window, width, options)
+    skeleton, directions = _bridged(skeleton, window, width, options)
+    if branched == "auto":
+        judged, kinds = judge_junctions(skeleton, directions, width, **crossing_settings(options))
+        if judged is not skeleton:
+            skeleton, directions = judged, end_directions(judged, _length(window, width, options))
+    else:
+        kind: JunctionKind = "bifurcation" if branched else "crossing"
+        kinds = (kind,) * len(skeleton.intersections)
+    features, pairings = _end_pairs(skeleton, img, directions, window, options)
+    forks = frozenset(k for k, c in enumerate(kinds) if c == "bifurcation")
     graph = route_graph(skeleton, pairings)
     routes = candidate_routes(
         skeleton, graph, pairings, limit=options.limit, max_steps=options.max_steps
     )
     costs = _route_costs(skeleton, img, graph, routes, features, options)
-    kept = _kept_routes(skeleton, routes, costs, branched=branched, options=options)
+    kept = _kept_routes(
+        skeleton, graph, routes, costs, forks=forks, branched=branched is True, options=options
+    )
     kept += [(r, None) for r in _chains(skeleton, graph, {p for r, _ in kept for p in r.paths})]
     instances = _route_instances(
-        img, skeleton, graph, pairings, kept, width, branched=branched, options=options
+        img, skeleton, graph, pairings, kept, width, forks=forks, options=options
     )
     reason = None if instances else "no route"
-    return Instances(instances, skeleton, pairings, None, reason)
+    return Instances(instances, skeleton, pairings, None, reason, kinds)
 
 
 def _skeleton(
-    fg: NDArray[np.bool_], *, branched: bool, options: LoomOptions
+    fg: NDArray[np.bool_], *, merge: bool, options: LoomOptions
 ) -> tuple[Skeleton, float, str | None]:
-    """Step 1: the simplified skeleton, the cable width (px) and why there is none, if so."""
+    """Step 1: the simplified skeleton, the cable width (px) and why there is none, if so.
+
+    ``merge``: junctions closer than ``crossing_merge`` widths are one (every junction a
+    crossing, ``branched=False``).
+    """
     distance = np.zeros(fg.shape, dtype=np.float32)
     box = mask_box(fg)
     if box is not None:  # one distance transform for the width and the skeleton
         distance[box] = cv2.distanceTransform(fg[box].astype(np.uint8), cv2.DIST_L2, 5)
     width = 4.0 * float(distance[fg].mean()) if box is not None else 0.0  # = cable_width
-    merge = None
-    if not branched and options.crossing_merge:
-        merge = max(1, round(float(options.crossing_merge) * width))
-    skeleton = skeletonize_mask(fg, merge_dist=merge, distance=distance)
+    merge_dist = None
+    if merge and options.crossing_merge:
+        merge_dist = max(1, round(float(options.crossing_merge) * width))
+    skeleton = skeletonize_mask(fg, merge_dist=merge_dist, distance=distance)
     if not fg.any():
         return skeleton, width, "empty mask"
     skeleton = simplify_skeleton(skeleton, spur_length=float(options.spur_length) * width)
@@ -129,11 +159,16 @@ def _skeleton(
     return skeleton, width, None
 
 
-def _end_pairs(
-    skeleton: Skeleton, img: NDArray[np.uint8], window: int, width: float, options: LoomOptions
-) -> tuple[Skeleton, dict[PathEnd, EndFeature], tuple[Pairing, ...]]:
-    """Step 2: gaps bridged, then the end features and the End Pairs by matching."""
-    length = max(window, round(float(options.direction_length) * width))
+def _length(window: int, width: float, options: LoomOptions) -> int:
+    """Arc length of the end-direction window, px."""
+    return max(window, round(float(options.direction_length) * width))
+
+
+def _bridged(
+    skeleton: Skeleton, window: int, width: float, options: LoomOptions
+) -> tuple[Skeleton, dict[PathEnd, tuple[float, float]]]:
+    """Step 2a: free ends facing each other across a gap, or a junction just beyond, joined."""
+    length = _length(window, width, options)
     directions = end_directions(skeleton, length)
     if options.max_gap or options.junction_gap:
         skeleton = bridge_gaps(
@@ -144,6 +179,17 @@ def _end_pairs(
             junction_gap=float(options.junction_gap) * width,
         )
         directions = end_directions(skeleton, length)
+    return skeleton, directions
+
+
+def _end_pairs(
+    skeleton: Skeleton,
+    img: NDArray[np.uint8],
+    directions: dict[PathEnd, tuple[float, float]],
+    window: int,
+    options: LoomOptions,
+) -> tuple[dict[PathEnd, EndFeature], tuple[Pairing, ...]]:
+    """Step 2b: the end features and the End Pairs by matching."""
     features = fast_end_features(skeleton, img, directions, window=window)
     pairings = match_ends(
         skeleton,
@@ -154,7 +200,7 @@ def _end_pairs(
         hue_weight=float(options.hue_weight),
         attach=options.leftover == "attach",
     )
-    return skeleton, features, pairings
+    return features, pairings
 
 
 def _route_costs(
@@ -176,25 +222,50 @@ def _route_costs(
 
 def _kept_routes(
     skeleton: Skeleton,
+    graph: RouteGraph,
     routes: list[Route],
     costs: list[float | None],
     *,
+    forks: frozenset[int],
     branched: bool,
     options: LoomOptions,
 ) -> list[Priced]:
-    """Step 3: the candidates kept, in search order, with their costs."""
-    if (not branched or options.select_branched) and routes:
+    """Step 3: the candidates kept, in search order, with their costs.
+
+    Where no junction is a bifurcation (``forks``), Eq. 11's selection; where every one is
+    (or ``branched`` says so), the branched rule (:func:`_branched_routes`); in between, a
+    route that passes a bifurcation is kept by the branched rule and one that does not by the
+    selection.
+    """
+    if not routes:
+        return []
+    if branched or (forks and len(forks) == len(skeleton.intersections)):
+        return _branched_routes(skeleton, routes, costs, options)
+    keep = selected_routes(skeleton, routes, costs, options.rule)
+    if forks:
+        at = [c.a.intersection for c in graph.connections]  # type: ignore[attr-defined]
+        forked = {id(r) for r in routes if any(at[k] in forks for k in r.connections)}
+        keep = {k for k in keep if k not in forked}
+        keep |= {id(r) for r, _ in _branched_routes(skeleton, routes, costs, options)} & forked
+    return [(r, c) for r, c in zip(routes, costs, strict=True) if id(r) in keep]
+
+
+def _branched_routes(
+    skeleton: Skeleton, routes: list[Route], costs: list[float | None], options: LoomOptions
+) -> list[Priced]:
+    """The routes a branched harness keeps: every candidate but the swaps (or, with
+    ``select_branched``, Eq. 11's selection and the routes between the same ends)."""
+    if options.select_branched:
         keep = selected_routes(skeleton, routes, costs, options.rule)
-        if branched:  # also every route between the same two ends as a chosen one
-            pairs = {frozenset((r.start, r.stop)) for r in routes if id(r) in keep}
-            keep |= {id(r) for r in routes if frozenset((r.start, r.stop)) in pairs}
-            keep |= _cover(routes, costs, keep)
+        pairs = {frozenset((r.start, r.stop)) for r in routes if id(r) in keep}
+        keep |= {id(r) for r in routes if frozenset((r.start, r.stop)) in pairs}
+        keep |= _cover(routes, costs, keep)
         return [(r, c) for r, c in zip(routes, costs, strict=True) if id(r) in keep]
-    if options.swap_ratio and routes:  # branched: every candidate but the swaps
+    if options.swap_ratio:
         single = _single_cable_ends(skeleton, routes, float(options.single_width))
         chosen = drop_swapped_routes(routes, costs, single, ratio=float(options.swap_ratio))
         return [(routes[i], costs[i]) for i in chosen]
-    return list(zip(routes, costs, strict=True))  # branched: every candidate (the paper's)
+    return list(zip(routes, costs, strict=True))  # every candidate (the paper's)
 
 
 def _route_instances(
@@ -205,23 +276,32 @@ def _route_instances(
     kept: list[Priced],
     width: float,
     *,
-    branched: bool,
+    forks: frozenset[int],
     options: LoomOptions,
 ) -> tuple[RouteInstance, ...]:
-    """Step 4: each kept route's centreline and its mask taken from the mask itself."""
+    """Step 4: each kept route's centreline and its mask taken from the mask itself.
+
+    The pixels of a crossing go to the cable whose colour they show; near a bifurcation each
+    route keeps its own lane (``forks``: the bifurcations).
+    """
     elements = ElementMasks(skeleton, [(c.a, c.b) for c in graph.connections])
     n = len(skeleton.paths)
     ids = [
         [int(p) for p in route.paths] + [n + k for k in route.connections]  # type: ignore[call-overload]
         for route, _ in kept
     ]
-    if not branched and options.top_contrast is not None:
+    crossings = len(forks) < len(skeleton.intersections)
+    if crossings and options.top_contrast is not None:
         elements.give_crossings_to_top(
-            img, _crossings(pairings, graph, kept, n), min_contrast=float(options.top_contrast)
+            img,
+            _crossings(pairings, graph, kept, n, forks),
+            min_contrast=float(options.top_contrast),
         )
     masks = [elements.mask(e) for e in ids]
-    if branched and options.fork_lanes:
-        masks = split_fork_lanes(skeleton, [r for r, _ in kept], masks, elements.pixels, width)
+    if forks and options.fork_lanes:
+        masks = split_fork_lanes(
+            skeleton, [r for r, _ in kept], masks, elements.pixels, width, at=forks
+        )
     instances = []
     for (route, cost), out in zip(kept, masks, strict=True):
         pixels, inters = route_pixels(skeleton, route)
@@ -348,11 +428,12 @@ def _crossings(
     graph: RouteGraph,
     kept: list[tuple[Route, float | None]],
     n_paths: int,
+    forks: frozenset[int],
 ) -> list[tuple[int, int, list[int], list[int]]]:
-    """The crossings of an unbranched image, for :meth:`ElementMasks.give_crossings_to_top`.
+    """The crossings of an image, for :meth:`ElementMasks.give_crossings_to_top`.
 
-    A junction whose ends form exactly two End Pairs, each on a kept route: the two bridges
-    (elements) and the paths of each pair's route (the cable's colour).
+    A junction not in ``forks`` whose ends form exactly two End Pairs, each on a kept route:
+    the two bridges (elements) and the paths of each pair's route (the cable's colour).
     """
     index = {frozenset((c.a, c.b)): k for k, c in enumerate(graph.connections)}
     route_of: dict[int, Route] = {}
@@ -361,7 +442,7 @@ def _crossings(
             route_of.setdefault(k, route)
     out = []
     for pairing in pairings:
-        if len(pairing.pairs) != 2 or pairing.unpaired:
+        if len(pairing.pairs) != 2 or pairing.unpaired or pairing.intersection in forks:
             continue
         ks = [index.get(frozenset((p.end_a, p.end_b))) for p in pairing.pairs]
         if any(k is None or k not in route_of for k in ks):

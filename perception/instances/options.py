@@ -26,6 +26,9 @@ from perception.dlo.pairing import Leftover
 
 __all__ = [
     "CROSSING_MERGE",
+    "CROSSING_RATIO",
+    "CROSSING_REACH",
+    "CROSSING_TURN",
     "LOOM_OPTIONS",
     "FaithfulOptions",
     "LoomOptions",
@@ -39,6 +42,21 @@ __all__ = [
 #: intersections can only be one crossing, and pairing its four ends together resolves it
 #: ([CVF-DLO]_'s fixed KS = max(W, H) // 200 only joins ones a few pixels apart).
 CROSSING_MERGE: Final[float] = 2.5
+
+#: ``branched="auto"``: degrees, the sharpest turn a cable may make through a junction judged
+#: a crossing (:mod:`perception.instances.junctions`). Cables crossing at one point turn by
+#: under 20° (End Pair directions over 1.5 widths), the ends of a crossing that thinning split
+#: in two a little more; a branch leaving a trunk turns by far more than this against any
+#: other branch.
+CROSSING_TURN: Final[float] = 60.0
+#: ``branched="auto"``: junctions joined by paths up to this many cable widths long are judged
+#: as one. Thinning splits a crossing at angle θ into two branch points about
+#: width / tan(θ / 2) apart: 6 widths is a crossing at 19°.
+CROSSING_REACH: Final[float] = 6.0
+#: ``branched="auto"``: at a crossing each cable keeps its width, so the two ends of a cable
+#: through it differ in width by at most this factor; a trunk two cables wide continuing into
+#: one of its branches does not.
+CROSSING_RATIO: Final[float] = 1.5
 
 #: ``method=`` of :func:`~perception.instances.segment_instances`.
 Method = Literal["faithful", "loom"]
@@ -70,6 +88,15 @@ class FaithfulOptions:
     #: Unbranched images only: intersections closer than this many cable widths are one
     #: crossing (:data:`CROSSING_MERGE`); ``0`` keeps the paper's ``KS``.
     crossing_merge: float = CROSSING_MERGE
+    #: ``branched="auto"``: the sharpest turn (degrees) through a junction judged a crossing
+    #: (:data:`CROSSING_TURN`).
+    crossing_turn: float = CROSSING_TURN
+    #: ``branched="auto"``: junctions this many widths apart are judged as one
+    #: (:data:`CROSSING_REACH`).
+    crossing_reach: float = CROSSING_REACH
+    #: ``branched="auto"``: the most a cable's width may change through a crossing
+    #: (:data:`CROSSING_RATIO`).
+    crossing_ratio: float = CROSSING_RATIO
     #: Spurs shorter than this many pixels are dropped
     #: (:func:`~perception.dlo.skeleton.skeletonize_mask`); ``0`` keeps every path.
     min_spur_length: int = 0
@@ -100,7 +127,10 @@ class FaithfulOptions:
         _check_choice(self, "rule", _RULES)
         if self.leftover is not None:
             _check_choice(self, "leftover", _LEFTOVERS)
-        _check_not_negative(self, "crossing_merge", "min_spur_length")
+        _check_not_negative(
+            self, "crossing_merge", "crossing_turn", "crossing_reach", "min_spur_length"
+        )
+        _check_ratio(self, "crossing_ratio")
         if self.merge_dist is not None:
             _check_not_negative(self, "merge_dist")
 
@@ -121,8 +151,18 @@ class LoomOptions:
 
     #: Run :func:`~perception.image.masks.clean_mask` (its defaults) on the mask first.
     clean: bool = True
-    #: Unbranched images: junctions closer than this many widths are one (:data:`CROSSING_MERGE`).
+    #: Junctions closer than this many widths are one crossing (:data:`CROSSING_MERGE`):
+    #: every such pair with ``branched=False``, those judged a crossing with ``"auto"``.
     crossing_merge: float = CROSSING_MERGE
+    #: ``branched="auto"``: the sharpest turn (degrees) a cable may make through a junction
+    #: judged a crossing (:data:`CROSSING_TURN`).
+    crossing_turn: float = CROSSING_TURN
+    #: ``branched="auto"``: junctions this many widths apart are judged as one
+    #: (:data:`CROSSING_REACH`).
+    crossing_reach: float = CROSSING_REACH
+    #: ``branched="auto"``: the most a cable's width may change through a crossing
+    #: (:data:`CROSSING_RATIO`).
+    crossing_ratio: float = CROSSING_RATIO
     #: Spurs shorter than this many widths are dropped.
     spur_length: float = 1.0
     #: Branched: the per-endpoint choice by C_R (Eq. 11), plus the routes between the same
@@ -163,12 +203,15 @@ class LoomOptions:
     route_cost: RouteCost = "cr"
 
     def __post_init__(self) -> None:
+        _check_ratio(self, "crossing_ratio")
         _check_choice(self, "leftover", _LEFTOVERS)
         _check_choice(self, "rule", _RULES)
         _check_choice(self, "route_cost", _ROUTE_COSTS)
         _check_not_negative(
             self,
             "crossing_merge",
+            "crossing_turn",
+            "crossing_reach",
             "spur_length",
             "swap_ratio",
             "single_width",
@@ -186,6 +229,12 @@ def _check_choice(options: object, name: str, choices: tuple[str, ...]) -> None:
     value = getattr(options, name)
     if value not in choices:
         raise ValueError(f"{type(options).__name__}.{name} must be one of {choices}, got {value!r}")
+
+
+def _check_ratio(options: object, name: str) -> None:
+    value = getattr(options, name)
+    if not value >= 1:
+        raise ValueError(f"{type(options).__name__}.{name} must be ≥ 1, got {value!r}")
 
 
 def _check_not_negative(options: object, *names: str) -> None:

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from perception.dlo.pairing import Pairing
 from perception.dlo.skeleton import Skeleton
 from perception.instances.graph import observed_graph
+from perception.instances.junctions import JunctionKind
 from schemas.graph import ObservedGraphSpec
 
 __all__ = ["Instances", "RouteInstance"]
@@ -72,6 +73,11 @@ class Instances:
     reason : str or None
         Why there are no routes, when there are none (``"empty mask"``, ``"no skeleton"``,
         ``"no route"``).
+    junctions : tuple of {"crossing", "bifurcation"}
+        What each intersection of :attr:`skeleton` was taken for, in its order: judged from
+        the image with ``branched="auto"`` (:mod:`perception.instances.junctions`), every one
+        a bifurcation with ``branched=True`` and a crossing with ``False``. Empty where no
+        route was searched for (:attr:`reason` ``"empty mask"`` or ``"no skeleton"``).
     """
 
     routes: tuple[RouteInstance, ...]
@@ -79,6 +85,38 @@ class Instances:
     pairings: tuple[Pairing, ...]
     graph_spec: ObservedGraphSpec | None = field(default=None, repr=False, compare=False)
     reason: str | None = None
+    junctions: tuple[JunctionKind, ...] = ()
+
+    @property
+    def branched(self) -> bool:
+        """Whether any junction was taken for a bifurcation (the image shows a harness).
+
+        Returns
+        -------
+        bool
+            ``False`` for an image with no junction.
+        """
+        return "bifurcation" in self.junctions
+
+    @property
+    def crossings(self) -> int:
+        """How many junctions were taken for crossings.
+
+        Returns
+        -------
+        int
+        """
+        return self.junctions.count("crossing")
+
+    @property
+    def bifurcations(self) -> int:
+        """How many junctions were taken for bifurcations.
+
+        Returns
+        -------
+        int
+        """
+        return self.junctions.count("bifurcation")
 
     @property
     def graph(self) -> ObservedGraphSpec:

@@ -16,7 +16,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any, Final
+from typing import Any, Final, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,7 @@ def segment_instances(
     image_bgr: NDArray[np.uint8],
     mask: NDArray[np.generic],
     *,
-    branched: bool = True,
+    branched: bool | Literal["auto"] = "auto",
     window: int = 10,
     method: Method = "loom",
     options: FaithfulOptions | LoomOptions | None = None,
@@ -55,9 +55,16 @@ def segment_instances(
         The source image, BGR.
     mask : (H, W) array_like
         The cable mask (non-zero = cable).
-    branched : bool, optional
-        A branched harness (default): keep every candidate route. ``False``: keep the most
-        consistent route of each endpoint by C_R (Eq. 11), as the paper does on EWD and SBHC.
+    branched : bool or "auto", optional
+        ``"auto"`` (default): the method judges each junction from the image — two cables
+        crossing (their ends pair into straight continuations) or a harness branching (a Y or
+        T, a trunk splitting) — and treats it as such
+        (:mod:`perception.instances.junctions`); :attr:`Instances.junctions` says what was
+        decided. ``True`` overrides it: every junction is a bifurcation and every candidate
+        route is kept, as the paper does on BWH. ``False``: every junction is a crossing and
+        the most consistent route of each endpoint by C_R (Eq. 11) is kept, as the paper does
+        on EWD and SBHC. ``method="faithful"`` applies the decision to the whole image (the
+        paper's pipeline has one switch): branched where any junction is a bifurcation.
     window : int, optional
         Half-size, px, of the end window of §III-A (:func:`~perception.dlo.features.end_features`).
     method : {"faithful", "loom"}, optional
@@ -79,7 +86,7 @@ def segment_instances(
     Raises
     ------
     ValueError
-        An unknown ``method``.
+        An unknown ``method``, or ``branched`` neither a bool nor ``"auto"``.
     TypeError
         ``options`` of another method's type (e.g. :class:`FaithfulOptions` with
         ``method="loom"``).
@@ -107,9 +114,19 @@ def segment_instances(
     >>> found = segment_instances(image, mask, branched=False, method="faithful")
     >>> len(found.routes)
     2
+
+    Left to decide, the method takes the junction for a crossing:
+
+    >>> found = segment_instances(image, mask)
+    >>> found.junctions, found.branched, len(found.routes)
+    (('crossing',), False, 2)
     """
     if method not in _METHOD_TABLE:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if isinstance(branched, bool | np.bool_):
+        branched = bool(branched)
+    elif branched != "auto":
+        raise ValueError(f"branched must be True, False or 'auto', got {branched!r}")
     kind, run = _METHOD_TABLE[method]
     chosen = kind() if options is None else options
     if not isinstance(chosen, kind):

@@ -41,15 +41,15 @@ def test_straight_cable_is_one_route() -> None:
     assert len(out.graph.segments) == 1 and len(out.graph.nodes) == 2
 
 
-@pytest.mark.parametrize("branched", [True, False])
-def test_x_of_two_colours_gives_two_routes(branched: bool) -> None:
+@pytest.mark.parametrize("branched", [True, False, "auto"])
+def test_x_of_two_colours_gives_two_routes(branched: bool | str) -> None:
     img, m = _canvas()
     red, blue = np.zeros_like(m), np.zeros_like(m)
     cv2.line(red, (20, 20), (180, 180), 1, WIDTH)
     cv2.line(blue, (20, 180), (180, 20), 1, WIDTH)
     img[red > 0] = (0, 0, 220)
     img[blue > 0] = (220, 0, 0)
-    out = segment_instances(img, red | blue, branched=branched)
+    out = segment_instances(img, red | blue, branched=branched)  # type: ignore[arg-type]
     assert len(out.routes) == 2
     ious = sorted(max(_iou(r.mask, c > 0) for c in (red, blue)) for r in out.routes)
     assert ious[0] > 0.8

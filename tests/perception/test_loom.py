@@ -128,12 +128,13 @@ def _t_beside_crossing() -> tuple[NDArray[np.uint8], dict[str, NDArray[np.uint8]
     return img, parts
 
 
-def test_t_beside_a_crossing_branched() -> None:
+@pytest.mark.parametrize("branched", [True, "auto"])
+def test_t_beside_a_crossing_branched(branched: bool | str) -> None:
     img, parts = _t_beside_crossing()
     m = np.zeros_like(parts["a"])
     for p in parts.values():
         m |= p
-    out = segment_instances(img, m, method="loom")
+    out = segment_instances(img, m, branched=branched, method="loom")  # type: ignore[arg-type]
     masks = [r.mask for r in out.routes]
     truth = [
         (parts["trunk"] | parts["left"]) > 0,
@@ -317,10 +318,12 @@ def test_swaps_of_parallel_cables_are_dropped_in_branched_images() -> None:
     cv2.polylines(red, [np.array([(10, 30), (100, 76), (200, 76), (290, 30)])], False, 1, 7)
     cv2.polylines(blue, [np.array([(10, 130), (100, 84), (200, 84), (290, 130)])], False, 1, 7)
     img[red > 0], img[blue > 0] = (0, 0, 220), (220, 0, 0)
-    every = segment_instances(img, red | blue, method="loom", options=LoomOptions(swap_ratio=0))
+    every = segment_instances(
+        img, red | blue, branched=True, method="loom", options=LoomOptions(swap_ratio=0)
+    )
     assert len(every.routes) > 2  # the two cables and the swaps between them
     for options in (LoomOptions(), LoomOptions(select_branched=True)):
-        chosen = segment_instances(img, red | blue, method="loom", options=options)
+        chosen = segment_instances(img, red | blue, branched=True, method="loom", options=options)
         assert len(chosen.routes) == 2
         assert min(_best_ious([r.mask for r in chosen.routes], [red > 0, blue > 0])) > 0.8
 
@@ -331,9 +334,9 @@ def test_swaps_are_kept_where_the_cables_share_a_colour() -> None:
     cv2.polylines(red, [np.array([(10, 30), (100, 76), (200, 76), (290, 30)])], False, 1, 7)
     cv2.polylines(blue, [np.array([(10, 130), (100, 84), (200, 84), (290, 130)])], False, 1, 7)
     img[(red | blue) > 0] = (0, 0, 220)  # nothing tells which way each cable goes
-    found = segment_instances(img, red | blue, method="loom")
+    found = segment_instances(img, red | blue, branched=True, method="loom")
     assert len(found.routes) == len(
-        segment_instances(img, red | blue, options=LoomOptions(swap_ratio=0)).routes
+        segment_instances(img, red | blue, branched=True, options=LoomOptions(swap_ratio=0)).routes
     )
 
 
