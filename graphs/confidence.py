@@ -16,25 +16,33 @@ length cost of each block in X; an error δ on an observed length and a deviatio
 built length from the design can move each of those terms by at most |δ| + |ε| in the best
 and in the alternative alike, so the margin can be made up by noise only if
 
-    margin ≤ 2 · w · Σ_{i ∈ X} (k · σ + τ · L_i)
+    margin ≤ w · Σ_{i ∈ X} (k · σ_best(i) + k · σ_alt(i) + 2 · t_i)
 
-(σ: the standard deviation of an observed length; τ: the manufacturing tolerance, relative;
-L_i: design length; w: the length weight; k = 2). Above it, s is sure.
+(σ_c(i): the standard deviation of the length of design segment i's observed image in
+correspondence c — √Σσ_o² over its observed segments o, each σ_o the segment's own
+``length_std`` where the observed graph gives one, else the global σ; an image the alternative
+does not have counts as the best's; t_i: the manufacturing tolerance of i, its design's
+``length_tolerance`` where the design states one, else τ · L_i with τ relative and L_i its
+design length; w: the length weight; k = 2). With one global σ this is
+2 · w · Σ (k · σ + t_i). Above it, s is sure.
 
 A whole match is ``ok`` (every segment sure, every block's length error within
-3 · (σ + τ · L)), ``doubtful`` (some segment not sure) or ``mismatch`` (some block's length
-error beyond that: the harness seen is not the design, e.g. a branch built at a wrong length).
+3 · (σ_block + Σ t_i), σ_block = √Σσ_o² over the block's observed segments), ``doubtful``
+(some segment not sure) or ``mismatch`` (some block's length error beyond that: the harness
+seen is not the design, e.g. a branch built at a wrong length).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 from graphs._match_programme import Problem, Solution
 from graphs._match_types import SegmentMatch
 from graphs.cost import Block
-from graphs.topology import Topology
+from graphs.observed import ObservedGraph
+from graphs.topology import Segment, Topology
 
 __all__ = ["NoiseModel", "SegmentConfidence", "segment_confidence", "verdict"]
 
@@ -50,19 +58,72 @@ MAX_SEGMENTS = 64
 class NoiseModel:
     """What a length measurement and a built harness may deviate by.
 
-    ``length_sigma_m``: standard deviation of an observed length (the stereo chain's measured
-    mean error on synthetic samples is 1.3 mm, σ ≈ 1.6 mm for a half-normal; 2 mm by default).
-    ``length_tolerance_rel``: the manufacturing tolerance of a segment's length, relative
-    (``LOOM_LENGTH_TOLERANCE_REL``, 1 % by default). ``k``: how many σ count as noise.
+    ``length_sigma_m``: standard deviation of an observed length where the observed graph
+    gives none (the stereo chain's measured mean error on synthetic samples is 1.3 mm,
+    σ ≈ 1.6 mm for a half-normal; 2 mm by default). ``length_tolerance_rel``: the
+    manufacturing tolerance of a segment's length, relative (``LOOM_LENGTH_TOLERANCE_REL``,
+    1 % by default), where the design gives no ``length_tolerance``. ``k``: how many σ count
+    as noise. ``observed_sigma``: observed segment id → its own σ, in the graph's matcher
+    units (metres; pixels for a ``px`` graph, ``observed_px``), from its ``length_std``
+    (:meth:`with_observed`).
     """
 
     length_sigma_m: float = 0.002
     length_tolerance_rel: float = 0.01
     k: float = 2.0
+    observed_sigma: Mapping[str, float] = field(default_factory=dict)
+    observed_px: bool = False
 
-    def allowance(self, length: float | None) -> float:
-        """What noise may add to one segment's length term, metres."""
-        return self.k * self.length_sigma_m + self.length_tolerance_rel * (length or 0.0)
+    def with_observed(self, graph: ObservedGraph) -> NoiseModel:
+        """This model with the observed graph's own ``length_std`` per segment.
+
+        :func:`graphs.optimal.match` applies it to the graph it matches, so a graph whose
+        segments carry ``length_std`` (perception's error model) is judged by it.
+
+        Parameters
+        ----------
+        graph : ObservedGraph
+            The graph to be matched; segments without ``length_std`` keep the global σ.
+
+        Returns
+        -------
+        NoiseModel
+            A copy whose ``observed_sigma`` holds each given σ in matcher units (metres; pixels
+            for a ``px`` graph, divided by the fitted scale when used).
+
+        Examples
+        --------
+        >>> from graphs.observed import build_observed
+        >>> from schemas.graph import ObservedGraphSpec
+        >>> spec = ObservedGraphSpec.model_validate({"units": "mm",
+        ...     "nodes": [{"id": "a"}, {"id": "b"}],
+        ...     "segments": [{"id": "e", "from": "a", "to": "b", "length": 300,
+        ...                   "length_std": 1.5}]})
+        >>> NoiseModel().with_observed(build_observed(spec)).observed_sigma
+        {'e': 0.0015}
+        """
+        given = {e.id: e.length_std for e in graph.segments if e.length_std is not None}
+        return replace(self, observed_sigma=given, observed_px=graph.units == "px")
+
+    def tolerance(self, segment: Segment) -> float:
+        """How far ``segment``'s built length may lie from its design length, metres."""
+        if segment.length_tolerance is not None:
+            return segment.length_tolerance
+        return self.length_tolerance_rel * (segment.length or 0.0)
+
+    def sigma(self, observed: Iterable[str], scale: float | None = 1.0) -> float:
+        """The standard deviation (m) of the summed length of these observed segments.
+
+        ``scale``: px per metre for a ``px`` graph; ``None`` where it is not known (then a
+        pixel graph's own σ cannot be converted and the global σ stands in).
+        """
+        total = 0.0
+        for o in observed:
+            own = self.observed_sigma.get(o)
+            if own is not None and self.observed_px:
+                own = None if scale is None else own / scale
+            total += (self.length_sigma_m if own is None else own) ** 2
+        return math.sqrt(total)
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,12 +146,20 @@ def segment_confidence(
     assignment_of: Callable[[Solution], Sequence[SegmentMatch]],
 ) -> tuple[SegmentConfidence, ...]:
     """Each matched design segment's margin, exchanges and ``sure`` (module docstring)."""
-    lengths = {s.id: s.length for s in topology.segments}
+    tolerance = {s.id: noise.tolerance(s) for s in topology.segments}
     weight = problem.weights.length
     base = {m.segment: m for m in best}
+    sigma_best = {s: noise.k * noise.sigma(m.observed, scale) for s, m in base.items()}
 
-    def bound(changed: Sequence[str]) -> float:  # ``changed`` includes the segment itself
-        return 2.0 * weight * sum(noise.allowance(lengths.get(s)) for s in changed)
+    def bound(changed: Sequence[str], theirs: Mapping[str, SegmentMatch]) -> float:
+        # ``changed`` includes the segment itself; an image the alternative lacks counts as
+        # the best's (module docstring)
+        total = 0.0
+        for s in changed:
+            alt = theirs.get(s)
+            moved = sigma_best[s] if alt is None else noise.k * noise.sigma(alt.observed, scale)
+            total += sigma_best[s] + moved + 2.0 * tolerance.get(s, 0.0)
+        return weight * total
 
     def changed_by(solution: Solution) -> tuple[dict[str, SegmentMatch], list[str]]:
         theirs = {m.segment: m for m in assignment_of(solution)}
@@ -106,7 +175,7 @@ def segment_confidence(
         margin = max(0.0, other.cost - best_cost)
         theirs, changed = changed_by(other)
         exchanged = [s for s in changed if s != item.segment]
-        if margin > bound(changed):
+        if margin > bound(changed, theirs):
             out.append(SegmentConfidence(item.segment, margin, tuple(exchanged), True))
             continue
         # Not sure: every further alternative within its bound names more possible partners
@@ -119,7 +188,7 @@ def segment_confidence(
             if other is None:
                 break
             theirs, changed = changed_by(other)
-            if other.cost - best_cost > bound(changed):
+            if other.cost - best_cost > bound(changed, theirs):
                 break
             exchanged += [s for s in changed if s != item.segment and s not in exchanged]
         out.append(SegmentConfidence(item.segment, margin, tuple(exchanged), False))
@@ -131,14 +200,20 @@ def verdict(
     blocks: Sequence[Block],
     noise: NoiseModel,
     weight: float,
+    *,
+    scale: float | None = None,
 ) -> str:
-    """``ok``, ``doubtful`` or ``mismatch`` for a whole match (module docstring)."""
+    """``ok``, ``doubtful`` or ``mismatch`` for a whole match (module docstring).
+
+    ``scale``: px per metre for a ``px`` graph (its own σ are in pixels); ``None`` (default)
+    where it is not known, and then the global σ stands in for a pixel graph's own σ (a metric
+    graph's own σ are used either way).
+    """
     for block in blocks:
-        design = [s.length for s in block.design]
-        if any(length is None for length in design):
+        if any(s.length is None for s in block.design):
             continue
-        total = sum(length for length in design if length is not None)
-        allowed = 3.0 * (noise.length_sigma_m + noise.length_tolerance_rel * total)
+        sigma = noise.sigma([o.id for o in block.observed], scale)
+        allowed = 3.0 * (sigma + sum(noise.tolerance(s) for s in block.design))
         if block.length > weight * allowed:  # block.length: its weighted length error
             return "mismatch"
     return "ok" if all(c.sure for c in confidence) else "doubtful"

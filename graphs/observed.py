@@ -29,7 +29,8 @@ __all__ = ["ObservedEdge", "ObservedGraph", "build_observed", "parse_observed"]
 
 @dataclass(frozen=True, slots=True)
 class ObservedEdge:
-    """An observed segment; ``length`` in metres, or pixels for ``px`` graphs."""
+    """An observed segment; ``length`` and ``length_std`` (the measurement's standard
+    deviation, where perception gives one) in metres, or pixels for ``px`` graphs."""
 
     id: str
     a: str
@@ -39,6 +40,7 @@ class ObservedEdge:
     color: str | None = None
     truncated: bool = False
     features: Mapping[str, Any] = field(default_factory=dict)
+    length_std: float | None = None
 
     def other(self, node: str) -> str:
         """The other end of the segment.
@@ -157,6 +159,7 @@ def build_observed(spec: ObservedGraphSpec) -> ObservedGraph:
             color=seg.color,
             truncated=seg.truncated,
             features=dict(seg.features),
+            length_std=None if seg.length_std is None else seg.length_std * scale,
         )
         for seg in spec.segments
     )

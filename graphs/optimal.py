@@ -233,9 +233,8 @@ def match(
     if max_hidden < 0:
         raise ValueError(f"max_hidden must be >= 0, got {max_hidden}")
     with collector_paused():  # see graphs.collector: it halves a 30,000-leaf match
-        return _match(
-            topology, graph, k, weights or CostWeights(), partial, max_hidden, noise or NoiseModel()
-        )
+        noise = (noise or NoiseModel()).with_observed(graph)  # each segment's own σ, if given
+        return _match(topology, graph, k, weights or CostWeights(), partial, max_hidden, noise)
 
 
 def _match(

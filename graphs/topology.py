@@ -51,6 +51,9 @@ class Segment:
 
     ``reversed_in_design`` says the design document wrote it child → parent
     (``from`` = child), so results can report orientation as the customer wrote it.
+    ``length_tolerance``: how far the built length may lie from ``length`` either way
+    (metres), where the design states it; ``None`` leaves it to the matcher's relative
+    default (:class:`graphs.confidence.NoiseModel`).
     """
 
     id: str
@@ -62,6 +65,7 @@ class Segment:
     labels: tuple[str, ...] = ()
     features: Mapping[str, Any] = field(default_factory=dict)
     reversed_in_design: bool = False
+    length_tolerance: float | None = None
 
     @property
     def design_from(self) -> str:
@@ -349,6 +353,7 @@ def build_topology(spec: HarnessTopology, *, root: str | None = None) -> Topolog
                     labels=tuple(s.labels),
                     features=dict(s.features),
                     reversed_in_design=s.from_ != node,
+                    length_tolerance=s.length_tolerance,
                 )
             )
             children[node].append(s.id)

@@ -49,6 +49,13 @@ class ObservedSegment(BaseModel):
     from_: Identifier = Field(alias="from")
     to: Identifier
     length: float = Field(gt=0, allow_inf_nan=False, description="In `units`")
+    length_std: float | None = Field(
+        default=None,
+        ge=0,
+        allow_inf_nan=False,
+        description="In `units`: the standard deviation of `length` (the stereo chain reports "
+        "it from its measured error model); null = the matcher's default, 2 mm",
+    )
     polyline: list[list[float]] | None = Field(default=None, description="Points in `frame`")
     diameter: float | None = Field(default=None, gt=0, allow_inf_nan=False)
     color: Label | None = None

@@ -51,6 +51,14 @@ class TopologySegment(BaseModel):
     length: float | None = Field(
         gt=0, allow_inf_nan=False, description="In `units`; null = unknown"
     )
+    length_tolerance: float | None = Field(
+        default=None,
+        ge=0,
+        allow_inf_nan=False,
+        description="In `units`: the built length may lie anywhere within `length` ± this "
+        "(absolute, symmetric; KBL/VEC tolerances are read as the larger of their two limits); "
+        "null = the service's LOOM_LENGTH_TOLERANCE_REL × `length`",
+    )
     diameter: float | None = Field(default=None, gt=0, allow_inf_nan=False)
     color: Label | None = None
     labels: list[Label] = Field(default_factory=list)
@@ -80,7 +88,7 @@ class HarnessTopology(BaseModel):
     )
 
     def in_metres(self) -> HarnessTopology:
-        """Return the same design with lengths and diameters in metres."""
+        """Return the same design with lengths, tolerances and diameters in metres."""
         if self.units == "m":
             return self
         scale = LENGTH_UNITS[self.units]
@@ -88,6 +96,9 @@ class HarnessTopology(BaseModel):
             s.model_copy(
                 update={
                     "length": None if s.length is None else s.length * scale,
+                    "length_tolerance": (
+                        None if s.length_tolerance is None else s.length_tolerance * scale
+                    ),
                     "diameter": None if s.diameter is None else s.diameter * scale,
                 }
             )

@@ -13,6 +13,7 @@ from typing import Any
 
 from lxml import etree
 
+from graphs.formats._tolerance import DefaultTolerance
 from graphs.formats._units import Scale, area_to_diameter
 from schemas.bounds import MAX_NAME, text_problem
 from schemas.errors import InvalidTopology
@@ -22,6 +23,7 @@ from schemas.validation import validate_as
 __all__ = [
     "child",
     "children",
+    "default_tolerances",
     "harness_document",
     "id_index",
     "local",
@@ -275,3 +277,35 @@ def harness_document(
         "segments": segments,
     }
     return validate_as(HarnessTopology, document, InvalidTopology)
+
+
+def default_tolerances(
+    defaults: Iterable[etree._Element],
+    *,
+    tags: tuple[str, str, str],
+    units: UnitResolver,
+    tolerance: Callable[[etree._Element, Scale], float | None],
+) -> list[DefaultTolerance]:
+    """The default length tolerances of ``defaults`` (KBL or VEC elements), in file order.
+
+    ``tags``: the names of the value range, its unit and the tolerance indication
+    (KBL ``Dimension_value_range``, ``Unit_component``, ``Tolerance_indication``; VEC
+    ``DimensionValueRange``, ``UnitComponent``, ``ToleranceIndication``). ``tolerance`` reads an
+    indication (given the range's unit) as a symmetric deviation in metres. A range in a unit
+    that is not a length (an angle's default, say) is not one for lengths.
+    """
+    range_tag, unit_tag, indication_tag = tags
+    out: list[DefaultTolerance] = []
+    for default in defaults:
+        value_range = child(default, range_tag)
+        indication = child(default, indication_tag)
+        if value_range is None or indication is None:
+            continue
+        scale = units(text(value_range, unit_tag))
+        low, high = (number(text(value_range, tag)) for tag in ("Minimum", "Maximum"))
+        if scale is None or scale.dimension != 1 or low is None or high is None:
+            continue
+        deviation = tolerance(indication, scale)
+        if deviation is not None:
+            out.append(DefaultTolerance(low * scale.factor, high * scale.factor, deviation))
+    return out

@@ -25,6 +25,16 @@ What is read, and from where (KBL 2.3 SR-1, 2.4 and 2.5 agree on all of it):
 * **Name**: the first ``Harness``'s ``Part_number`` and ``Description``
   (VOBES writes "/NULL" for empty fields; those are skipped).
 * **Part number**: that ``Part_number`` alone (``part_number``, for lookups).
+* **Length tolerance** (``length_tolerance``, metres; :mod:`graphs.formats._tolerance`): KBL
+  puts tolerances on a ``Dimension_specification``, not on the segment's ``Virtual_length`` /
+  ``Physical_length`` (a ``Numerical_value`` has no tolerance in any of the three schemas). A
+  dimension's ``Tolerance_indication`` (``Lower_limit``, ``Upper_limit``: ``Numerical_value``
+  deviations with their units) is a segment's when the dimension names that one segment in
+  ``Segments`` (2.4+), or, without ``Segments``, when its ``Origin`` and ``Target`` are the
+  segment's two end nodes (or occurrences a ``Node`` references). A dimension over several
+  segments cannot be split and is not applied (one warning counts them). Segments without one
+  take the first ``Default_dimension_specification`` (2.4+) whose ``Dimension_value_range``
+  (``Minimum``–``Maximum``, a length unit) holds their length.
 """
 
 from __future__ import annotations
@@ -33,12 +43,14 @@ from typing import Any
 
 from lxml import etree
 
+from graphs.formats._tolerance import apply_tolerances, symmetric
 from graphs.formats._units import Scale, named_unit, si_unit
 from graphs.formats._xmltools import (
     UnitResolver,
     child,
     children,
     cross_section_diameter,
+    default_tolerances,
     end_node,
     first_positive_length,
     harness_document,
@@ -122,9 +134,13 @@ def read_kbl(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
 
     nodes: list[dict[str, Any]] = []
     node_ids: set[str] = set()
+    node_of: dict[str, str] = {}  # a node, or what a node references → the node
     for el in children(root, "Node"):
         ident = _required_id(el)
         node_ids.add(ident)
+        for ref in (text(el, "Referenced_components") or "").split():
+            node_of.setdefault(ref, ident)
+        node_of[ident] = ident
         node: dict[str, Any] = {"id": ident, "label": text(el, "Id")}
         connector = _connector_at(el, index, owners, warnings)
         if connector is not None:
@@ -164,6 +180,19 @@ def read_kbl(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
             f"{len(no_diameter)} KBL segment(s) without a usable cross-section area "
             f"(diameter unknown): {some_ids(no_diameter)}"
         )
+
+    apply_tolerances(
+        segments,
+        _explicit_tolerances(root, segments, node_of, units, warnings),
+        default_tolerances(
+            children(root, "Default_dimension_specification"),
+            tags=("Dimension_value_range", "Unit_component", "Tolerance_indication"),
+            units=units,
+            tolerance=lambda indication, _: _tolerance(indication, units, warnings),
+        ),
+        fmt="KBL",
+        warnings=warnings,
+    )
 
     spec = harness_document(
         _harness_name(root, warnings),
@@ -208,6 +237,61 @@ def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> flo
     return first_positive_length(
         candidates, lambda e, what: _value(e, units, 1, what, warnings), warnings
     )
+
+
+def _tolerance(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
+    """A ``Tolerance``'s symmetric deviation (m): the larger of its two limits."""
+    limits = [
+        _value(limit, units, 1, f"{_where(el)} {tag}", warnings)
+        if (limit := child(el, tag)) is not None
+        else None
+        for tag in ("Lower_limit", "Upper_limit")
+    ]
+    return symmetric(*limits)
+
+
+def _explicit_tolerances(
+    root: etree._Element,
+    segments: list[dict[str, Any]],
+    node_of: dict[str, str],
+    units: UnitResolver,
+    warnings: list[str],
+) -> dict[str, float]:
+    """Segment id → the tolerance of the one ``Dimension_specification`` on it (metres)."""
+    segment_ids = {s["id"] for s in segments}
+    by_ends: dict[frozenset[str], list[str]] = {}
+    for s in segments:
+        by_ends.setdefault(frozenset((s["from"], s["to"])), []).append(s["id"])
+    found: dict[str, float] = {}
+    spanning: list[str] = []
+    for dim in children(root, "Dimension_specification"):
+        indication = child(dim, "Tolerance_indication")
+        tolerance = None if indication is None else _tolerance(indication, units, warnings)
+        if tolerance is None:
+            continue
+        named = (text(dim, "Segments") or "").split()
+        if named:
+            targets = [ref for ref in named if ref in segment_ids] if len(named) == 1 else []
+        else:
+            ends = [node_of.get(text(dim, tag) or "") for tag in ("Origin", "Target")]
+            known = frozenset(end for end in ends if end is not None)
+            targets = by_ends.get(known, []) if len(known) == 2 else []
+        if len(targets) != 1:
+            spanning.append(dim.get("id") or _where(dim))
+            continue
+        if targets[0] in found:
+            warnings.append(
+                f"KBL {_where(dim)}: segment {targets[0]!r} already has a tolerance; "
+                "the first one is used"
+            )
+            continue
+        found[targets[0]] = tolerance
+    if spanning:
+        warnings.append(
+            f"{len(spanning)} KBL Dimension_specification(s) with a tolerance do not span exactly "
+            f"one segment; not applied per segment: {some_ids(spanning)}"
+        )
+    return found
 
 
 def _diameter(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:

@@ -23,6 +23,12 @@ What is read, and from where (VEC 2.1.0 names):
   topology.
 * **Part number**: that ``PartNumber`` (``part_number``, for lookups); none when
   no ``PartVersion`` is a harness.
+* **Length tolerance** (``length_tolerance``, metres; :mod:`graphs.formats._tolerance`): the
+  ``Tolerance`` (``LowerBoundary``, ``UpperBoundary``: deviations in the length's own unit) of
+  the ``Length`` the length was read from. Segments without one take the first
+  ``DefaultDimension`` of a ``DefaultDimensionSpecification`` whose ``DimensionValueRange`` (a
+  length unit) holds their length, with its ``ToleranceIndication`` (in the range's unit).
+  ``Dimension`` elements between placement locations are not read.
 
 VEC describes the "150 %" harness: segments that belong only to some
 variants (``ConfigurationConstraint/ConstrainedElements``) are all imported,
@@ -35,18 +41,21 @@ from typing import Any
 
 from lxml import etree
 
+from graphs.formats._tolerance import apply_tolerances, symmetric
 from graphs.formats._units import Scale, named_unit, si_unit
 from graphs.formats._xmltools import (
     UnitResolver,
     child,
     children,
     cross_section_diameter,
+    default_tolerances,
     end_node,
     first_positive_length,
     harness_document,
     id_index,
     local,
     measured_value,
+    number,
     part_number,
     required_id,
     some_ids,
@@ -137,20 +146,36 @@ def read_vec(root: etree._Element, *, name: str | None = None) -> tuple[HarnessT
 
     segments: list[dict[str, Any]] = []
     segment_ids: set[str] = set()
+    tolerances: dict[str, float] = {}
     for el in segment_els:
         ident = _required_id(el)
         segment_ids.add(ident)
         label = text(el, "Identification")
+        length, tolerance = _length(el, units, warnings)
+        if tolerance is not None:
+            tolerances[ident] = tolerance
         segments.append(
             {
                 "id": ident,
                 "from": _end_node(el, "StartNode", node_ids),
                 "to": _end_node(el, "EndNode", node_ids),
-                "length": _length(el, units, warnings),
+                "length": length,
                 "diameter": _diameter(el, units, warnings),
                 "labels": [label] if label else [],
             }
         )
+    apply_tolerances(
+        segments,
+        tolerances,
+        default_tolerances(
+            (el for el in root.iter() if local(el) == "DefaultDimension"),
+            tags=("DimensionValueRange", "UnitComponent", "ToleranceIndication"),
+            units=units,
+            tolerance=_tolerance,
+        ),
+        fmt="VEC",
+        warnings=warnings,
+    )
     variant = _variant_segments(root, segment_ids)
     if variant:
         warnings.append(
@@ -195,7 +220,10 @@ def _value(
     )
 
 
-def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:
+def _length(
+    el: etree._Element, units: UnitResolver, warnings: list[str]
+) -> tuple[float | None, float | None]:
+    """The segment's length (m) and the tolerance of the ``Length`` it was read from (m)."""
     entries = list(children(el, "LengthInformation"))
 
     def rank(info: etree._Element) -> int:
@@ -207,9 +235,27 @@ def _length(el: etree._Element, units: UnitResolver, warnings: list[str]) -> flo
         for info in sorted(entries, key=rank)  # stable: file order within a rank
         if (length_el := child(info, "Length")) is not None
     ]
-    return first_positive_length(
-        candidates, lambda e, what: _value(e, units, 1, what, warnings), warnings
-    )
+    used: list[etree._Element] = []  # the candidate read last is the one chosen
+
+    def read(length_el: etree._Element, what: str) -> float | None:
+        used.append(length_el)
+        return _value(length_el, units, 1, what, warnings)
+
+    length = first_positive_length(candidates, read, warnings)
+    if length is None:
+        return None, None
+    tolerance_el = child(used[-1], "Tolerance")
+    scale = units(text(used[-1], "UnitComponent"))
+    if tolerance_el is None or scale is None:
+        return length, None
+    return length, _tolerance(tolerance_el, scale)
+
+
+def _tolerance(el: etree._Element, scale: Scale) -> float | None:
+    """A ``Tolerance``'s symmetric deviation (m), its boundaries in the unit ``scale``."""
+    limits = [number(text(el, tag)) for tag in ("LowerBoundary", "UpperBoundary")]
+    deviation = symmetric(*limits)
+    return None if deviation is None else deviation * scale.factor
 
 
 def _diameter(el: etree._Element, units: UnitResolver, warnings: list[str]) -> float | None:

@@ -16,6 +16,8 @@
 ``graph``           the tree lifted to 3-D, its segments measured along the cable, and the observed
                     graph for the matcher (the one place the stereo pipeline makes a schema model:
                     :class:`schemas.graph.ObservedGraphSpec`)
+``noise``           the error model of an observed length (measured on synthetic samples): each
+                    segment's ``length_std``, wider at the border, merged junctions and loop cuts
 ``match``           the whole chain: the stereo graph matched to a design ([Topo23]_ Algorithms 1–2,
                     by :func:`graphs.optimal.match`), judged against a synthetic sample's truth
 ``overlay``         pictures of an observed graph or a match over the image
@@ -52,6 +54,7 @@ from perception.stereo.match import (
     min_leaf_length,
     true_segments,
 )
+from perception.stereo.noise import LENGTH_NOISE, LengthNoise, SegmentEnds, segment_ends
 from perception.stereo.overlay import colour_of, draw_graph, palette
 from perception.stereo.sample import (
     FILE_NAMES,
@@ -83,11 +86,14 @@ from perception.stereo.tree import (
 __all__ = [
     "EXCHANGE_TOLERANCE_M",
     "FILE_NAMES",
+    "LENGTH_NOISE",
     "PARTS",
     "InvalidCalibration",
     "InvalidDisparity",
     "InvalidSample",
+    "LengthNoise",
     "NoSkeleton",
+    "SegmentEnds",
     "SkeletonTree",
     "StereoGraph",
     "StereoMatch",
@@ -122,6 +128,7 @@ __all__ = [
     "read_sample",
     "read_sample_files",
     "sample_mask",
+    "segment_ends",
     "skeleton_tree",
     "stereo_calibration",
     "stereo_graph",

@@ -19,6 +19,10 @@ Why each step is as it is:
   σ = 0.25 px would add ~1 mm of zig-zag per pixel. A leaf segment gets back, at its free
   end, the stretch from where thinning stops (about half a width short) to where the
   mask ends along the cable's direction.
+* **How sure each length is**: every segment reports ``length_std``, the standard deviation
+  of its length from the error model measured on synthetic samples
+  (:mod:`perception.stereo.noise`), wider for a segment that leaves the frame, one that ends
+  at a junction merged from several branch points, and one cut open at a skeleton loop.
 * The estimate of [Topo23]_ §III — farthest point sampling of 10 points per segment, chords
   between them — is kept beside it (``features.length_fps_m``) for comparison: it cuts
   corners of bent segments, so it underestimates ([Topo23]_ Fig. 7 shows the spread).
@@ -40,6 +44,7 @@ from numpy.typing import NDArray
 from perception.image.io import InvalidImage, binarize
 from perception.image.masks import background_mask, clean_mask
 from perception.stereo.depth import TreeDepth, backproject
+from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
 from perception.stereo.sample import StereoSample
 from perception.stereo.tree import (
     SkeletonTree,
@@ -86,12 +91,15 @@ class StereoOptions:
         σ (px along the tree) of the disparity smoothing.
     background_threshold : float
         ΔE*ab of the background subtraction (:func:`perception.image.masks.background_mask`).
+    length_noise : LengthNoise
+        The error model behind each segment's ``length_std`` (:mod:`perception.stereo.noise`).
     """
 
     tree: TreeOptions = field(default_factory=TreeOptions)
     min_leaf_m: float = 0.025
     smooth_px: float = 4.0
     background_threshold: float = 25.0
+    length_noise: LengthNoise = LENGTH_NOISE
 
 
 @dataclass(frozen=True)
@@ -249,7 +257,7 @@ def stereo_graph(
         cap = opts.min_leaf_m if min_leaf_m is None else min_leaf_m
         tree = merge_to_branches(tree, expected_branches, cap=cap, length_of=depth.length)
     timings["graph"] = _lap(clock)
-    spec, polylines, pixels = _observed_spec(tree, depth, fg)
+    spec, polylines, pixels = _observed_spec(tree, depth, fg, opts.length_noise)
     return StereoGraph(
         spec=spec,
         tree=tree,
@@ -323,16 +331,18 @@ def _prune_short_leaves(tree: SkeletonTree, depth: TreeDepth, min_leaf_m: float)
 
 
 def _observed_spec(
-    tree: SkeletonTree, depth: TreeDepth, fg: NDArray[np.bool_]
+    tree: SkeletonTree, depth: TreeDepth, fg: NDArray[np.bool_], noise: LengthNoise
 ) -> tuple[ObservedGraphSpec, dict[str, NDArray[np.float64]], dict[str, NDArray[np.intp]]]:
     """The tree as the matcher's observed graph, with each segment's 3D polyline and pixels.
 
     Lengths run along the smoothed 3D path, plus a leaf's tip beyond where thinning stops and a
-    branch end's run to the junction centre; node positions are at the junction centres.
+    branch end's run to the junction centre; node positions are at the junction centres; each
+    length's standard deviation is ``noise``'s for the segment's length and ends.
     Segments are ``o0…`` and nodes ``on0…``: never a design's ``s…`` / ``n…``, so a match
     report or an overlay cannot mistake an observed id for a designed one.
     """
     deg = tree.degree()
+    ends = segment_ends(tree)
     centres = _junction_centres(tree, depth.dist)
     node_xyz: dict[int, list[float]] = {}
     segments = []
@@ -368,6 +378,7 @@ def _observed_spec(
                 "from": f"on{seg.a}",
                 "to": f"on{seg.b}",
                 "length": round(length, 5),
+                "length_std": round(noise.std(length, ends[i]), 5),
                 "polyline": [[round(float(v), 5) for v in p] for p in pts[::step]],
                 "diameter": width_m,
                 "truncated": seg.truncated,

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from graphs.confidence import NoiseModel
 from graphs.cost import CostWeights
 from graphs.observed import build_observed
 from graphs.optimal import MatchResult, doubtful_segments, match
@@ -134,8 +135,12 @@ def match_sample(
     options: StereoOptions | None = None,
     weights: CostWeights | None = None,
     mask: NDArray[np.bool_] | None = None,
+    noise: NoiseModel | None = None,
 ) -> StereoMatch:
     """Perceive ``sample`` (leaves pruned to the design's) and match it to ``topology``.
+
+    The match's confidence uses each observed segment's own ``length_std`` (perception's
+    error model, :mod:`perception.stereo.noise`) in place of ``noise``'s global σ.
 
     Parameters
     ----------
@@ -155,6 +160,10 @@ def match_sample(
     mask : (H, W) ndarray of bool, optional
         A harness mask made elsewhere (a colour rule, a model) instead of the sample's own
         mask or background subtraction.
+    noise : NoiseModel, optional
+        The global σ (where a segment has no ``length_std``) and the relative manufacturing
+        tolerance (where the design gives none, ``LOOM_LENGTH_TOLERANCE_REL``); the defaults
+        when omitted.
 
     Returns
     -------
@@ -177,6 +186,7 @@ def match_sample(
         partial=partial,
         max_hidden=max_hidden,
         weights=weights or CostWeights(),
+        noise=noise,
     )
     done = time.perf_counter()
     timings = {

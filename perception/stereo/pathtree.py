@@ -5,12 +5,14 @@ contract a short segment into one node (thinning splits a junction of degree 4â€
 degree-3 nodes close together), drop a leaf segment, and join the two segments left at a node
 of degree 2. :class:`PathTree` holds the paths while they are edited; :mod:`perception.stereo.tree`
 decides which edits to make and freezes the result. Paths are ``(row, col)`` pixel arrays, each
-ordered from its first node to its second.
+ordered from its first node to its second. The pixels of nodes made by a contraction are kept
+(``merged``): the lengths of the segments that meet there are less certain (each was extended
+along part of the contracted path), which the observed graph's ``length_std`` says.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,16 +33,22 @@ class PathTree:
     segs : list of (int, int, (N, 2) ndarray of intp)
         The segments: first node, second node, and the pixel path from the first to the
         second. They are keyed by their index here; a joined segment gets a new key.
+    merged : iterable of (int, int), optional
+        Pixels of nodes an earlier contraction made (:attr:`merged`).
     """
 
     def __init__(
         self,
         nodes: dict[int, tuple[int, int]],
         segs: list[tuple[int, int, NDArray[np.intp]]],
+        merged: Iterable[tuple[int, int]] = (),
     ) -> None:
         self.nodes = {k: (int(v[0]), int(v[1])) for k, v in nodes.items()}
         self.segs: dict[int, tuple[int, int, NDArray[np.intp]]] = dict(enumerate(segs))
         self._next = len(segs)
+        #: Pixels ``(row, col)`` where a contraction put a node (a junction merged from several
+        #: branch points); a pixel stays listed after its node is gone, so ask per node.
+        self.merged: set[tuple[int, int]] = {(int(r), int(c)) for r, c in merged}
 
     def degrees(self) -> dict[int, int]:
         """The degree of every node.
@@ -108,6 +116,7 @@ class PathTree:
                     y = -1
             self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
         self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
+        self.merged.add(self.nodes[a])
         del self.nodes[b]
 
     def drop_spurs(self, length: LengthOf, limit: float) -> None:

@@ -129,6 +129,9 @@ class SkeletonTree:
         Leaves the MST made by opening a loop of the skeleton (where cables overlap in the
         image, the skeleton has cycles; a tree must cut each somewhere). They are not
         cable ends: :attr:`loose_ends` lists them.
+    merged_pixels : frozenset of (int, int)
+        Where branch points were contracted into one node (a junction of the true degree,
+        :func:`merge_to_branches`); :attr:`merged_nodes` lists the nodes still there.
     """
 
     shape: tuple[int, int]
@@ -140,6 +143,7 @@ class SkeletonTree:
     dropped_pieces: int = 0
     border_px: int = 2
     cut_pixels: frozenset[tuple[int, int]] = frozenset()
+    merged_pixels: frozenset[tuple[int, int]] = frozenset()
 
     def degree(self) -> dict[int, int]:
         """The degree of every node.
@@ -176,6 +180,19 @@ class SkeletonTree:
             Node ids.
         """
         return [n for n in self.leaves if self.nodes[n] in self.cut_pixels]
+
+    @property
+    def merged_nodes(self) -> list[int]:
+        """Branch nodes made by contracting several branch points into one.
+
+        Returns
+        -------
+        list of int
+            Node ids.
+        """
+        return [
+            n for n, d in self.degree().items() if d >= 3 and self.nodes[n] in self.merged_pixels
+        ]
 
     @property
     def branch_nodes(self) -> list[int]:
@@ -338,6 +355,7 @@ def skeleton_tree(
         dropped_pieces=count - 1,
         border_px=border,
         cut_pixels=frozenset((int(pixels[i, 0]), int(pixels[i, 1])) for i in cut),
+        merged_pixels=frozenset(work.merged),
     )
 
 
@@ -561,7 +579,9 @@ def _smooth(points: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
 
 def _editable(tree: SkeletonTree) -> PathTree:
     """The tree's paths, to edit."""
-    return PathTree(dict(tree.nodes), [(s.a, s.b, s.pixels) for s in tree.segments])
+    return PathTree(
+        dict(tree.nodes), [(s.a, s.b, s.pixels) for s in tree.segments], tree.merged_pixels
+    )
 
 
 def _frozen(
@@ -575,4 +595,4 @@ def _frozen(
 def _refrozen(tree: SkeletonTree, work: PathTree) -> SkeletonTree:
     """``tree`` with the edited paths of ``work`` in place of its own."""
     nodes, segments = _frozen(work, tree.shape, tree.border_px)
-    return replace(tree, nodes=nodes, segments=segments)
+    return replace(tree, nodes=nodes, segments=segments, merged_pixels=frozenset(work.merged))

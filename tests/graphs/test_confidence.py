@@ -6,10 +6,13 @@ import random
 
 import pytest
 
-from graphs.confidence import NoiseModel
+from graphs.confidence import NoiseModel, SegmentConfidence
 from graphs.examples import observe, paper_harness
+from graphs.observed import build_observed
 from graphs.optimal import match
-from graphs.topology import build_topology
+from graphs.topology import Topology, build_topology
+from schemas.graph import ObservedGraphSpec
+from schemas.topology import HarnessTopology
 from tests.factories import design
 
 
@@ -79,3 +82,92 @@ def test_a_branch_built_at_a_wrong_length_is_a_mismatch() -> None:
             segment["length"] += 0.05
     seen = observe(build_topology(type(spec).model_validate(doc)), rng=random.Random(2), noise=0)
     assert match(topo, seen.graph, k=1).verdict == "mismatch"
+
+
+# --- the noise model per segment: the design's tolerance, the observation's σ ----------------
+
+
+def _star(
+    lengths: tuple[float, float, float], tolerances: tuple[float | None, ...] = ()
+) -> Topology:
+    """A trunk and two leaves at one node (lengths in metres, optional tolerances)."""
+    doc = design([("a", "b"), ("b", "c"), ("b", "d")], list(lengths)).to_json_dict()
+    for segment, tolerance in zip(doc["segments"], tolerances, strict=False):
+        if tolerance is not None:
+            segment["length_tolerance"] = tolerance
+    return build_topology(HarnessTopology.model_validate(doc))
+
+
+def _seen(
+    lengths: tuple[float, ...], stds: tuple[float | None, ...] = (), units: str = "m"
+) -> ObservedGraphSpec:
+    """The star as observed: segment ``e{i}`` measures ``lengths[i]``, with ``stds[i]``."""
+    segments = []
+    for i, (end, length) in enumerate(zip("xyz", lengths, strict=True)):
+        segment: dict[str, object] = {"id": f"e{i}", "from": "m", "to": end, "length": length}
+        if i < len(stds) and stds[i] is not None:
+            segment["length_std"] = stds[i]
+        segments.append(segment)
+    return ObservedGraphSpec.model_validate(
+        {"units": units, "nodes": [{"id": n} for n in "mxyz"], "segments": segments}
+    )
+
+
+def _confidence(
+    topo: Topology, spec: ObservedGraphSpec, noise: NoiseModel | None = None
+) -> tuple[dict[str, SegmentConfidence], str | None]:
+    result = match(topo, build_observed(spec), k=1, noise=noise)
+    return {c.segment: c for c in result.confidence}, result.verdict
+
+
+def test_a_design_tolerance_that_allows_the_swap_makes_it_not_sure() -> None:
+    # Leaves of 100 and 120 mm: swapping them costs 40 mm, beyond 2 · Σ (2σ + 1 % · L) = 20.4 mm.
+    spec = _seen((0.3, 0.100, 0.120))
+    sure, _ = _confidence(_star((0.3, 0.100, 0.120)), spec)
+    assert sure["s1"].sure and sure["s2"].sure
+    # Built to ± 15 mm each (the drawing says so), 40 mm can be manufacturing: not sure.
+    loose, said = _confidence(_star((0.3, 0.100, 0.120), (None, 0.015, 0.015)), spec)
+    assert not loose["s1"].sure and loose["s1"].exchanges_with == ("s2",)
+    assert loose["s0"].sure and said == "doubtful"
+
+
+def test_a_zero_design_tolerance_replaces_the_relative_default() -> None:
+    # 100 and 102 mm, measured with σ = 0.1 mm: swapping costs 4 mm, within the 1 % default
+    # (bound 2 · (0.4 mm + 1 mm + 1.02 mm) = 4.8 mm), beyond the noise alone (0.8 mm).
+    topo_default = _star((0.3, 0.100, 0.102))
+    topo_exact = _star((0.3, 0.100, 0.102), (0.0, 0.0, 0.0))
+    spec = _seen((0.3, 0.100, 0.102), (1e-4, 1e-4, 1e-4))
+    assert not _confidence(topo_default, spec)[0]["s1"].sure
+    assert _confidence(topo_exact, spec)[0]["s1"].sure
+
+
+def test_the_observations_own_sigma_replaces_the_global_one() -> None:
+    topo = _star((0.3, 0.100, 0.120))
+    # Leaves measured with σ = 12 mm: a 40 mm swap is within the noise.
+    wide, _ = _confidence(topo, _seen((0.3, 0.100, 0.120), (None, 0.012, 0.012)))
+    assert not wide["s1"].sure
+    # 100 and 101 mm, measured to 0.1 mm and built exactly: told apart (the global 2 mm cannot).
+    close = _star((0.3, 0.100, 0.101))
+    exact = NoiseModel(length_tolerance_rel=0.0)
+    assert not _confidence(close, _seen((0.3, 0.100, 0.101)), exact)[0]["s1"].sure
+    assert _confidence(close, _seen((0.3, 0.100, 0.101), (1e-4, 1e-4, 1e-4)), exact)[0]["s1"].sure
+
+
+def test_length_std_follows_the_graphs_units() -> None:
+    topo = _star((0.3, 0.100, 0.120))
+    mm = _confidence(topo, _seen((300, 100, 120), (None, 12, 12), units="mm"))[0]
+    assert not mm["s1"].sure  # 12 mm, as in metres
+    # A pixel graph (1000 px per metre fitted): 12 px is 12 mm.
+    px = _confidence(topo, _seen((300, 100, 120), (None, 12, 12), units="px"))[0]
+    assert not px["s1"].sure
+    assert _confidence(topo, _seen((300, 100, 120), (None, 0.1, 0.1), units="px"))[0]["s1"].sure
+
+
+def test_the_verdict_weighs_each_blocks_error_by_its_own_sigma() -> None:
+    topo = _star((0.3, 0.100, 0.200))
+    # The trunk seen 20 mm long: beyond 3 · (2 mm + 3 mm) = 15 mm with the global σ ...
+    assert _confidence(topo, _seen((0.32, 0.100, 0.200)))[1] == "mismatch"
+    # ... within 3 · (8 mm + 3 mm) where perception says that length has σ = 8 mm.
+    assert _confidence(topo, _seen((0.32, 0.100, 0.200), (0.008,)))[1] == "ok"
+    # A design tolerance of ± 10 mm on the trunk allows it too.
+    assert _confidence(_star((0.3, 0.100, 0.200), (0.010,)), _seen((0.32, 0.100, 0.200)))[1] == "ok"

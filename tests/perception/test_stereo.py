@@ -2,19 +2,27 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
 
 from graphs.topology import build_topology
 from perception.stereo import (
+    LENGTH_NOISE,
     InvalidDisparity,
+    LengthNoise,
+    SegmentEnds,
+    StereoOptions,
     StereoSample,
     farthest_point_length,
     judge,
     match_overlay,
     match_sample,
     polyline_length,
+    segment_ends,
     stereo_graph,
     true_segments,
 )
@@ -125,3 +133,54 @@ def test_window_medians_equal_numpys_nanmedian() -> None:
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
         want = np.array([np.nanmedian(values[r - 2 : r + 3, c - 2 : c + 3]) for r, c in rc])
     assert np.allclose(_nan_median_windows(values, rc, 2), want, equal_nan=True)
+
+
+def test_each_segment_reports_its_length_std_from_the_error_model() -> None:
+    graph = stereo_graph(_scene([(0, 300), (120, 250), (240, 200)]), expected_leaves=3)
+    ends = segment_ends(graph.tree)
+    for segment, end in zip(graph.spec.segments, ends, strict=True):
+        assert end.leaf and not end.truncated and end.merged == 0
+        assert segment.length_std is not None and segment.length_std > 0
+        assert segment.length_std == pytest.approx(LENGTH_NOISE.std(segment.length, end), abs=1e-5)
+
+
+def test_a_segment_leaving_the_frame_has_a_wider_length_std() -> None:
+    # The 0° arm runs out of the image (400 + 500 px > 800): its length is a lower bound.
+    graph = stereo_graph(_scene([(0, 500), (120, 250), (240, 200)]), expected_leaves=3)
+    by_end = list(zip(graph.spec.segments, segment_ends(graph.tree), strict=True))
+    cut = [s for s, e in by_end if e.truncated]
+    whole = [s for s, e in by_end if not e.truncated]
+    assert len(cut) == 1 and cut[0].truncated and cut[0].length_std is not None
+    assert cut[0].length_std > LENGTH_NOISE.std(cut[0].length, SegmentEnds(leaf=True))
+    for other in whole:
+        assert other.length_std == pytest.approx(
+            LENGTH_NOISE.std(other.length, SegmentEnds(leaf=True)), abs=1e-5
+        )
+
+
+def test_segments_at_a_merged_junction_take_the_models_merged_term() -> None:
+    # Five arms at one node: thinning splits it into branch points a few pixels apart, which
+    # are contracted into one; each of the five segments has one end there. (Loom's fitted
+    # model measured no widening for that, s_merged = 0; a model with one applies it.)
+    sample = _scene([(0, 300), (72, 250), (144, 280), (216, 260), (288, 240)])
+    model = replace(LENGTH_NOISE, merged_m=0.004)
+    graph = stereo_graph(sample, expected_leaves=5, options=StereoOptions(length_noise=model))
+    assert len(graph.tree.merged_nodes) == 1
+    for segment, end in zip(graph.spec.segments, segment_ends(graph.tree), strict=True):
+        assert end.merged == 1 and end.leaf
+        plain = model.std(segment.length, SegmentEnds(leaf=True))
+        assert segment.length_std == pytest.approx(math.hypot(plain, 0.004), abs=1e-5)
+
+
+def test_the_match_uses_perceptions_length_std() -> None:
+    topology = build_topology(paper_harness())
+    sample = synthesize(topology, seed=11, knobs=SynthKnobs(width=608, height=512, fx=700.0))
+    found = match_sample(topology, sample)
+    assert all(s.length_std is not None for s in found.graph.spec.segments)
+    # Were every length off by 0.5 m for all perception knows, nothing would be sure.
+    blurred = match_sample(
+        topology, sample, options=StereoOptions(length_noise=LengthNoise(0.5, 0.0, 0.0, 0.0))
+    )
+    assert all(s.length_std == pytest.approx(0.5) for s in blurred.graph.spec.segments)
+    assert not any(c.sure for c in blurred.result.confidence if c.margin is not None)
+    assert any(c.sure for c in found.result.confidence if c.margin is not None)

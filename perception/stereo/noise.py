@@ -1,0 +1,139 @@
+"""How far off an observed segment's length may be: the stereo chain's error model.
+
+Each observed segment of :func:`perception.stereo.graph.stereo_graph` reports ``length_std``,
+the standard deviation of its length error, so the matcher's confidence
+(:mod:`graphs.confidence`) knows which lengths it can trust. The model was measured on Loom's
+synthetic samples (``bench/length_noise.py``: seeds 0–99 of the paper's harness and of movo,
+full and partial views, 6,388 observed segments; the evaluation seeds ≥ 1000 were not used):
+
+    σ(L) = a + b · L                       a segment with plain ends
+    σ² += n_merged · s_merged²             per end at a junction contracted from several
+                                           branch points
+    σ² += s_truncated²                     a segment that leaves the frame (its length is a
+                                           lower bound; the error is against what is in view)
+    σ² += n_loose · s_truncated²           per end where the MST cut a skeleton loop (a
+                                           crossing): such an end is not a cable end, and its
+                                           length is a lower bound as at the border
+
+σ is fitted so that 2σ — what the matcher's rule counts as noise — covers 95 % of the errors
+(quantile regression), not as their root mean square: the errors have heavy tails (a junction
+misplaced by centimetres where thin branches leave it at a shallow angle), which would widen
+every σ for a few gross failures that no σ describes. Measured so, segments at merged junctions
+are no less accurate than others (95 % within 2σ(L) already; their tail is heavier: 1 % beyond
+12 mm against 8 mm), so ``s_merged`` came out 0 and stays in the model for designs and cameras
+where it does not. Crossings do not occur in Loom's synthetic samples (the layout never
+overlaps cables), so ``n_loose`` reuses the border's term: not measured, stated as such.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from perception.stereo.tree import SkeletonTree
+
+__all__ = ["LENGTH_NOISE", "LengthNoise", "SegmentEnds", "segment_ends"]
+
+
+@dataclass(frozen=True, slots=True)
+class LengthNoise:
+    """The constants of the error model (module docstring), metres.
+
+    Attributes
+    ----------
+    base_m : float
+        ``a``: the error of a short segment (ends placed to a pixel or two).
+    per_m : float
+        ``b``: the error per metre of segment (depth noise and smoothing along the path).
+    merged_m : float
+        ``s_merged``: added in quadrature per end at a merged junction.
+    truncated_m : float
+        ``s_truncated``: added in quadrature for a truncated segment, and per loose end.
+    """
+
+    base_m: float
+    per_m: float
+    merged_m: float
+    truncated_m: float
+
+    def std(self, length_m: float, ends: SegmentEnds) -> float:
+        """The standard deviation (m) of one observed segment's length.
+
+        Parameters
+        ----------
+        length_m : float
+            Its observed length.
+        ends : SegmentEnds
+            What its ends are (:func:`segment_ends`).
+
+        Returns
+        -------
+        float
+            Metres, > 0.
+
+        Examples
+        --------
+        >>> noise = LengthNoise(base_m=0.001, per_m=0.002, merged_m=0.002, truncated_m=0.004)
+        >>> round(noise.std(0.5, SegmentEnds()), 4)
+        0.002
+        >>> round(noise.std(0.5, SegmentEnds(merged=1)), 4)
+        0.0028
+        """
+        plain = self.base_m + self.per_m * max(length_m, 0.0)
+        extra = ends.merged * self.merged_m**2
+        extra += (int(ends.truncated) + ends.loose) * self.truncated_m**2
+        return math.sqrt(plain**2 + extra)
+
+
+#: Fitted by ``nice -n 10 .venv/bin/python bench/length_noise.py`` on 2026-12-17 (seeds 0–99,
+#: paper harness and movo, full and partial views; the table is in docs/STEREO.md): a = 2.12 mm,
+#: b = 1.54 mm per metre, s_merged = 0, s_truncated = 3.29 mm.
+LENGTH_NOISE = LengthNoise(base_m=0.00212, per_m=0.00154, merged_m=0.0, truncated_m=0.00329)
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentEnds:
+    """What the ends of one observed segment are, as far as its length's error goes.
+
+    Attributes
+    ----------
+    leaf : bool
+        One end is a leaf (its length includes the tip beyond where thinning stops).
+    truncated : bool
+        The segment leaves the frame.
+    merged : int
+        Its ends (0–2) at a junction contracted from several branch points.
+    loose : int
+        Its ends (0–2) where the MST cut a loop of the skeleton.
+    """
+
+    leaf: bool = False
+    truncated: bool = False
+    merged: int = 0
+    loose: int = 0
+
+
+def segment_ends(tree: SkeletonTree) -> list[SegmentEnds]:
+    """Each segment's :class:`SegmentEnds`, in ``tree.segments`` order.
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+        The pruned tree the observed graph is made of.
+
+    Returns
+    -------
+    list of SegmentEnds
+    """
+    deg = tree.degree()
+    merged = set(tree.merged_nodes)
+    loose = set(tree.loose_ends)
+    return [
+        SegmentEnds(
+            leaf=deg[s.a] == 1 or deg[s.b] == 1,
+            truncated=s.truncated,
+            merged=(s.a in merged) + (s.b in merged),
+            loose=(s.a in loose) + (s.b in loose),
+        )
+        for s in tree.segments
+    ]
