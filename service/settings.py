@@ -61,6 +61,13 @@ class Settings(BaseSettings):
         description="Manufacturing tolerance of a design length, relative: what a match's "
         "per-segment `sure` and `verdict` allow a built length to deviate by",
     )
+    segmenter_threads: int | None = Field(
+        default=None,
+        ge=1,
+        le=256,
+        description="Threads of one cable-segmenter run (mask_source=model, loom eval --mask "
+        "model); unset: onnxruntime's default (every core)",
+    )
     api_keys: str | None = Field(
         default=None,
         description="tenant:key,tenant:key or @/path/to/file; unset: no keys, one tenant",

@@ -12,6 +12,12 @@ Three numbers are reported for every image, as in [CVF-DLO]_ §IV-C, Table II (a
   predictions cost nothing) and the per-image score is an area-weighted mean of IoU².
 * :func:`panoptic_quality` — the standard PQ [PQ]_ (one-to-one matches at
   IoU > 0.5), reported beside PQ_dlo because PQ_dlo forgives extra and merged routes.
+  Its terms (:class:`PanopticCounts`: TP, FP, FN and the summed IoU of the matches) add up
+  over images, which gives Kirillov's PQ of a whole set (:func:`pooled_panoptic`): a mean of
+  per-image PQ weighs an image of one cable as much as one of ten.
+* :func:`mask_overlap` — intersection and union of a predicted cable mask with the ground
+  truth, for the mask IoU of a mask source; pooled over a set the same way (sums of
+  intersections over sums of unions), so that large images are not outweighed by small ones.
 
 Instances may overlap (BWH routes share trunks), so an instance set is a list of boolean
 masks, an ``(N, H, W)`` stack, or — for non-overlapping instances — an integer label image.
@@ -41,12 +47,17 @@ from scipy.optimize import linear_sum_assignment
 __all__ = [
     "ImageScores",
     "InstancesLike",
+    "MaskOverlap",
     "MeanScores",
+    "PanopticCounts",
     "dice",
     "foreground",
+    "mask_overlap",
     "mean_by_tier",
     "mean_scores",
+    "panoptic_counts",
     "panoptic_quality",
+    "pooled_panoptic",
     "pq_dlo",
     "score_image",
 ]
@@ -58,14 +69,78 @@ InstancesLike = Sequence[ArrayLike] | NDArray[np.generic]
 
 
 @dataclass(frozen=True, slots=True)
+class PanopticCounts:
+    """The terms of Kirillov's PQ ([PQ]_, Eq. 1): they add up over images.
+
+    Attributes
+    ----------
+    tp, fp, fn : int
+        Matched pairs (IoU above the threshold, one-to-one), unmatched predictions,
+        unmatched ground-truth instances.
+    iou_sum : float
+        The summed IoU of the matched pairs.
+
+    Examples
+    --------
+    >>> a = PanopticCounts(tp=1, fp=0, fn=1, iou_sum=0.9)
+    >>> b = PanopticCounts(tp=2, fp=1, fn=0, iou_sum=1.6)
+    >>> (a + b).pq  # 2.5 / (3 + 1/2 + 1/2)
+    0.625
+    """
+
+    tp: int = 0
+    fp: int = 0
+    fn: int = 0
+    iou_sum: float = 0.0
+
+    @property
+    def pq(self) -> float:
+        """``Σ_TP IoU / (TP + FP/2 + FN/2)``; 1.0 with nothing to find and nothing found."""
+        denominator = self.tp + 0.5 * self.fp + 0.5 * self.fn
+        return 1.0 if denominator == 0 else self.iou_sum / denominator
+
+    def __add__(self, other: PanopticCounts) -> PanopticCounts:
+        return PanopticCounts(
+            tp=self.tp + other.tp,
+            fp=self.fp + other.fp,
+            fn=self.fn + other.fn,
+            iou_sum=self.iou_sum + other.iou_sum,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class MaskOverlap:
+    """Pixels of a predicted mask and the ground truth in common and in all; they add up.
+
+    Examples
+    --------
+    >>> (mask_overlap([[1, 1, 0]], [[0, 1, 1]]) + mask_overlap([[1]], [[1]])).iou
+    0.5
+    """
+
+    intersection: int = 0
+    union: int = 0
+
+    @property
+    def iou(self) -> float:
+        """``|p ∩ t| / |p ∪ t|``; 1.0 when both masks are empty (nothing to find, none found)."""
+        return 1.0 if self.union == 0 else self.intersection / self.union
+
+    def __add__(self, other: MaskOverlap) -> MaskOverlap:
+        return MaskOverlap(self.intersection + other.intersection, self.union + other.union)
+
+
+@dataclass(frozen=True, slots=True)
 class ImageScores:
-    """The three scores of one image, with the image's name and tier for aggregation."""
+    """The three scores of one image, with the image's name and tier for aggregation, and
+    the terms of its PQ (:class:`PanopticCounts`) for the PQ of a whole set."""
 
     name: str
     tier: str
     dice: float
     pq_dlo: float
     pq: float
+    counts: PanopticCounts = PanopticCounts()
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,9 +299,97 @@ def panoptic_quality(
     >>> panoptic_quality([[[1, 1, 1, 0]]], [[[1, 1, 1, 1]]])
     0.75
     """
+    return panoptic_counts(pred_instances, gt_instances, iou_threshold=iou_threshold).pq
+
+
+def panoptic_counts(
+    pred_instances: InstancesLike,
+    gt_instances: InstancesLike,
+    *,
+    iou_threshold: float = 0.5,
+) -> PanopticCounts:
+    """TP, FP, FN and the summed IoU of the matches of one image, as :func:`panoptic_quality`
+    makes them.
+
+    Parameters
+    ----------
+    pred_instances, gt_instances : instances
+        As for :func:`pq_dlo`.
+    iou_threshold : float, optional
+        As for :func:`panoptic_quality`.
+
+    Returns
+    -------
+    PanopticCounts
+        Its :attr:`~PanopticCounts.pq` is :func:`panoptic_quality`; summed over images
+        (:func:`pooled_panoptic`) it gives the PQ of the set.
+
+    Raises
+    ------
+    ValueError
+        As :func:`panoptic_quality`.
+
+    Examples
+    --------
+    >>> panoptic_counts([[[1, 1, 1, 0]], [[0, 0, 0, 1]]], [[[1, 1, 1, 1]]])
+    PanopticCounts(tp=1, fp=1, fn=0, iou_sum=0.75)
+    """
     _check_threshold(iou_threshold)
-    pairs = _pairs_of(pred_instances, gt_instances)
-    return _panoptic_quality(pairs, iou_threshold)
+    return _panoptic_counts(_pairs_of(pred_instances, gt_instances), iou_threshold)
+
+
+def pooled_panoptic(scores: Iterable[ImageScores]) -> PanopticCounts:
+    """The PQ terms of a set of images: each image's TP, FP, FN and matched IoU, summed.
+
+    Its :attr:`~PanopticCounts.pq` is Kirillov's PQ of the whole set ([PQ]_ computes PQ
+    over a data set this way), beside the per-image mean of :func:`mean_scores`, which the
+    CVF-DLO tables use.
+
+    Parameters
+    ----------
+    scores : iterable of ImageScores
+        From :func:`score_image`.
+
+    Returns
+    -------
+    PanopticCounts
+        All zero (``pq`` 1.0) for no images.
+    """
+    total = PanopticCounts()
+    for s in scores:
+        total = total + s.counts
+    return total
+
+
+def mask_overlap(pred_mask: ArrayLike, gt_mask: ArrayLike) -> MaskOverlap:
+    """Intersection and union of a predicted cable mask with the ground-truth mask.
+
+    Parameters
+    ----------
+    pred_mask, gt_mask : (H, W) array_like
+        Nonzero is cable.
+
+    Returns
+    -------
+    MaskOverlap
+        Its :attr:`~MaskOverlap.iou` is the mask IoU of the image; summed over images, the
+        pooled IoU of the set.
+
+    Raises
+    ------
+    ValueError
+        If the masks are not 2-D or their shapes differ.
+
+    Examples
+    --------
+    >>> mask_overlap([[1, 1, 0, 0]], [[0, 1, 1, 0]])
+    MaskOverlap(intersection=1, union=3)
+    """
+    p = _as_mask(pred_mask, "pred_mask")
+    t = _as_mask(gt_mask, "gt_mask")
+    if p.shape != t.shape:
+        raise ValueError(f"pred_mask shape {p.shape} differs from gt_mask shape {t.shape}")
+    return MaskOverlap(int(np.count_nonzero(p & t)), int(np.count_nonzero(p | t)))
 
 
 def foreground(instances: InstancesLike) -> NDArray[np.bool_]:
@@ -299,12 +462,14 @@ def score_image(
             raise ValueError(f"{what} have shape {shape}, gt_mask has shape {gt.shape}")
     pred = _union(pred_data, gt.shape) if pred_mask is None else _as_mask(pred_mask, "pred_mask")
     pairs = _pairwise(pred_data, gt_data)
+    counts = _panoptic_counts(pairs, iou_threshold)
     return ImageScores(
         name=name,
         tier=tier,
         dice=dice(pred, gt),
         pq_dlo=_pq_dlo(pairs),
-        pq=_panoptic_quality(pairs, iou_threshold),
+        pq=counts.pq,
+        counts=counts,
     )
 
 
@@ -392,19 +557,17 @@ def _pq_dlo(pairs: _Pairs) -> float:
     return float(score[best, cols].sum() / union[best, cols].sum())
 
 
-def _panoptic_quality(pairs: _Pairs, iou_threshold: float) -> float:
+def _panoptic_counts(pairs: _Pairs, iou_threshold: float) -> PanopticCounts:
     m, n = pairs.inter.shape
-    if m == 0 and n == 0:
-        return 1.0
     if m == 0 or n == 0:
-        return 0.0
+        return PanopticCounts(tp=0, fp=m, fn=n, iou_sum=0.0)
     iou = pairs.inter / pairs.union
     weight = np.where(iou > iou_threshold, iou, 0.0)
     rows, cols = linear_sum_assignment(weight, maximize=True)
     matched = weight[rows, cols]
     matched = matched[matched > 0.0]
-    tp = matched.size
-    return float(matched.sum() / (tp + 0.5 * (m - tp) + 0.5 * (n - tp)))
+    tp = int(matched.size)
+    return PanopticCounts(tp=tp, fp=m - tp, fn=n - tp, iou_sum=float(matched.sum()))
 
 
 def _pairs_of(pred_instances: InstancesLike, gt_instances: InstancesLike) -> _Pairs:

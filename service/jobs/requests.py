@@ -16,12 +16,15 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 __all__ = [
+    "BRANCHED",
     "MATCH_VIEWS",
     "MAX_HIDDEN",
     "SAMPLE_MASK_SOURCES",
+    "SEGMENT_BRANCHED",
     "SURFACES",
     "VIEWS",
     "Bound",
+    "Branched",
     "InstancesRequest",
     "K",
     "MatchOptions",
@@ -58,8 +61,18 @@ MATCH_VIEWS: dict[str, bool | None] = {"auto": None, "full": False, "partial": T
 #: The ``view`` values, in the order the CLI lists them.
 VIEWS: tuple[str, ...] = tuple(MATCH_VIEWS)
 
-#: Mask sources a sample match accepts (``None``: the station's, else by the parts sent).
-SAMPLE_MASK_SOURCES = ("given", "background", "color")
+#: Mask sources a sample match accepts (``None``: the station's, else by the parts sent);
+#: ``model`` is the shipped cable segmenter, or the ONNX file sent as the part ``model``.
+SAMPLE_MASK_SOURCES = ("given", "background", "color", "model")
+
+#: ``branched``: ``auto`` (the instance method decides at each junction whether it is a
+#: crossing of two cables or a bifurcation of a harness), ``yes`` or ``no`` (an override for
+#: the whole image).
+Branched = Literal["auto", "yes", "no"]
+#: ``branched`` → the ``branched`` argument of ``perception.instances.segment_instances``.
+SEGMENT_BRANCHED: dict[str, bool | Literal["auto"]] = {"auto": "auto", "yes": True, "no": False}
+#: The ``branched`` values, in the order the CLI lists them.
+BRANCHED: tuple[str, ...] = tuple(SEGMENT_BRANCHED)
 
 #: A scene's laying surface: designed-route ribbons, the LABD cylinder, none, uploaded meshes.
 Surface = Literal["ribbon", "cylinder", "none", "mesh"]
@@ -148,11 +161,18 @@ class InstancesRequest:
 
     KIND: ClassVar[str] = "instances"
 
-    branched: bool = True  # whether routes may branch
+    #: ``segment_instances``'s ``branched`` (a value of :data:`SEGMENT_BRANCHED`): stored as
+    #: it always was, ``true``/``false``, or ``"auto"``
+    branched: bool | Literal["auto"] = "auto"
 
     def to_json(self) -> dict[str, Any]:
         """``{"branched"}``."""
         return {"branched": self.branched}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> InstancesRequest:
+        """A stored ``instances`` request; rows from before ``auto`` hold ``true``/``false``."""
+        return cls(branched=data.get("branched", "auto"))
 
 
 @dataclass(frozen=True, slots=True)

@@ -30,6 +30,7 @@ from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
 from service.jobs.inline import run_inline
 from service.jobs.kinds.instances import run_instances
+from service.jobs.kinds.masks import MODEL_PART
 from service.jobs.kinds.match import check_segments, match_size, run_match
 from service.jobs.kinds.sample_match import IMAGE_PARTS, MissingPart, run_sample_match
 from service.jobs.kinds.scene import SceneInputError, designed_routes
@@ -38,6 +39,8 @@ from service.jobs.pool import WorkerPool
 from service.jobs.request_ids import current_request_id
 from service.jobs.requests import (
     SAMPLE_MASK_SOURCES,
+    SEGMENT_BRANCHED,
+    Branched,
     InstancesRequest,
     MatchOptions,
     MatchRequest,
@@ -156,6 +159,8 @@ def submit_sample_match(
     """
     row = _design(caller, asked)
     check_segments(runner.settings.max_segments, design=len(row.document.get("segments", [])))
+    if mask_source is None and MODEL_PART in files and "mask" not in files:
+        mask_source = "model"  # a segmenter sent is meant to be used, whatever the station's
     request = SampleMatchRequest(options=asked.options, mask_source=mask_source)
     station = _station(caller, asked.labels.station_id)
     if station is not None:
@@ -169,7 +174,8 @@ def submit_sample_match(
     check_sizes(files, IMAGE_PARTS, max_pixels=runner.settings.max_pixels)  # before a job
     if request.mask_source not in (None, *SAMPLE_MASK_SOURCES):
         raise MissingPart(
-            f"mask_source must be given, background or color, got {request.mask_source!r}",
+            f"mask_source must be one of {', '.join(SAMPLE_MASK_SOURCES)}, "
+            f"got {request.mask_source!r}",
             field="mask_source",
             location="form",
         )
@@ -237,13 +243,17 @@ def submit_instances(
     caller: Caller,
     *,
     labels: Labels,
-    branched: bool,
+    branched: Branched,
     files: dict[str, bytes],
     mask_source: str | None,
 ) -> Result | Job:
     """Segment one image now, as a job this request holds for :data:`INSTANCES_LEASE_S`;
-    the result (or the job, only if the request stalled that long)."""
-    request = InstancesRequest(branched=branched)
+    the result (or the job, only if the request stalled that long).
+
+    ``branched`` is one of :data:`~service.jobs.requests.BRANCHED` (``auto``: the instance
+    method decides at each junction).
+    """
+    request = InstancesRequest(branched=SEGMENT_BRANCHED[branched])
     spec = JobSpec(
         tenant=caller.tenant,
         kind=request.KIND,
@@ -255,7 +265,7 @@ def submit_instances(
         session=caller.session,
         spec=spec,
         lease_s=INSTANCES_LEASE_S,
-        work=lambda job: in_child(run_instances, files, mask_source, branched=branched),
+        work=lambda job: in_child(run_instances, files, mask_source, branched=request.branched),
     )
 
 

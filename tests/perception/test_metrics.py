@@ -1,4 +1,5 @@
-"""DICE (Eq. 12), PQ_dlo (Eq. 13, as the CVF-DLO authors compute it) and standard PQ."""
+"""DICE (Eq. 12), PQ_dlo (Eq. 13, as the CVF-DLO authors compute it), standard PQ (per image
+and pooled over a set from its TP, FP, FN) and the mask IoU of a mask source."""
 
 from __future__ import annotations
 
@@ -10,12 +11,17 @@ from hypothesis.extra.numpy import arrays
 
 from perception.evaluation.metrics import (
     ImageScores,
+    MaskOverlap,
     MeanScores,
+    PanopticCounts,
     dice,
     foreground,
+    mask_overlap,
     mean_by_tier,
     mean_scores,
+    panoptic_counts,
     panoptic_quality,
+    pooled_panoptic,
     pq_dlo,
     score_image,
 )
@@ -215,6 +221,46 @@ class TestAggregation:
         assert mean_by_tier([]) == {}
         with pytest.raises(ValueError, match="empty"):
             mean_scores([])
+
+
+class TestPooled:
+    def test_counts_of_one_image(self) -> None:
+        t1, t2 = row(1, 1, 1, 0, 0, 0), row(0, 0, 0, 1, 1, 1)
+        # t1 found exactly, t2 by a prediction of IoU 2/3; the last one (IoU 1/3) is no match
+        pred = [t1, row(0, 0, 0, 1, 1, 0), row(0, 0, 0, 0, 0, 1)]
+        counts = panoptic_counts(pred, [t1, t2])
+        assert (counts.tp, counts.fp, counts.fn) == (2, 1, 0)
+        assert counts.iou_sum == pytest.approx(1 + 2 / 3)
+        assert counts.pq == pytest.approx((1 + 2 / 3) / 2.5) == panoptic_quality(pred, [t1, t2])
+        assert panoptic_counts([], [t1]) == PanopticCounts(tp=0, fp=0, fn=1, iou_sum=0.0)
+        assert panoptic_counts([], []).pq == 1.0  # nothing to find, nothing found
+
+    def test_score_image_carries_the_counts(self) -> None:
+        t1, t2 = row(1, 1, 0, 0), row(0, 0, 1, 1)
+        scores = score_image([t1], [t1, t2], row(1, 1, 1, 1))
+        assert scores.counts == PanopticCounts(tp=1, fp=0, fn=1, iou_sum=1.0)
+        assert scores.pq == scores.counts.pq
+
+    def test_pooled_pq_weighs_instances_not_images(self) -> None:
+        full = row(1, 1, 1, 1)
+        one = score_image([full], [full], full)  # one cable, found: PQ 1
+        t = [row(1, 0, 0, 0), row(0, 1, 0, 0), row(0, 0, 1, 0), row(0, 0, 0, 1)]
+        four = score_image([t[0]], t, full)  # four cables, one found: PQ 1 / (1 + 3/2)
+        assert mean_scores([one, four]).pq == pytest.approx((1 + 0.4) / 2)
+        pooled = pooled_panoptic([one, four])
+        assert (pooled.tp, pooled.fp, pooled.fn) == (2, 0, 3)
+        assert pooled.pq == pytest.approx(2 / (2 + 3 / 2))  # Kirillov's PQ of the set
+        assert pooled_panoptic([]) == PanopticCounts()
+
+    def test_mask_overlap_pools_pixels(self) -> None:
+        small = mask_overlap(row(1, 0), row(1, 1))  # IoU 1/2 over 2 pixels
+        large = mask_overlap(row(1, 1, 1, 1, 1, 1, 1, 1, 1, 0), row(1, 1, 1, 1, 1, 1, 1, 1, 1, 1))
+        assert small == MaskOverlap(1, 2) and large.iou == pytest.approx(0.9)
+        assert (small + large).iou == pytest.approx(10 / 12)  # not the mean of the IoUs, 0.7
+        assert mask_overlap(row(0, 0), row(0, 0)).iou == 1.0
+        assert MaskOverlap().iou == 1.0
+        with pytest.raises(ValueError, match="shape"):
+            mask_overlap(row(1, 0), row(1, 0, 0))
 
 
 # --------------------------------------------------------------------------- properties

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from service.jobs.requests import (
+    BRANCHED,
     MATCH_VIEWS,
     MAX_HIDDEN,
+    SEGMENT_BRANCHED,
     VIEWS,
     InstancesRequest,
     K,
@@ -60,6 +62,14 @@ def test_scene_and_instances_requests_are_stored_as_before() -> None:
     }
     assert SceneRequest.from_json(scene.to_json()) == scene
     assert InstancesRequest(branched=False).to_json() == {"branched": False}
+
+
+def test_instances_requests_default_to_auto_and_read_old_rows() -> None:
+    assert InstancesRequest().to_json() == {"branched": "auto"}
+    for stored in ({"branched": True}, {"branched": False}, {"branched": "auto"}):
+        assert InstancesRequest.from_json(stored).to_json() == stored
+    assert InstancesRequest.from_json({}) == InstancesRequest(branched="auto")
+    assert {SEGMENT_BRANCHED[name] for name in BRANCHED} == {"auto", True, False}
 
 
 def test_a_scene_request_without_options_takes_the_defaults() -> None:

@@ -16,6 +16,7 @@ from perception.stereo.sample import write_sample
 from perception.synthetic import SynthKnobs, synthesize
 from service.settings import Settings
 from tests.factories import paper_harness
+from tests.service.onnx_models import colour_model, grey_input_model, needs_onnx
 
 # half the default resolution (the same field of view): a quick sample
 KNOBS = SynthKnobs(width=608, height=512, fx=700.0)
@@ -184,3 +185,55 @@ def test_bad_samples_name_the_part(client: TestClient, sample_files, tmp_path: P
         assert r.json()["errors"][0]["pointer"] == pointer.strip(), (pointer, r.json())
     unknown = client.post(url, files={**base, "depth": ("x", b"1", "text/plain")})
     assert unknown.status_code == 422 and unknown.json()["errors"][0]["pointer"] == "depth"
+
+
+# --------------------------------------------------------------------------- mask_source=model
+
+#: The synthetic samples' yellow cables on a grey table: ``logit = 10 (R + G − 2 B) − 4``.
+_YELLOW = ((10.0, 10.0, -20.0), -4.0)
+
+
+def _model_part(model: bytes) -> dict[str, tuple[str, bytes, str]]:
+    return {"model": ("m.onnx", model, "application/octet-stream")}
+
+
+@needs_onnx
+def test_an_uploaded_model_makes_the_mask_of_an_image_and_a_sample(
+    client: TestClient, sample_files
+) -> None:
+    tid = _design(client)
+    url = f"/v1/topologies/{tid}/matches"
+    model = _model_part(colour_model(*_YELLOW))
+    image = client.post(url, files={**_form(sample_files, "image"), **model})  # no source named
+    assert image.status_code == 200, image.text
+    content = image.json()["content"]
+    assert content["input"] == "image" and content["mask_source"] == "model"
+    assert content["scale"] > 0 and len(content["assignment"]) > 0
+    # the stereo sample contract still asks for a background or a mask part (read_sample_files)
+    parts = _form(sample_files, "image", "disparity", "calibration", "background")
+    stereo = client.post(url, files={**parts, **model}, data={"mask_source": "model"})
+    assert stereo.status_code == 200, stereo.text
+    content = stereo.json()["content"]
+    assert content["input"] == "stereo" and content["mask_source"] == "model"
+    assert {a["segment"] for a in content["assignment"]} == _truth_assignment(sample_files)
+
+
+@needs_onnx
+def test_a_bad_or_misplaced_model_is_a_422_naming_model(client: TestClient, sample_files) -> None:
+    tid = _design(client)
+    url = f"/v1/topologies/{tid}/matches"
+    for model, data in (
+        (b"not an onnx file", {"mask_source": "model"}),
+        (grey_input_model(), {}),
+        (colour_model(*_YELLOW), {"mask_source": "background"}),  # beside another source
+    ):
+        r = client.post(
+            url,
+            files={**_form(sample_files, "image", "background"), **_model_part(model)},
+            data=data,
+        )
+        assert r.status_code == 422, r.text
+        assert r.headers["content-type"].startswith("application/problem+json")
+        assert r.json()["errors"][0]["pointer"] == "model", r.json()
+    unknown = client.post(url, files=_form(sample_files, "image"), data={"mask_source": "net"})
+    assert unknown.status_code == 422 and "model" in unknown.json()["detail"]

@@ -1,8 +1,10 @@
 """``loom eval instances``: run the one-image instance pipeline over a data set and score it.
 
 Time per image is mask in → routes and their masks out (file reading excluded),
-after one warm-up image; scores are the authors' PQ_dlo, the standard PQ and
-DICE (:mod:`perception.evaluation.metrics`), means over images, per tier and per image.
+after one warm-up image; the mask source's own time is reported beside it (one run per image).
+Scores are the authors' PQ_dlo, the standard PQ and DICE (:mod:`perception.evaluation.metrics`),
+means over images, per tier and per image, and Kirillov's PQ of the whole set (``pq_pooled``,
+from the TP, FP, FN and matched IoU of every image).
 """
 
 from __future__ import annotations
@@ -18,9 +20,14 @@ from typing import Any, TextIO, cast
 
 import numpy as np
 
-from perception.evaluation.datasets import Sample, open_dataset, read_soft_mask
-from perception.evaluation.metrics import ImageScores, mean_by_tier, mean_scores, score_image
-from perception.image.masks import SBHC_HSV_RANGES, color_mask, given_mask
+from perception.evaluation.datasets import Sample, open_dataset
+from perception.evaluation.metrics import (
+    ImageScores,
+    mean_by_tier,
+    mean_scores,
+    pooled_panoptic,
+    score_image,
+)
 from perception.instances import (
     METHODS,
     FaithfulOptions,
@@ -29,42 +36,10 @@ from perception.instances import (
     Method,
     segment_instances,
 )
-from schemas.errors import LoomError
+from service.cli.eval.masks import MASK_CHOICES, MissingMask, mask_source, time_mask
+from service.jobs.requests import BRANCHED, SEGMENT_BRANCHED
 
-__all__ = ["MASK_CHOICES", "evaluate_instances", "progress_bar"]
-
-#: ``--mask`` choices: the ground truth, Loom's colour rule, the CVF-DLO authors' SBHC colour
-#: thresholds (their published HSV ranges for SBHC's pink, green and teal cables on black: the
-#: mask their code and the paper's SBHC rows use), or the shipped DeepLabv3+ masks.
-MASK_CHOICES = ("gt", "color", "color-authors", "r101", "r50")
-#: Data sets of branched harnesses (routes overlap on trunks: keep every candidate route).
-_BRANCHED = {"bwh", "labd"}
-
-
-class MissingMask(LoomError):
-    """The chosen ``--mask`` is not shipped for this data set or image."""
-
-    status = 422
-    title = "Mask not available"
-
-
-def _mask_of(sample: Sample, choice: str) -> np.ndarray:
-    if choice == "gt":
-        return np.asarray(sample.gt_mask)
-    if choice == "color":
-        return color_mask(sample.image, allow_empty=True)
-    if choice == "color-authors":
-        return color_mask(sample.image, allow_empty=True, hsv_ranges=SBHC_HSV_RANGES)
-    path = sample.masks.get(choice)
-    if path is None:
-        raise MissingMask(
-            f"no {choice} mask for {sample.name} (this set ships: "
-            f"{', '.join(sorted(sample.masks)) or 'none'})",
-            field="mask",
-            location="query",
-        )
-    soft = read_soft_mask(path, shape=sample.shape)
-    return given_mask(soft, soft=True, allow_empty=True)
+__all__ = ["MASK_CHOICES", "MissingMask", "evaluate_instances", "progress_bar"]
 
 
 def progress_bar(stream: TextIO = sys.stderr) -> Callable[[int, int, str], None]:
@@ -105,6 +80,9 @@ def evaluate_instances(
     root: Path,
     *,
     mask: str = "gt",
+    model: Path | None = None,
+    threads: int | None = None,
+    branched: str = "auto",
     overlays: Path | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     method: str = "loom",
@@ -117,12 +95,19 @@ def evaluate_instances(
     ----------
     dataset : str
         ``bwh``, ``ewd``, ``sbhc`` or ``labd``
-        (:func:`~perception.evaluation.datasets.open_dataset`); ``bwh`` and ``labd`` are
-        branched.
+        (:func:`~perception.evaluation.datasets.open_dataset`).
     root : Path
         The set's own folder.
     mask : str, optional
         One of :data:`MASK_CHOICES`: where the cable mask comes from.
+    model : Path, optional
+        With ``mask="model"``: the ONNX segmenter; ``None``: the one Loom ships.
+    threads : int, optional
+        With ``mask="model"``: the segmenter's threads; ``None``: onnxruntime's default.
+    branched : {"auto", "yes", "no"}, optional
+        ``auto`` (default): the instance method decides at each junction whether it is a
+        crossing or a bifurcation; ``yes`` / ``no`` override it for every image. Whatever the
+        data set is called.
     overlays : Path, optional
         A folder to write each image's routes to, drawn over it.
     progress : callable, optional
@@ -138,41 +123,34 @@ def evaluate_instances(
     Returns
     -------
     dict
-        The report: overall, per-tier and per-image scores and times.
+        The report: overall (``pq`` the per-image mean, ``pq_pooled`` with ``tp``, ``fp``,
+        ``fn`` over the set), per-tier and per-image scores and times.
     """
     if repeat < 1:
         raise ValueError(f"repeat must be at least 1, got {repeat!r}")
-    if mask not in MASK_CHOICES:
-        raise ValueError(f"mask must be one of {', '.join(MASK_CHOICES)}, got {mask!r}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if branched not in BRANCHED:
+        raise ValueError(f"branched must be one of {', '.join(BRANCHED)}, got {branched!r}")
     chosen = cast(Method, method)
+    source = mask_source(mask, model=model, threads=threads)
     data = open_dataset(dataset, root)
     if len(data) == 0:
         raise MissingMask(f"no images found under {root}", field="root", location="query")
-    branched = dataset.lower() in _BRANCHED
+    segment = partial(
+        segment_instances, branched=SEGMENT_BRANCHED[branched], method=chosen, options=options
+    )
     if overlays is not None:
         overlays.mkdir(parents=True, exist_ok=True)
     scores: list[ImageScores] = []
     per_image: list[dict[str, Any]] = []
     times: list[float] = []
+    mask_times: list[float] = []
     for i, sample in enumerate(data):
-        foreground = _mask_of(sample, mask)
-        if i == 0:  # warm-up: caches, lazy imports, first allocations
-            segment_instances(
-                sample.image, foreground, branched=branched, method=chosen, options=options
-            )
-        found, ms = _fastest(
-            repeat,
-            partial(
-                segment_instances,
-                sample.image,
-                foreground,
-                branched=branched,
-                method=chosen,
-                options=options,
-            ),
-        )
+        if i == 0:  # warm-up: caches, lazy imports, first allocations (the mask's too)
+            segment(sample.image, source(sample))
+        foreground, mask_ms = time_mask(source, sample)
+        found, ms = _fastest(repeat, partial(segment, sample.image, foreground))
         routes = [r.mask for r in found.routes]
         score = score_image(
             routes,
@@ -184,13 +162,18 @@ def evaluate_instances(
         )
         scores.append(score)
         times.append(ms)
+        mask_times.append(mask_ms)
         per_image.append(
             {
                 "name": sample.name,
                 "pq_dlo": score.pq_dlo,
                 "pq": score.pq,
                 "dice": score.dice,
+                "tp": score.counts.tp,
+                "fp": score.counts.fp,
+                "fn": score.counts.fn,
                 "ms": ms,
+                "mask_ms": mask_ms,
             }
         )
         if overlays is not None:
@@ -199,7 +182,14 @@ def evaluate_instances(
             cv2.imwrite(str(overlays / f"{sample.name}.png"), _overlay(sample, found))
         if progress is not None:
             progress(i + 1, len(data), sample.name)
-    return _report(dataset, mask, method, repeat, scores, times, per_image)
+    asked = {
+        "dataset": dataset.lower(),
+        "mask": mask,
+        "model": None if model is None else str(model),
+        "method": method,
+        "branched": branched,
+    }
+    return _report(asked, repeat, scores, times, mask_times, per_image)
 
 
 def _fastest(repeat: int, run: Callable[[], Instances]) -> tuple[Instances, float]:
@@ -213,25 +203,28 @@ def _fastest(repeat: int, run: Callable[[], Instances]) -> tuple[Instances, floa
 
 
 def _report(
-    dataset: str,
-    mask: str,
-    method: str,
+    asked: dict[str, Any],
     repeat: int,
     scores: list[ImageScores],
     times: list[float],
+    mask_times: list[float],
     per_image: list[dict[str, Any]],
 ) -> dict[str, Any]:
-    """The ``--json`` report of :func:`evaluate_instances`."""
+    """The ``--json`` report of :func:`evaluate_instances`: what was asked, then the figures."""
     overall = mean_scores(scores)
+    pooled = pooled_panoptic(scores)
     return {
-        "dataset": dataset.lower(),
-        "mask": mask,
-        "method": method,
+        **asked,
         "pq_dlo": overall.pq_dlo,
         "pq": overall.pq,
+        "pq_pooled": pooled.pq,
+        "tp": pooled.tp,
+        "fp": pooled.fp,
+        "fn": pooled.fn,
         "dice": overall.dice,
         "images": overall.count,
         "ms_per_image_median": statistics.median(times),
+        "mask_ms_per_image_median": statistics.median(mask_times),
         "repeat": repeat,
         "per_tier": {
             tier: {"pq_dlo": m.pq_dlo, "pq": m.pq, "dice": m.dice, "images": m.count}

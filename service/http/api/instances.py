@@ -7,9 +7,10 @@ kind (:mod:`service.jobs.kinds.instances`), run inside this request by
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 from fastapi import APIRouter, Query, Request, Response
+from pydantic import PlainValidator, WithJsonSchema
 from starlette.datastructures import UploadFile
 
 from schemas.errors import LoomError
@@ -23,7 +24,9 @@ from service.http.api.common import (
 )
 from service.http.deps import SessionDep, SettingsDep, TenantDep
 from service.http.offload import off_loop
+from service.jobs.kinds.masks import MODEL_PART
 from service.jobs.kinds.uploads import check_sizes
+from service.jobs.requests import BRANCHED, Branched
 from service.jobs.submit import Caller, Labels, submit_instances
 from service.store.db import Result
 
@@ -31,7 +34,11 @@ __all__ = ["router"]
 
 router = APIRouter(tags=["instances"], responses=ERRORS)
 
-_FILES = ("image", "mask", "background")
+#: The image parts, measured from their headers before anything is decoded.
+_IMAGES_SENT = ("image", "mask", "background")
+#: Every file part: the images and ``model``, an ONNX cable segmenter (``mask_source=model``).
+_FILES = (*_IMAGES_SENT, MODEL_PART)
+_MASK_SOURCES = ["given", "color", "background", "model"]
 
 _IMAGES = "image/png, image/jpeg, image/tiff"
 _FORM = {
@@ -44,8 +51,14 @@ _FORM = {
                     "properties": {
                         "image": {"type": "string", "format": "binary"},
                         "mask": {"type": "string", "format": "binary"},
-                        "mask_source": {"type": "string", "enum": ["given", "color", "background"]},
+                        "mask_source": {"type": "string", "enum": _MASK_SOURCES},
                         "background": {"type": "string", "format": "binary"},
+                        "model": {
+                            "type": "string",
+                            "format": "binary",
+                            "description": "an ONNX cable segmenter for mask_source=model "
+                            "(default: the one Loom ships)",
+                        },
                     },
                     "required": ["image"],
                 },
@@ -56,8 +69,33 @@ _FORM = {
 }
 
 
+_TRUE = frozenset({"true", "1", "on", "t", "y"})  # what the boolean parameter took before
+_FALSE = frozenset({"false", "0", "off", "f", "n"})
+
+
+def _branched(value: object) -> Branched:
+    """``branched`` as asked; a boolean (the parameter's type before ``auto``) as yes / no."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    text = str(value).strip().lower()
+    if text in BRANCHED:
+        return cast(Branched, text)
+    if text in _TRUE | _FALSE:
+        return "yes" if text in _TRUE else "no"
+    raise ValueError(f"expected auto, yes or no (or true / false), got {value!r}")
+
+
+#: The ``branched`` query parameter: one message and the parameter's own name when it is bad.
+_BranchedQuery = Annotated[
+    Branched,
+    PlainValidator(_branched),
+    WithJsonSchema({"anyOf": [{"type": "string", "enum": list(BRANCHED)}, {"type": "boolean"}]}),
+]
+
+
 async def _files(request: Request) -> tuple[dict[str, bytes], str | None]:
-    """The form's files (``image``, ``mask``, ``background``) and its ``mask_source``."""
+    """The form's files (``image``, ``mask``, ``background``, ``model``) and its
+    ``mask_source``."""
     media = media_type(request)
     if media != "multipart/form-data":
         raise UnsupportedMediaType(
@@ -90,11 +128,17 @@ async def create_instances(
     settings: SettingsDep,
     part_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
     measurement_id: Annotated[str | None, Query(max_length=LABEL_MAX)] = None,
-    branched: bool = True,
+    branched: Annotated[
+        _BranchedQuery,
+        Query(
+            description="auto: decided at each junction (crossing or bifurcation); yes / no: "
+            "the whole image is / is not a branched harness (true / false are read as yes / no)"
+        ),
+    ] = "auto",
 ) -> Any:
     files, mask_source = await _files(request)
     # the declared sizes, before a job is made or anything decoded (413 naming the part)
-    check_sizes(files, _FILES, max_pixels=settings.max_pixels)
+    check_sizes(files, _IMAGES_SENT, max_pixels=settings.max_pixels)
     result = await off_loop(
         submit_instances,
         Caller(session, tenant),

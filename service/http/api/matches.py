@@ -72,6 +72,11 @@ _SAMPLE_FORM = {
         "background": {"type": "string", "format": "binary"},
         "mask": {"type": "string", "format": "binary"},
         "mask_source": {"type": "string", "enum": list(SAMPLE_MASK_SOURCES)},
+        "model": {
+            "type": "string",
+            "format": "binary",
+            "description": "an ONNX cable segmenter for mask_source=model (default: Loom's own)",
+        },
         "part_id": {"type": "string", "maxLength": LABEL_MAX},
         "measurement_id": {"type": "string", "maxLength": LABEL_MAX},
     },

@@ -3,9 +3,11 @@
 It runs only inside its request (``POST /v1/instances``): the uploaded images are not kept
 with the job, so it is not in ``WORKS`` and a worker that finds one whose request died fails
 it saying so. The mask comes from the form (``mask_source``: the mask sent, the background
-difference, or the colour rule); :func:`perception.instances.segment_instances`
-finds the routes, and this module turns them into the result's content (the one place the
-instances pipeline's output becomes JSON) and a PNG overlay with a colour per route.
+difference, the colour rule, or the cable segmenter: the shipped one or the ONNX file sent as
+``model``); :func:`perception.instances.segment_instances` finds the routes (``branched``:
+``"auto"`` lets it decide at each junction, ``True``/``False`` override it for the image),
+and this module turns them into the result's content (the one place the instances pipeline's
+output becomes JSON) and a PNG overlay with a colour per route.
 
 Perception and OpenCV are imported when the work runs, not when the service starts.
 
@@ -18,12 +20,12 @@ References
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from schemas.errors import LoomError
-from service.jobs.kinds.masks import MaskWording, mask_from
+from service.jobs.kinds.masks import MaskWording, mask_from, mask_source_of
 from service.jobs.kinds.uploads import check_sizes, image_limit
 
 __all__ = ["MissingInput", "run_instances"]
@@ -40,29 +42,33 @@ def run_instances(
     files: dict[str, bytes],
     mask_source: str | None,
     *,
-    branched: bool,
+    branched: bool | Literal["auto"] = "auto",
     max_pixels: int | None = None,
 ) -> tuple[dict[str, Any], bytes]:
     """Segment the uploaded image into DLO instances; the content and a PNG overlay.
 
-    ``files`` holds the form's ``image`` and, as the mask source needs, ``mask`` or
-    ``background``; ``mask_source`` None means ``given`` with a mask, else ``color``.
-    Every file's size is checked from its header against ``max_pixels`` (default: the
-    ``LOOM_MAX_PIXELS`` setting) before any is decoded. Errors name form fields.
+    ``files`` holds the form's ``image`` and, as the mask source needs, ``mask``,
+    ``background`` or ``model`` (an ONNX segmenter); ``mask_source`` None means ``given``
+    with a mask, ``model`` with a model, else ``color``. ``branched`` is passed to
+    :func:`~perception.instances.segment_instances`. Every image's size is checked from its
+    header against ``max_pixels`` (default: the ``LOOM_MAX_PIXELS`` setting) before any is
+    decoded. Errors name form fields.
     """
-    from perception.image.io import InvalidImage
-
     limit = image_limit(max_pixels)
     try:
         check_sizes(files, ("image", "mask", "background"), max_pixels=limit)
         return _segment(files, mask_source, branched, limit)
-    except InvalidImage as exc:
-        exc.location = "form"  # the fields named are form fields, not body paths
+    except LoomError as exc:
+        if exc.location == "body":
+            exc.location = "form"  # the fields named are form fields, not body paths
         raise
 
 
 def _segment(
-    files: dict[str, bytes], mask_source: str | None, branched: bool, max_pixels: int
+    files: dict[str, bytes],
+    mask_source: str | None,
+    branched: bool | Literal["auto"],
+    max_pixels: int,
 ) -> tuple[dict[str, Any], bytes]:
     from perception.image.io import read_image
     from perception.instances import segment_instances
@@ -71,8 +77,8 @@ def _segment(
         raise MissingInput(
             "send the photo in the form field 'image'", field="image", location="form"
         )
+    source = mask_source_of(files, mask_source, fallback="color", wording=_WORDING)
     image = read_image(files["image"], field="image", max_pixels=max_pixels)
-    source = mask_source or ("given" if "mask" in files else "color")
     mask = mask_from(
         image, files, source, max_pixels=max_pixels, allow_empty=True, wording=_WORDING
     )
@@ -88,10 +94,13 @@ _WORDING = MaskWording(
 
 
 def _content(found: Any, source: str) -> dict[str, Any]:
-    """The result's content: the mask source, each route and the observed graph."""
+    """The result's content: the mask source, what the junctions were taken for, each route
+    and the observed graph."""
     return {
         "mask_source": source,
         "reason": found.reason,
+        "branched": found.branched,
+        "junctions": {"crossings": found.crossings, "bifurcations": found.bifurcations},
         "routes": [
             {
                 "pixels": np.asarray(r.pixels).tolist(),

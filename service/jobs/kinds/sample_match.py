@@ -8,6 +8,9 @@ the job until it ends, so a worker in another process can run or re-run it).
 * **Stereo** (``disparity`` sent): :func:`perception.stereo.match.match_sample`, in metres.
 * **Image only**: the skeleton tree of the mask in pixels (pruned to the design's leaves),
   matched with one fitted scale (px per metre) — the same tree, without depth.
+
+The mask comes from the request's ``mask_source`` (:func:`~service.jobs.kinds.masks.mask_from`);
+``model`` runs the shipped cable segmenter, or the ONNX file sent as the part ``model``.
 """
 
 from __future__ import annotations
@@ -32,16 +35,17 @@ from schemas.sample import StereoCalibration
 from schemas.station import StationCalibration
 from schemas.topology import HarnessTopology
 from schemas.validation import validate_as
-from service.jobs.kinds.masks import MaskWording, mask_from
+from service.jobs.kinds.masks import MODEL_PART, MaskWording, mask_from, mask_source_of
 from service.jobs.kinds.uploads import check_sizes, image_limit
-from service.jobs.requests import MatchOptions, SampleMatchRequest
+from service.jobs.requests import SAMPLE_MASK_SOURCES, MatchOptions, SampleMatchRequest
 from service.reports import match_report, noise_model
 from service.settings import get_settings
 
 __all__ = ["IMAGE_PARTS", "PARTS", "MissingPart", "run_sample_match"]
 
-#: Upload parts a sample match takes (the stereo sample contract's names).
-PARTS = ("image", "disparity", "background", "mask", "calibration")
+#: Upload parts a sample match takes (the stereo sample contract's names, and ``model``: an
+#: ONNX cable segmenter for ``mask_source=model`` instead of the shipped one).
+PARTS = ("image", "disparity", "background", "mask", "calibration", MODEL_PART)
 #: The parts that are images, checked against the pixel limit before any is decoded.
 IMAGE_PARTS = ("image", "disparity", "background", "mask")
 
@@ -83,7 +87,7 @@ def _run(
 ) -> tuple[dict[str, Any], bytes | None]:
     if "image" not in files:
         raise MissingPart("send the photo as the part 'image'", field="image", location="form")
-    source = request.mask_source or ("given" if "mask" in files else "background")
+    source = mask_source_of(files, request.mask_source, fallback="background", wording=_WORDING)
     if "disparity" in files:
         return _stereo(topology, request, files, source, max_pixels)
     return _image(topology, files, source, request.options, max_pixels)
@@ -93,7 +97,8 @@ _WORDING = MaskWording(
     error=MissingPart,
     part=lambda name: f"the part {name!r}",
     unknown=lambda source: (
-        f"mask_source {source!r} cannot be used for matching here; use given, background or color"
+        f"mask_source {source!r} cannot be used for matching here; use "
+        f"{', '.join(SAMPLE_MASK_SOURCES[:-1])} or {SAMPLE_MASK_SOURCES[-1]}"
     ),
     background_hint=" (or a station with one)",
 )
@@ -135,7 +140,7 @@ def _stereo(
             location="form",
         )
     sample = read_sample_files(
-        {k: v for k, v in files.items() if k in PARTS},
+        {k: v for k, v in files.items() if k in PARTS and k != MODEL_PART},
         calibration=calibration,
         max_pixels=max_pixels,
     )
@@ -149,6 +154,7 @@ def _stereo(
         k=options.k,
         partial=options.partial,
         max_hidden=options.max_hidden,
+        noise=noise_model(get_settings().length_tolerance_rel),
     )
     content = _content(found.result, found.graph.spec, "stereo", source, found.graph.warnings)
     content["timings_ms"] = {**content["timings_ms"], **found.timings_ms}
