@@ -1,7 +1,8 @@
 """Benchmark: the exact matcher against the paper's enumeration, speed and accuracy.
 
 Run: ``.venv/bin/python bench/matching.py [--trials N]`` (or ``make bench``);
-``--scaling`` prints only the rows of symmetric and long designs (issue 18).
+``--scaling`` prints only the rows of symmetric and long designs (issue 18), ``--partial`` only
+the partial-view cells (issue 16).
 
 Designs: the paper's harness (9 segments), the KBL samples (22, 30 segments),
 random recursive trees of 183 (the size of the Volkswagen main harness, not
@@ -11,6 +12,13 @@ segment). Printed per design: median milliseconds of the exact matcher (best
 only; best + 3 alternatives), of full enumeration with Algorithms 1–2 where the
 space has at most 100,000 solutions, and, at 0, 5, 10 and 20 % length noise,
 the share of fully correct correspondences / of correctly assigned segments.
+
+Partial-view cells (``--partial`` prints only these, issue 16 item 3): a part of the design
+hidden (a leaf at the end of a chain, behind a design inliner; leaves whose branch node is then
+seen as an end or dissolves), matched with the view left to the matcher (``partial=None``):
+the share of observations whose hidden segments are exactly the ``unmatched_segments`` and
+whose seen segments are all right, at 0, 1, 2 and 5 % length noise; the control row (nothing
+hidden) must stay a full view.
 
 Anchors ([Topo23]_): 3.37 s per 1216×1024 RGB-D sample end to end (Xeon
 W-2145), 96.3 % correct on 54 real samples of the paper's harness. Targets: 183
@@ -144,6 +152,77 @@ def _scaling_rows() -> None:
     print("\nk=0: best only; k=3: best and 3 alternatives (Lawler-Murty), in process.")
 
 
+PARTIAL_NOISE = (0.0, 0.01, 0.02, 0.05)
+
+
+def _partial_cases(data: Path) -> list[tuple[str, Topology, frozenset[str]]]:
+    """(label, design, hidden design segments) for the partial-view cells."""
+    rng = random.Random(16)
+    chain = chain_topology([round(rng.uniform(0.05, 0.4), 3) for _ in range(6)])
+    paper = build_topology(paper_harness())
+    arm = build_topology(
+        HarnessTopology.model_validate(
+            {
+                "name": "Y with an inliner arm",
+                "nodes": [{"id": n} for n in ("c", "a", "b", "m", "d")],
+                "segments": [
+                    {"id": f"s{i}", "from": a, "to": b, "length": x}
+                    for i, (a, b, x) in enumerate(
+                        [("c", "a", 0.3), ("c", "b", 0.5), ("c", "m", 0.2), ("m", "d", 0.12)]
+                    )
+                ],
+            }
+        )
+    )
+    cases = [
+        ("chain 6, nothing hidden", chain, frozenset()),
+        ("chain 6, end leaf hidden", chain, frozenset({"s5"})),
+        ("chain 6, 2 end segs hidden", chain, frozenset({"s4", "s5"})),
+        ("Y, leaf behind inliner", arm, frozenset({"s3"})),
+        ("paper, nothing hidden", paper, frozenset()),
+        ("paper, s7+s8 hidden", paper, frozenset({"s7", "s8"})),
+        ("paper, s4 hidden", paper, frozenset({"s4"})),
+    ]
+    kbl = data / "harness" / "kbl"
+    for path in sorted(kbl.glob("*/*movo*.kbl")) if kbl.is_dir() else []:
+        movo = build_topology(read_topology(path.read_bytes()).topology)
+        # Segment_28 runs from the inliner Node_10 to Node_29 and its two leaves
+        hidden = frozenset({"Segment_28", "Segment_29", "Segment_30"})
+        if hidden <= {s.id for s in movo.segments}:
+            cases.append(("movo, end of chain hidden", movo, hidden))
+    return cases
+
+
+def _partial_rows(data: Path, trials: int) -> None:
+    """The partial-view cells (module docstring): hidden segments reported unmatched."""
+    cols = " ".join(f"{f'@{round(n * 100)}%':>7}" for n in PARTIAL_NOISE)
+    header = f"{'partial view (auto)':<28} {'segs':>5} {'hidden':>6} {cols} {'partial':>8}"
+    print(header)
+    print("-" * len(header))
+    rng = random.Random(1616)
+    for label, topo, hidden in _partial_cases(data):
+        keep = {s.id for s in topo.segments} - hidden
+        shares, partial = [], 0
+        for noise in PARTIAL_NOISE:
+            right = 0
+            for _ in range(trials):
+                obs = observe(topo, rng=rng, noise=noise, keep=keep)
+                result = match(topo, obs.graph, k=0)
+                got = {a.segment: list(a.observed) for a in result.best.assignment}
+                right += set(result.unmatched_segments) == hidden and got == obs.truth
+                partial += result.partial
+            shares.append(f"{right / trials:>7.0%}")
+        print(
+            f"{label:<28} {len(topo.segments):>5} {len(hidden):>6} {' '.join(shares)} "
+            f"{partial / (trials * len(PARTIAL_NOISE)):>8.0%}",
+            flush=True,
+        )
+    print(
+        f"\nshare of {trials} observations per cell with exactly the hidden segments unmatched "
+        "and every seen one right; partial: share reported as a partial view."
+    )
+
+
 def _short(ms: float) -> str:
     return f"{ms / 1e3:g} s" if ms >= 1_000 else f"{ms:g} ms"
 
@@ -154,11 +233,17 @@ def main() -> None:
     parser.add_argument(
         "--scaling", action="store_true", help="only the rows of symmetric and long designs"
     )
+    parser.add_argument(
+        "--partial", action="store_true", help="only the partial-view cells (issue 16)"
+    )
     args = parser.parse_args()
     if args.scaling:
         _scaling_rows()
         return
     data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data"))
+    if args.partial:
+        _partial_rows(data, args.trials)
+        return
 
     noise_cols = " ".join(f"{f'acc@{round(n * 100)}%':>9}" for n in NOISE)
     header = (
@@ -178,6 +263,8 @@ def main() -> None:
         f"acc: fully correct correspondences / correctly assigned segments, {args.trials} "
         "trials per cell (fewer for the large designs)."
     )
+    print()
+    _partial_rows(data, args.trials)
     print()
     _scaling_rows()
 

@@ -117,8 +117,8 @@ class Problem:
         if self.full:
             return [t for t in self.classes.design_roots if self.classes.same(g, t, None)]
         deg = self.observed.graph.degree(g)
-        if deg == 1:
-            return [t for t in self.design.topology.nodes if self.design.degree(t) != 2]
+        # an observed end may sit at any design node: a leaf, or a branch or an inliner
+        # whose onward segments are unseen
         return [t for t in self.design.topology.nodes if self.design.degree(t) >= deg]
 
     def feasible(self) -> bool:
@@ -259,11 +259,8 @@ class Problem:
             if self.full:
                 if y_degree == 2 or not self.classes.same(far, y, path[-1][0]):
                     continue
-            elif truncated:
-                pass
-            elif far_degree == 1:
-                if y_degree == 2:  # an end seen at a leaf, or at a branch whose rest is unseen
-                    continue
+            elif truncated or far_degree == 1:
+                pass  # an end seen at a leaf, or at a branch or an inliner whose rest is unseen
             elif y_degree < far_degree:
                 continue
             sub, _ = self.entry(far, y, path[-1][0], scale)
@@ -301,7 +298,7 @@ class Problem:
             total = 0
             for path, y, _ in self.design.paths(t, b, self.max_hidden):
                 y_degree = self.design.degree(y)
-                if truncated or (far_degree == 1 and y_degree != 2):
+                if truncated or far_degree == 1:
                     total += 1
                 elif far_degree >= 3 and y_degree >= far_degree:
                     total += n_embed(far, y, path[-1][0])

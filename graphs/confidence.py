@@ -30,6 +30,13 @@ A whole match is ``ok`` (every segment sure, every block's length error within
 3 · (σ_block + Σ t_i), σ_block = √Σσ_o² over the block's observed segments), ``doubtful``
 (some segment not sure) or ``mismatch`` (some block's length error beyond that: the harness
 seen is not the design, e.g. a branch built at a wrong length).
+
+The same bounds choose the view (:func:`graphs.optimal.match` with ``partial=None``): a block's
+length error is *far* beyond the noise model above :data:`FAR_BEYOND` · (k · σ_block + Σ t_i),
+three times what noise may move it by in the rule for ``sure`` (:func:`far_beyond_noise`); a
+correspondence *explains* the observation when no block is beyond 3 · (σ_block + Σ t_i), the
+bound of ``mismatch`` (:func:`explains`). A full view with a block far beyond the noise model
+gives way to a partial view that explains the observation.
 """
 
 from __future__ import annotations
@@ -44,10 +51,22 @@ from graphs.cost import Block
 from graphs.observed import ObservedGraph
 from graphs.topology import Segment, Topology
 
-__all__ = ["NoiseModel", "SegmentConfidence", "segment_confidence", "verdict"]
+__all__ = [
+    "FAR_BEYOND",
+    "NoiseModel",
+    "SegmentConfidence",
+    "explains",
+    "far_beyond_noise",
+    "segment_confidence",
+    "verdict",
+]
 
 #: Most alternatives within the noise bound looked at for one segment's ``exchanges_with``.
 MAX_ALTERNATIVES = 8
+
+#: A block's length error is far beyond the noise model above this many times k · σ + Σ t
+#: (module docstring): a full view needing it gives way to a partial view that explains all.
+FAR_BEYOND = 3.0
 
 #: Designs above this many segments get no per-segment confidence: it costs one partial solve
 #: per segment (a 40-segment design about 50 ms, a 183-segment one 0.6 s on 2 cores).
@@ -209,11 +228,62 @@ def verdict(
     where it is not known, and then the global σ stands in for a pixel graph's own σ (a metric
     graph's own σ are used either way).
     """
+    if not explains(blocks, noise, weight, scale=scale):
+        return "mismatch"
+    return "ok" if all(c.sure for c in confidence) else "doubtful"
+
+
+def explains(
+    blocks: Iterable[Block], noise: NoiseModel, weight: float, *, scale: float | None = None
+) -> bool:
+    """Whether every block's length error is within 3 · (σ_block + Σ t_i) (module docstring).
+
+    The bound of a ``mismatch`` verdict; blocks with a design length of ``null`` are not
+    judged. ``scale`` as in :func:`verdict`.
+    """
     for block in blocks:
         if any(s.length is None for s in block.design):
             continue
         sigma = noise.sigma([o.id for o in block.observed], scale)
         allowed = 3.0 * (sigma + sum(noise.tolerance(s) for s in block.design))
         if block.length > weight * allowed:  # block.length: its weighted length error
-            return "mismatch"
-    return "ok" if all(c.sure for c in confidence) else "doubtful"
+            return False
+    return True
+
+
+def far_beyond_noise(
+    blocks: Iterable[Block],
+    noise: NoiseModel,
+    weight: float,
+    *,
+    scale: float | None = None,
+    factor: float = FAR_BEYOND,
+) -> bool:
+    """Whether some block's length error is above ``factor`` · (k · σ_block + Σ t_i).
+
+    k · σ_block + Σ t_i is what noise may move one block's length error by in the rule for
+    ``sure`` (module docstring); a block ``factor`` times beyond it (default
+    :data:`FAR_BEYOND`) is not noise: the correspondence needs a length the harness does not
+    have, e.g. a hidden leaf merged into its neighbour. ``scale`` as in :func:`verdict`.
+
+    Examples
+    --------
+    >>> from graphs.cost import Block
+    >>> from graphs.observed import ObservedEdge
+    >>> from graphs.topology import Segment
+    >>> d = [Segment("s2", "a", "b", 0.2), Segment("s3", "b", "c", 0.1)]
+    >>> o = [ObservedEdge("e1", "x", "y", 0.2)]
+    >>> merged = Block(tuple(d), tuple(o), (True, True), (True,), False, 0.1, 0.0, 0.0)
+    >>> far_beyond_noise([merged], NoiseModel(), 1.0)  # 0.1 m > 3 · (2 · 2 mm + 3 mm)
+    True
+    >>> far_beyond_noise([merged], NoiseModel(), 1.0, factor=20.0)  # not above 0.14 m
+    False
+    """
+    for block in blocks:
+        if any(s.length is None for s in block.design):
+            continue
+        sigma = noise.sigma([o.id for o in block.observed], scale)
+        allowed = noise.k * sigma + sum(noise.tolerance(s) for s in block.design)
+        if block.length > weight * factor * allowed:
+            return True
+    return False

@@ -44,11 +44,18 @@ automorphisms of the collapsed design.
 
 *Partial view* (future work in [Topo23]_: G is a connected part of T): an
 observed node may have fewer branches than its design node (an observed end may
-be a design branch node whose other branches are all unseen); an observed chain
+be a design branch node whose other branches are all unseen, or a design inliner
+whose onward chain is unseen: a hidden leaf at the end of a chain); an observed chain
 may pass through up to ``max_hidden`` design branch nodes whose other branches
 are unseen; a truncated observed leaf may end anywhere along its design
 segment. Children are assigned to distinct design branches by a rectangular
 assignment. Design segments on no observed chain are reported as unmatched.
+
+*Which view* (``partial=None``): the full view where it exists, unless its best
+needs a block's length error far beyond the noise model and the partial view's
+best explains every block within it (:func:`_by_evidence`; the bounds are
+:func:`graphs.confidence.far_beyond_noise` and :func:`graphs.confidence.explains`).
+Where the collapsed graphs differ only the partial view exists.
 
 Both views find the exact optimum of the same cost: tests compare them with
 brute-force enumeration. One exception, for chains no exact alignment could
@@ -66,7 +73,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from graphs._long_chains import BANDED_WARNING, fits_band, longest_chain
@@ -76,7 +83,14 @@ from graphs._match_types import SegmentMatch, block_matches
 from graphs._match_views import DesignView, ObservedView
 from graphs.collector import collector_paused
 from graphs.confidence import MAX_SEGMENTS as CONFIDENCE_MAX_SEGMENTS
-from graphs.confidence import NoiseModel, SegmentConfidence, segment_confidence, verdict
+from graphs.confidence import (
+    NoiseModel,
+    SegmentConfidence,
+    explains,
+    far_beyond_noise,
+    segment_confidence,
+    verdict,
+)
 from graphs.cost import CostWeights, fit_scale
 from graphs.observed import ObservedGraph
 from graphs.recursion import ensure_recursion_limit
@@ -186,8 +200,10 @@ def match(
     weights : CostWeights, optional
         The weights Q of the feature cost (default: Eq. 4 for lengths).
     partial : bool, optional
-        ``None`` (default): a full-view match where G is isomorphic to T as seen,
-        else a partial view. ``False``: full view only. ``True``: partial view.
+        ``None`` (default): a full-view match where G is isomorphic to T as seen, unless
+        its best needs a length error far beyond ``noise`` on some block and the partial
+        view's best explains every block within it; else a partial view. ``False``: full
+        view only. ``True``: partial view.
     max_hidden : int
         Partial views: design branch nodes an observed chain may pass whose
         other branches are unseen.
@@ -250,6 +266,11 @@ def _match(
     started = time.perf_counter()
     design = DesignView(topology)
     observed = ObservedView(graph)
+    is_px = graph.units == "px"
+    ensure_recursion_limit(20 * (len(topology.segments) + len(graph.segments)) + 1000)
+
+    def partial_view() -> Problem:
+        return Problem(design, observed, full=False, max_hidden=max_hidden, weights=weights)
 
     full = None
     if partial is not True:
@@ -262,20 +283,17 @@ def _match(
                     "allow a partial view to embed it",
                     field="graph",
                 )
-    problem = full or Problem(design, observed, full=False, max_hidden=max_hidden, weights=weights)
-    is_px = graph.units == "px"
-    scale = problem.initial_scale() if is_px else 1.0
-
-    ensure_recursion_limit(20 * (len(topology.segments) + len(graph.segments)) + 1000)
-    best = problem.solve(scale=scale)
-    if best is None:
+    problem = full or partial_view()
+    found = _solve(problem, is_px)
+    if full is not None and partial is None:
+        problem, found = _by_evidence(full, found, partial_view, is_px, noise)
+    if found is None:
         raise Unmatchable(
             "no correspondence embeds the observed graph in the design "
             "(more branches or ends than the design has where they are seen)",
             field="graph",
         )
-    if is_px:
-        best, scale = _fit_scale(problem, best, scale)
+    best, scale = found
     solved = time.perf_counter()
     ranked = list(k_best(problem, best, scale, k + 1))
     ranked_done = time.perf_counter()
@@ -352,6 +370,57 @@ def _compared_features(problem: Problem) -> tuple[str, ...]:
     if any(s.color for s in design) and any(e.color for e in observed):
         features.append("color")
     return tuple(features)
+
+
+def _solve(
+    problem: Problem, is_px: bool, start: float | None = None
+) -> tuple[Solution, float] | None:
+    """The best correspondence of one view and its scale (1 for metric graphs), or ``None``.
+
+    ``start``: the scale a pixel graph's alternation starts from (default: the view's own
+    initial guess, :meth:`graphs._match_programme.Problem.initial_scale`).
+    """
+    scale = (start or problem.initial_scale()) if is_px else 1.0
+    best = problem.solve(scale=scale)
+    if best is None:
+        return None
+    if is_px:
+        best, scale = _fit_scale(problem, best, scale)
+    return best, scale
+
+
+def _by_evidence(
+    full: Problem,
+    found: tuple[Solution, float] | None,
+    partial_view: Callable[[], Problem],
+    is_px: bool,
+    noise: NoiseModel,
+) -> tuple[Problem, tuple[Solution, float] | None]:
+    """The view ``partial=None`` reports: the full one, unless the evidence says partial.
+
+    The full view's best stands unless it needs a block's length error far beyond the noise
+    model (:func:`graphs.confidence.far_beyond_noise`) and the partial view's best explains
+    every block within it (:func:`graphs.confidence.explains`): then the observation is more
+    likely a part of the harness than all of it with a length it does not have (a hidden leaf
+    at the end of a chain, merged into its neighbour). The partial view is solved only then,
+    so a full view within the noise model costs nothing more. Without a full solution the
+    partial view is the only candidate.
+    """
+    weight = full.weights.length
+    if found is not None and not far_beyond_noise(found[0].blocks, noise, weight, scale=found[1]):
+        return full, found
+    try:
+        problem = partial_view()
+        # a pixel graph's partial view starts from the full view's scale: fitted over every
+        # block, most of them right, it is nearer than the ratio of the median lengths
+        other = _solve(problem, is_px, None if found is None else found[1])
+    except Unmatchable:  # e.g. every end truncated: nothing anchors a partial view
+        return full, found
+    if other is None:
+        return full, found
+    if found is None or explains(other[0].blocks, noise, weight, scale=other[1]):
+        return problem, other
+    return full, found
 
 
 def _fit_scale(problem: Problem, best: Solution, scale: float) -> tuple[Solution, float]:

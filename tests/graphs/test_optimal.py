@@ -271,8 +271,8 @@ def _brute_partial(topo: Topology, graph: ObservedGraph, max_hidden: int) -> lis
     costs = []
     for image in itertools.permutations(list(t.nodes), len(visible)):
         phi = dict(zip(visible, image, strict=True))
-        if any(t.degree(phi[v]) == 2 for v in visible):
-            continue
+        # an observed end may sit at any design node (a leaf, or a branch or an inliner whose
+        # onward segments are unseen); a branch node at one of at least its degree
         if any(t.degree(phi[v]) < graph.degree(v) for v in visible):
             continue
         used_edges, interiors, total, ok = set(), set(), 0.0, True
