@@ -5,7 +5,11 @@ Run: ``.venv/bin/python bench/stereo.py [--samples N] [--seed S]``.
 For the paper's harness (9 segments) and the Volkswagen ``movo`` harness (30 segments),
 ``N`` samples are synthesized per row (:mod:`perception.synthetic`): the defaults, then
 one knob worsened at a time — disparity noise, invalid disparity, attached components
-(clutter: short spurious leaves), mask jitter, partial views. Each row prints the
+(clutter: short spurious leaves), mask jitter, partial views — and then what a real table
+adds (issue 16 item 4): two crossings (a leaf lying across other cables), built lengths 1 %
+off their design lengths (σ; the truth keeps the built ones), a mono-colour taped harness,
+connector housings on half the leaves, shadows on the table (image only), invalid disparity
+on 30 % of the silhouette's edge band. Each row prints the
 issue's figures: the share of samples whose correspondence is right, the share of
 segments right, the mean 3D length error (ours; the paper's farthest-point-sampling
 estimate beside it) and the median time per sample (perception + matching).
@@ -45,6 +49,13 @@ ROWS: list[tuple[str, dict]] = [
     ("6 attachments", {"attachments": 6}),
     ("mask jitter 2 px", {"mask_jitter_px": 2.0}),
     ("partial view", {"partial": True}),
+    # The table (issue 16 item 4): what a real station adds.
+    ("crossings 2", {"crossings": 2}),
+    ("length deviation 1 %", {"length_deviation_rel": 0.01}),
+    ("mono colour", {"mono_colour": True}),
+    ("connectors 50 %", {"connectors": 0.5}),
+    ("shadows 0.5", {"shadows": 0.5}),
+    ("edge dropout 30 %", {"edge_dropout": 0.3}),
 ]
 
 

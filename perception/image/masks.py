@@ -368,7 +368,8 @@ def background_mask(
         mask = strong.astype(np.uint8)
     else:
         weak = (squared > low_threshold * low_threshold).astype(np.uint8)
-        _, labels = cv2.connectedComponents(weak, connectivity=8)
+        _, found = cv2.connectedComponents(weak, connectivity=8)
+        labels = np.asarray(found, dtype=np.int32)
         kept = np.zeros(labels.max() + 1, dtype=bool)
         kept[labels[strong]] = True
         kept[0] = False
@@ -424,9 +425,10 @@ def _small_components(
     With ``keep_border=False`` components touching the image border are never "small" (they
     are the outer background, not holes).
     """
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(
+    _, found, stats, _ = cv2.connectedComponentsWithStats(
         fg.astype(np.uint8), connectivity=connectivity
     )
+    labels = np.asarray(found, dtype=np.int32)  # OpenCV's labels (typed as any Mat)
     small = stats[:, cv2.CC_STAT_AREA] <= max_area
     small[0] = False  # label 0 is the complement of fg
     if not keep_border:

@@ -193,9 +193,10 @@ class _Drawer:
         # nearest path pixel of every pixel: OpenCV's 5×5 chamfer distance with a label per
         # source pixel (several times faster than scipy's exact EDT with indices; < 2 % error)
         src = (labels < 0).astype(np.uint8)
-        dist, nearest = cv2.distanceTransformWithLabels(
+        dist, found = cv2.distanceTransformWithLabels(
             src, cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
         )
+        nearest = np.asarray(found, dtype=np.int32)  # OpenCV's labels (typed as any Mat)
         sr, sc = np.nonzero(labels >= 0)
         size = int(nearest.max()) + 1
         label_path = np.full(size, -1, dtype=np.int32)

@@ -15,6 +15,7 @@ can be scored against it.
                smooth random bends, steered clear of the cables placed so far (step 2)
 ``layout``     surfaces and layouts drawn until one fits, moved away when none does (steps 1,
                3); the partial view (step 4)
+``cross``      crossings: leaves turned across other cables and lifted over them (step 4b)
 ``palette``    cable, surface and attachment colours, kept visible to background subtraction
 ``render``     the image, background, disparity and label map of a laid-out scene (step 5)
 ``truth``      the ground truth (the one place values become schema models),
@@ -35,7 +36,12 @@ Steps
 4. **Partial view** (``partial=True``): the layout is shifted until a fraction in
    ``partial_fraction`` of the harness length is outside the frame.
 5. **Rendering**: tubes shaded by their normals, jittered edges, disparity of the tube's top
-   with noise and invalid blobs, attachments drawn last.
+   with noise and invalid blobs, attachments drawn over the cables.
+
+The table's knobs (``crossings``, ``length_deviation_rel``, ``mono_colour``, ``connectors``,
+``shadows``, ``edge_dropout``; docs/STEREO.md) are off by default and draw nothing then.
+``length_deviation_rel`` draws the built lengths before step 1; crossings are made after the
+layout fits (step 4b, before the partial shift); the rest are drawn by the renderer.
 
 Determinism: one ``numpy.random.Generator`` seeded with ``seed`` drives everything, so the same
 design, seed and knobs give the same sample, bit for bit.

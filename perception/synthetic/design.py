@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Final
 
 import numpy as np
@@ -24,7 +24,15 @@ from graphs.topology import Topology, build_topology
 from schemas.errors import LoomError
 from schemas.topology import HarnessTopology
 
-__all__ = ["BRANCH_ANGLE", "STEP_M", "Design", "SynthKnobs", "SynthesisError", "design_of"]
+__all__ = [
+    "BRANCH_ANGLE",
+    "STEP_M",
+    "Design",
+    "SynthKnobs",
+    "SynthesisError",
+    "built_design",
+    "design_of",
+]
 
 #: Plane step of the layout march (metres).
 STEP_M: Final = 0.0025
@@ -90,6 +98,20 @@ class SynthKnobs:
     surface_invalid_fraction: float = 0.01
     #: Marks on the surface (in image and background alike).
     clutter: int = 3
+    # The table's realism (issue 16 item 4). Each is off by default, and a knob left at its
+    # default draws nothing, so the samples of every earlier seed stay bit for bit the same.
+    #: Relative σ of each built length around its design length (normal, within ±3σ).
+    length_deviation_rel: float = 0.0
+    #: Every cable one dark tape colour, whatever the design says.
+    mono_colour: bool = False
+    #: Places (0–3) where a leaf lies across another cable, lifted by the lower one's diameter.
+    crossings: int = 0
+    #: Share of the leaves that end in a connector housing (part of the leaf's length).
+    connectors: float = 0.0
+    #: Darkness of the shadows the harness casts on the table (image only; 0 = none).
+    shadows: float = 0.0
+    #: Share of the silhouette's edge band (±2 px) with invalid disparity, in blobs.
+    edge_dropout: float = 0.0
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> SynthesisError:
@@ -108,6 +130,10 @@ class SynthKnobs:
             "clearance_diameters",
             "min_clearance_m",
             "bend_curvature_per_m",
+            "length_deviation_rel",
+            "connectors",
+            "shadows",
+            "edge_dropout",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
@@ -117,6 +143,17 @@ class SynthKnobs:
                 raise bad(name, "must be below 0.5")
         if not isinstance(self.partial, bool):
             raise bad("partial", "must be true or false")
+        if not isinstance(self.mono_colour, bool):
+            raise bad("mono_colour", "must be true or false")
+        if self.length_deviation_rel > 0.1:
+            raise bad("length_deviation_rel", "must be at most 0.1")
+        for name in ("connectors", "edge_dropout"):
+            if getattr(self, name) > 1:
+                raise bad(name, "must be at most 1")
+        if self.shadows >= 0.9:
+            raise bad("shadows", "must be below 0.9")
+        if not (isinstance(self.crossings, int) and 0 <= self.crossings <= 3):
+            raise bad("crossings", "must be an integer within 0..3")
         if self.max_tilt_deg >= 60:
             raise bad("max_tilt_deg", "must be below 60")
         for name in ("fx", "baseline_m", "default_diameter_m", "min_bend_radius_m"):
@@ -146,13 +183,30 @@ class SynthKnobs:
     def to_json(self) -> dict[str, Any]:
         """The knobs as JSON values (tuples as lists), as ``truth.json`` records them.
 
+        The table knobs (issue 16) are left out at their defaults, so the ``truth.json`` of a
+        default sample stays byte for byte what it was; the knobs (pairs as tuples) remake it.
+
         Returns
         -------
         dict of str to JSON value
             One entry per field, by its name.
         """
         result: dict[str, Any] = json.loads(json.dumps(asdict(self)))
+        for name, default in _TABLE_DEFAULTS.items():
+            if result[name] == default:
+                del result[name]
         return result
+
+
+#: The table knobs and their defaults: recorded in ``truth.json`` only when set.
+_TABLE_DEFAULTS: Final = {
+    "length_deviation_rel": 0.0,
+    "mono_colour": False,
+    "crossings": 0,
+    "connectors": 0.0,
+    "shadows": 0.0,
+    "edge_dropout": 0.0,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,13 +297,7 @@ def _build(spec: HarnessTopology, tree: Topology, knobs: SynthKnobs) -> Design:
     for k, (a, b) in enumerate(ends):
         incident[a].append(k)
         incident[b].append(k)
-    geodesic = _tree_distances(len(node_ids), ends, lengths, incident)
-    centre = int(np.argmin(geodesic.max(axis=1)))
-    depth = np.zeros(len(ends))
-    for k, (a, b) in enumerate(ends):
-        far = b if geodesic[centre, b] > geodesic[centre, a] else a
-        beyond = np.isclose(geodesic[centre], geodesic[centre, far] + geodesic[far])
-        depth[k] = lengths[k] + float(geodesic[far, beyond].max())
+    geodesic, centre, depth = _reach(ends, lengths, incident)
     r_max = max(radii)
     clearance = max(knobs.clearance_diameters * 2 * r_max, knobs.min_clearance_m)
     max_degree = max(len(x) for x in incident)
@@ -273,6 +321,51 @@ def _build(spec: HarnessTopology, tree: Topology, knobs: SynthKnobs) -> Design:
         exempt=exempt,
         branch_angle=angle,
     )
+
+
+def built_design(design: Design, knobs: SynthKnobs, rng: np.random.Generator) -> Design:
+    """The design as built: each length drawn around its design length (``length_deviation_rel``).
+
+    A real harness is made to tolerances; the layout then lays out these lengths, so the
+    truth's ``segments[].length_m`` is the built length while ``topology`` keeps the design's.
+
+    Parameters
+    ----------
+    design : Design
+    knobs : SynthKnobs
+        ``length_deviation_rel``: the relative σ (normal, cut at ±3σ); 0 draws nothing.
+    rng : numpy.random.Generator
+        One normal draw per segment, in design order.
+
+    Returns
+    -------
+    Design
+        ``design`` itself when the knob is 0, else a copy with the built lengths (and the
+        distances along the harness that follow from them).
+    """
+    sigma = knobs.length_deviation_rel
+    if sigma == 0:
+        return design
+    factor = 1.0 + sigma * np.clip(rng.standard_normal(len(design.lengths)), -3.0, 3.0)
+    lengths = design.lengths * factor
+    ends = [(int(a), int(b)) for a, b in design.ends]
+    incident = [list(x) for x in design.incident]
+    geodesic, centre, depth = _reach(ends, [float(x) for x in lengths], incident)
+    return replace(design, lengths=lengths, geodesic=geodesic, centre=centre, depth=depth)
+
+
+def _reach(
+    ends: list[tuple[int, int]], lengths: list[float], incident: list[list[int]]
+) -> tuple[NDArray[np.float64], int, NDArray[np.float64]]:
+    """Distances along the harness, its centre node and each segment's reach from it."""
+    geodesic = _tree_distances(len(incident), ends, lengths, incident)
+    centre = int(np.argmin(geodesic.max(axis=1)))
+    depth = np.zeros(len(ends))
+    for k, (a, b) in enumerate(ends):
+        far = b if geodesic[centre, b] > geodesic[centre, a] else a
+        beyond = np.isclose(geodesic[centre], geodesic[centre, far] + geodesic[far])
+        depth[k] = lengths[k] + float(geodesic[far, beyond].max())
+    return geodesic, centre, depth
 
 
 def _as_design(topology: Topology | HarnessTopology) -> tuple[HarnessTopology, Topology]:

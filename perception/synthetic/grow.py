@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Final
 
 import cv2
@@ -26,18 +26,34 @@ from numpy.typing import NDArray
 from perception.synthetic.design import STEP_M, Design, SynthKnobs
 from perception.synthetic.station import Camera, Plane
 
-__all__ = ["Layout", "Region", "frame_region", "grow_layout"]
+__all__ = ["Crossing", "Layout", "Region", "frame_region", "grow_layout"]
 
 #: Cell of the layout distance fields (metres).
 _CELL: Final = 0.0025
 
 
+@dataclass(frozen=True, slots=True)
+class Crossing:
+    """A place where segment ``upper`` lies across segment ``lower`` (plane coordinates)."""
+
+    upper: int
+    lower: int
+    point: NDArray[np.float64]  # (2,) where the centrelines cross, on the surface
+    lift: float  # how far the upper one is raised there: the lower one's diameter (m)
+
+
 @dataclass(slots=True)
 class Layout:
-    """Centreline polylines in plane coordinates (metres), in design segment order."""
+    """Centreline polylines in plane coordinates (metres), in design segment order.
+
+    ``lifts`` (one per path point, metres) raise a cable off the table where it lies across
+    another (``crossings``); without crossings every cable lies on the table (no lifts).
+    """
 
     paths: list[NDArray[np.float64]]
     nodes: NDArray[np.float64]  # (N, 2)
+    lifts: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+    crossings: list[Crossing] = field(default_factory=list)
 
     def shifted(self, offset: NDArray[np.float64]) -> Layout:
         """The same layout moved on the surface.
@@ -51,7 +67,30 @@ class Layout:
         -------
         Layout
         """
-        return Layout([p + offset for p in self.paths], self.nodes + offset)
+        return Layout(
+            [p + offset for p in self.paths],
+            self.nodes + offset,
+            dict(self.lifts),
+            [replace(c, point=c.point + offset) for c in self.crossings],
+        )
+
+    def heights(self, k: int, radius: float) -> float | NDArray[np.float64]:
+        """Height of segment ``k``'s centreline above the table at each of its points.
+
+        Parameters
+        ----------
+        k : int
+            Segment index.
+        radius : float
+            Its radius (m): a cable on the table has its centreline that high.
+
+        Returns
+        -------
+        float or (P,) ndarray of float64
+            Metres; a float where the cable lies on the table all along.
+        """
+        lift = self.lifts.get(k)
+        return radius if lift is None else radius + lift
 
 
 @dataclass(slots=True)

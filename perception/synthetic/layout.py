@@ -46,7 +46,9 @@ class Scene:
             Pixels ``[u, v]``, one polyline per segment in design order.
         """
         return [
-            self.camera.project(self.plane.to_camera(path, float(self.design.radii[k])))
+            self.camera.project(
+                self.plane.to_camera(path, self.layout.heights(k, float(self.design.radii[k])))
+            )
             for k, path in enumerate(self.layout.paths)
         ]
 
@@ -75,7 +77,26 @@ def lay_out(design: Design, knobs: SynthKnobs, rng: np.random.Generator) -> Scen
     camera = Camera.from_knobs(knobs)
     plane, layout = _fit_layout(design, camera, knobs, rng)
     scene = Scene(design, camera, plane, layout)
+    if knobs.crossings:
+        scene = _cross(scene, knobs, rng)
     return _shift_partially(scene, knobs, rng) if knobs.partial else scene
+
+
+def _cross(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> Scene:
+    """The scene with ``knobs.crossings`` crossings; other layouts drawn while one has no room."""
+    from perception.synthetic.cross import add_crossings
+
+    for _ in range(12):
+        crossed = add_crossings(scene, knobs, rng)
+        if crossed is not None:
+            return crossed
+        plane, layout = _fit_layout(scene.design, scene.camera, knobs, rng)
+        scene = Scene(scene.design, scene.camera, plane, layout)
+    raise SynthesisError(
+        f"no layout of design {scene.design.name!r} with {knobs.crossings} clean crossing(s) "
+        "found in 12 layouts (a leaf long enough to lie across another cable is needed)",
+        field="knobs.crossings",
+    )
 
 
 def _fit_layout(

@@ -46,6 +46,8 @@ _COLOUR_NAMES: Final = {
     **{"or": "orange", "bn": "brown", "br": "brown", "wh": "white", "ws": "white"},
     **{"vt": "violet", "vi": "violet", "pk": "pink", "rs": "pink"},
 }
+#: The dark tape of a ``mono_colour`` harness (BGR).
+_TAPE: Final = (30, 31, 33)
 #: Work surfaces (BGR): grey, beige, green cutting mat, blue-grey.
 SURFACES: Final = ((176, 178, 180), (158, 184, 204), (128, 156, 126), (192, 178, 160))
 #: Brightest highlight on a cable's top (8-bit levels).
@@ -73,13 +75,15 @@ def lab(bgr: NDArray[np.float32]) -> NDArray[np.float32]:
 
 
 def cable_colours(
-    design: Design, surface: NDArray[np.float32], rng: np.random.Generator
+    design: Design, surface: NDArray[np.float32], rng: np.random.Generator, *, mono: bool = False
 ) -> NDArray[np.float32]:
     """The colour of each cable: the design's where it names one, else a random one.
 
     Random colours differ from the surface by ΔE*ab ≥ 35 from the shaded edge to the
     highlight, so background subtraction (ΔE 25) can see every cable; half the time, every
-    cable without a design colour shares one.
+    cable without a design colour shares one. ``mono`` (a harness wrapped in dark tape): every
+    cable the same near-black, only its brightness varying by a few per cent, so colour tells
+    no branch from another.
 
     Parameters
     ----------
@@ -87,12 +91,19 @@ def cable_colours(
     surface : (3,) ndarray of float32
         The surface's mean colour (BGR, 0–255).
     rng : numpy.random.Generator
+    mono : bool
+        The ``mono_colour`` knob.
 
     Returns
     -------
     (S + 1, 3) ndarray of float32
         BGR per label: row ``k + 1`` for segment ``k``, row 0 unused.
     """
+    if mono:
+        tape = np.array(_TAPE, np.float32) * np.float32(rng.uniform(0.85, 1.2))
+        out = np.zeros((len(design.segment_ids) + 1, 3), np.float32)
+        out[1:] = tape * rng.uniform(0.96, 1.04, size=(len(design.segment_ids), 1))
+        return out
     names = list(_CABLE_COLOURS)
     table = np.array([_CABLE_COLOURS[n] for n in names], np.float32)
     ground = lab(surface[None, :])

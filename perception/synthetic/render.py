@@ -8,25 +8,33 @@ edges its own way), and a cable ends flat at its leaf node: the design length is
 the cable. Disparity is ``fx·B/Z`` everywhere, with the tube's top surface on the harness,
 Gaussian noise and invalid blobs (on the harness, and on textureless spots of the surface).
 Attachments (boxes or discs glued to a cable's side, in view and clear of the other cables) are
-drawn last, labelled :data:`schemas.sample.ATTACHMENT_LABEL`. The work surface is lit by a
-linear gradient, textured, and may carry a cutting mat's grid and a few marks, in the image and
-the background alike; sensor noise differs between them.
+drawn after the cables, labelled :data:`schemas.sample.ATTACHMENT_LABEL`. The work surface is lit
+by a linear gradient, textured, and may carry a cutting mat's grid and a few marks, in the image
+and the background alike; sensor noise differs between them.
+
+The table's knobs (issue 16), each off by default and drawing nothing then: where a cable lies
+across another (``crossings``), its raised stretch is drawn over the lower one, labelled as the
+upper cable, its height including the lift; ``connectors`` puts a housing (a block wider and
+taller than the cable) over the last 12–25 mm of a share of the leaves, labelled as its leaf;
+``mono_colour`` tapes every cable the same near-black; ``edge_dropout`` makes blobs of invalid
+disparity along the silhouette's edge (±2 px); ``shadows`` darkens the table beside the cables,
+in the image only.
 
 The random draws come in a fixed order (lighting, surface, the two silhouettes, cable colours,
-grain, attachments, sensor noise, disparity noise, invalid blobs): changing it changes every
-sample of a seed.
+grain, attachments, housings, sensor noise of image and background, disparity noise, invalid
+blobs, edge dropouts, shadows): changing it changes every sample of a seed.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.synthetic.design import SynthKnobs
+from perception.synthetic.design import STEP_M, Design, SynthKnobs
 from perception.synthetic.grow import Layout
 from perception.synthetic.layout import Scene
 from perception.synthetic.palette import ATTACHMENT_COLOURS, HIGHLIGHT, SURFACES, cable_colours, lab
@@ -83,6 +91,7 @@ class _Tube:
     r_m: NDArray[np.float32]  # the segment's radius (m)
     r_px: NDArray[np.float32]  # the same in pixels at the surface's depth there
     dd: NDArray[np.float32]  # distance to the nearest centreline pixel (px)
+    lift: NDArray[np.float32] | None = None  # how far that centreline is off the table (m)
 
 
 def render(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> Rendering:
@@ -108,19 +117,34 @@ def render(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> Renderi
 
     gain = _lighting(camera, knobs, rng)
     surface, surface_palette = _surface(camera, scene.plane, knobs, rng, gain)
-    tube = _tube(scene, knobs, z_plane)
-    edge_image, edge_depth = _silhouettes(tube, knobs, (h, w), rng)
-    colours = cable_colours(scene.design, surface_palette, rng)
-    image_f, labels = _draw_cables(tube, edge_image, colours, surface, gain, rng)
-    height = _heights(tube, edge_depth, (h, w))
+    tube, over = _tube(scene, knobs, z_plane)
+    tubes = [tube] if over is None else [tube, over]
+    edges = _silhouettes(tubes, knobs, (h, w), rng)
+    colours = cable_colours(scene.design, surface_palette, rng, mono=knobs.mono_colour)
+    image_f = surface.copy()
+    labels = np.zeros((h, w), np.int32)
+    height = np.zeros((h, w), np.float32)
+    # Lower cables first, then what lies across them: the upper cable is drawn on top, its
+    # label wins and its height (the lift included) is what the stereo matcher sees there.
+    for part, (edge_image, edge_depth) in zip(tubes, edges, strict=True):
+        _draw_cables(part, edge_image, colours, image_f, labels, gain, rng)
+        _heights(part, edge_depth, height)
 
     attachments = _attachments(scene, knobs, rng, surface_palette)
     _draw_attachments(scene, attachments, image_f, labels, height, gain, rng)
+    if knobs.connectors > 0:
+        housings = _housings(scene, knobs, rng, surface_palette)
+        _draw_housings(scene, housings, image_f, labels, height, gain, rng)
 
     noise = np.float32(knobs.sensor_noise)
-    image = _to_uint8(image_f + noise * rng.standard_normal(image_f.shape, np.float32))
+    image_noise = noise * rng.standard_normal(image_f.shape, np.float32)
     background = _to_uint8(surface + noise * rng.standard_normal(surface.shape, np.float32))
     disparity = _disparity(camera, denom, offset, height, labels, knobs, rng)
+    # Drawn last, so a sample with shadows is its seed's sample without them, darker beside
+    # the cables in the image and the same everywhere else (and in every other array).
+    if knobs.shadows > 0:
+        _cast_shadows(scene, labels, height, image_f, knobs.shadows, rng)
+    image = _to_uint8(image_f + image_noise)
     return Rendering(
         image=image,
         background=background,
@@ -144,20 +168,76 @@ def _surface_depth(camera: Camera, plane: Plane) -> tuple[NDArray[np.float32], n
     return denom, np.float32(plane.offset)
 
 
-def _tube(scene: Scene, knobs: SynthKnobs, z_plane: NDArray[np.float32]) -> _Tube:
+def _tube(
+    scene: Scene, knobs: SynthKnobs, z_plane: NDArray[np.float32]
+) -> tuple[_Tube, _Tube | None]:
     """The pixels within reach of a centreline, each with its segment and distance to it.
 
     Strategy: rasterize every centreline with its label; one distance transform then gives
     for each pixel the nearest centreline pixel (→ its segment) and the distance to it. The
     band kept is the widest tube plus its jitter; pixels past a leaf end are dropped.
+
+    Where a cable lies across another (``layout.lifts``), its raised stretch is left out of
+    that raster and made a second tube of its own (with the lift of its nearest centreline
+    point), drawn over the first: nearest-centreline labelling alone would split the X between
+    the two cables instead of showing the upper one whole on top of the lower one.
+
+    Returns
+    -------
+    (_Tube, _Tube or None)
+        The cables on the table, and the raised stretches (None without crossings).
     """
-    camera, design = scene.camera, scene.design
+    camera, design, layout = scene.camera, scene.design, scene.layout
     h, w = camera.height, camera.width
     centrelines = scene.centrelines_px()
+    radius_px_max = float(design.radii.max()) * camera.fx / float(z_plane.min())
+    reach = radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0
     labels_cl = np.zeros((h, w), np.uint16)
+    raised: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]] = []
     for k, uv in enumerate(centrelines):
-        pts = np.round(uv * 16).astype(np.int32)
-        cv2.polylines(labels_cl, [pts], False, k + 1, 1, cv2.LINE_8, 4)
+        lift = layout.lifts.get(k)
+        if lift is None or not (lift > 0).any():
+            _polyline(labels_cl, uv, k + 1)
+            continue
+        up = np.nonzero(lift > 0)[0]
+        lo, hi = max(0, int(up[0]) - 1), min(len(uv) - 1, int(up[-1]) + 1)
+        _polyline(labels_cl, uv[: lo + 1], k + 1)
+        _polyline(labels_cl, uv[hi:], k + 1)
+        raised.append((k, uv[lo : hi + 1], lift[lo : hi + 1]))
+    rows, cols, seg, dist = _nearest(labels_cl, reach)
+    # A cable ends at its leaf node, cut flat: the design length is to the end of the cable,
+    # so the tube must not run on past the node as a rounded cap.
+    beyond = _past_leaf_ends(layout, centrelines, rows, cols, seg, reach)
+    base = _as_tube(
+        rows[~beyond], cols[~beyond], seg[~beyond], dist[~beyond], design, camera, z_plane
+    )
+    if not raised:
+        return base, None
+    # The raised stretches: each step of their centrelines its own code, so the nearest
+    # centreline pixel tells the segment and the lift there.
+    codes = np.zeros((h, w), np.uint16)
+    code_seg, code_lift = [0], [0.0]
+    for k, uv, lift in raised:
+        for i in range(len(uv) - 1):
+            code_seg.append(k + 1)
+            code_lift.append(0.5 * float(lift[i] + lift[i + 1]))
+            _polyline(codes, uv[i : i + 2], len(code_seg) - 1)
+    rows, cols, code, dist = _nearest(codes, reach)
+    over = _as_tube(rows, cols, np.asarray(code_seg, np.int32)[code], dist, design, camera, z_plane)
+    lifts = np.asarray(code_lift, np.float32)[code]
+    return base, replace(over, lift=lifts)
+
+
+def _polyline(canvas: NDArray[np.uint16], uv: NDArray[np.float64], value: int) -> None:
+    """Draw a centreline (1/16 px precision) with ``value``, in place."""
+    pts = np.round(uv * 16).astype(np.int32)
+    cv2.polylines(canvas, [pts], False, value, 1, cv2.LINE_8, 4)
+
+
+def _nearest(
+    labels_cl: NDArray[np.uint16], reach: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.int32], NDArray[np.float32]]:
+    """The pixels within ``reach`` of a drawn centreline: rows, cols, its value, the distance."""
     features = labels_cl > 0
     dist, nearest = cv2.distanceTransformWithLabels(
         np.where(features, 0, 255).astype(np.uint8),
@@ -165,65 +245,62 @@ def _tube(scene: Scene, knobs: SynthKnobs, z_plane: NDArray[np.float32]) -> _Tub
         5,
         labelType=cv2.DIST_LABEL_PIXEL,
     )
-    lut = np.zeros(int(nearest.max()) + 1, np.int32)
-    lut[nearest[features]] = labels_cl[features]
-    radius_px_max = float(design.radii.max()) * camera.fx / float(z_plane.min())
-    band = dist <= radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0
+    near = np.asarray(nearest, np.int64)
+    lut = np.zeros(int(near.max()) + 1, np.int32)
+    lut[near[features]] = labels_cl[features]
+    band = dist <= reach
     rows, cols = np.nonzero(band)
-    seg = lut[nearest[rows, cols]]  # 1..k
-    # A cable ends at its leaf node, cut flat: the design length is to the end of the cable,
-    # so the tube must not run on past the node as a rounded cap.
-    beyond = _past_leaf_ends(
-        scene.layout,
-        centrelines,
-        rows,
-        cols,
-        seg,
-        radius_px_max + 4.0 * knobs.mask_jitter_px + 2.0,
-    )
-    rows, cols, seg = rows[~beyond], cols[~beyond], seg[~beyond]
+    return rows, cols, lut[near[rows, cols]], np.asarray(dist[rows, cols], np.float32)
+
+
+def _as_tube(
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    seg: NDArray[np.int32],
+    dist: NDArray[np.float32],
+    design: Design,
+    camera: Camera,
+    z_plane: NDArray[np.float32],
+) -> _Tube:
+    """Pixels near centrelines with their segment's radius in metres and in pixels."""
     radii = np.concatenate([[0.0], design.radii]).astype(np.float32)
     r_m = radii[seg]
     r_px = r_m * np.float32(camera.fx) / z_plane[rows, cols]
-    return _Tube(
-        rows=rows,
-        cols=cols,
-        seg=seg,
-        r_m=r_m,
-        r_px=r_px,
-        dd=np.asarray(dist[rows, cols], np.float32),
-    )
+    return _Tube(rows=rows, cols=cols, seg=seg, r_m=r_m, r_px=r_px, dd=dist)
 
 
 def _silhouettes(
-    tube: _Tube, knobs: SynthKnobs, shape: tuple[int, int], rng: np.random.Generator
-) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """The tube's edge radius (px) at each of its pixels, in the image and in the disparity.
+    tubes: list[_Tube], knobs: SynthKnobs, shape: tuple[int, int], rng: np.random.Generator
+) -> list[tuple[NDArray[np.float32], NDArray[np.float32]]]:
+    """Each tube's edge radius (px) at each of its pixels, in the image and in the disparity.
 
     The silhouette wobbles by up to ``mask_jitter_px`` (never thinner than 60 % of the tube),
-    independently in the image and in the disparity (the matcher's edge fattening).
+    independently in the image and in the disparity (the matcher's edge fattening); one pair
+    of wobble fields serves every tube, so a raised stretch wobbles as the cable it continues.
     """
     jitter = knobs.mask_jitter_px
-    limit = np.minimum(np.float32(jitter), 0.4 * tube.r_px)
-    rows, cols = tube.rows, tube.cols
-    edge_image = tube.r_px + np.clip(
-        _smooth_noise(shape, 0.6 * jitter, 8.0, rng)[rows, cols], -limit, limit
-    )
-    edge_depth = tube.r_px + np.clip(
-        _smooth_noise(shape, 0.6 * jitter, 8.0, rng)[rows, cols], -limit, limit
-    )
-    return edge_image, edge_depth
+    field_image = _smooth_noise(shape, 0.6 * jitter, 8.0, rng)
+    field_depth = _smooth_noise(shape, 0.6 * jitter, 8.0, rng)
+    out = []
+    for tube in tubes:
+        limit = np.minimum(np.float32(jitter), 0.4 * tube.r_px)
+        rows, cols = tube.rows, tube.cols
+        edge_image = tube.r_px + np.clip(field_image[rows, cols], -limit, limit)
+        edge_depth = tube.r_px + np.clip(field_depth[rows, cols], -limit, limit)
+        out.append((edge_image, edge_depth))
+    return out
 
 
 def _draw_cables(
     tube: _Tube,
     edge_image: NDArray[np.float32],
     colours: NDArray[np.float32],
-    surface: NDArray[np.float32],
+    image_f: NDArray[np.float32],
+    labels: NDArray[np.int32],
     gain: NDArray[np.float32],
     rng: np.random.Generator,
-) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
-    """The cables over the surface (float BGR, anti-aliased) and the label map under them.
+) -> None:
+    """Paint the tube's cables over the image (float BGR, anti-aliased) and label them, in place.
 
     Lambert shading across the tube, a narrow highlight along its top, a little grain.
     """
@@ -236,24 +313,23 @@ def _draw_cables(
     shade = (0.45 + 0.55 * nz) * (1.0 + 0.04 * rng.standard_normal(len(rows), np.float32))
     cable = colours[seg] * shade[:, None] + (HIGHLIGHT * nz**16)[:, None]
     cable *= gain[rows, cols][:, None]
-    image_f = surface.copy()
     image_f[rows, cols] = image_f[rows, cols] * (1 - alpha[:, None]) + cable * alpha[:, None]
-    labels = np.zeros(surface.shape[:2], np.int32)
     labels[rows[on_cable], cols[on_cable]] = seg[on_cable]
-    return image_f, labels
 
 
-def _heights(
-    tube: _Tube, edge_depth: NDArray[np.float32], shape: tuple[int, int]
-) -> NDArray[np.float32]:
-    """Heights above the surface seen by the stereo matcher: the tube's top, r + √(r² − x²)."""
+def _heights(tube: _Tube, edge_depth: NDArray[np.float32], height: NDArray[np.float32]) -> None:
+    """Heights above the surface seen by the stereo matcher, in place: the tube's top.
+
+    That is r + √(r² − x²) across a cable on the table, raised by the lift where it lies
+    across another.
+    """
     rows, cols, dd, r_px, r_m = tube.rows, tube.cols, tube.dd, tube.r_px, tube.r_m
-    height = np.zeros(shape, np.float32)
     depth_cover = edge_depth - dd >= 0
     lateral = np.clip(dd / np.maximum(r_px, 1e-3), 0.0, 1.0)
     top = np.where(dd <= r_px, r_m * (1.0 + np.sqrt(1.0 - lateral * lateral)), r_m)
+    if tube.lift is not None:
+        top = top + tube.lift
     height[rows[depth_cover], cols[depth_cover]] = top[depth_cover]
-    return height
 
 
 def _draw_attachments(
@@ -280,6 +356,101 @@ def _draw_attachments(
         height[ar, ac] = np.array([a.height for a in attachments], np.float32)[which]
 
 
+@dataclass(frozen=True, slots=True)
+class _Housing:
+    """A connector housing at a leaf's end: a block over the cable's last stretch (plane, m)."""
+
+    segment: int
+    polygon_ab: NDArray[np.float64]  # (4, 2) top-face corners
+    height: float  # of its top face above the table
+    colour: tuple[int, int, int]
+
+
+#: Length of a housing along its leaf (m), at most :data:`_HOUSING_SHARE` of the leaf.
+_HOUSING_LENGTH_M = (0.012, 0.025)
+_HOUSING_SHARE = 0.35
+
+
+def _housings(
+    scene: Scene, knobs: SynthKnobs, rng: np.random.Generator, surface: NDArray[np.float32]
+) -> list[_Housing]:
+    """Connector housings at ``round(connectors × leaves)`` leaves drawn at random.
+
+    A housing is part of its leaf, not glued beside it: it covers the cable's last 12–25 mm
+    (at most 35 % of the leaf, and off any stretch raised over a crossing), ends flat at the
+    leaf node, and is wider (1.6 diameters, at least diameter + 4 mm) and taller (1.4
+    diameters, at least diameter + 3 mm) than the cable, ×1–1.3 each. The leaf's length as
+    drawn still runs to the node, so a path measured over the housing's top climbs onto it,
+    as it does on a real table.
+    """
+    design, layout = scene.design, scene.layout
+    leaves = [
+        (k, tip)
+        for k in range(len(design.segment_ids))
+        for tip in (int(n) for n in design.ends[k])
+        if len(design.incident[tip]) == 1
+    ]
+    count = round(knobs.connectors * len(leaves))
+    if count == 0:
+        return []
+    surface_lab = lab(surface[None, :])
+    colours = [
+        c
+        for c in ATTACHMENT_COLOURS
+        if np.linalg.norm(lab(np.array([c], np.float32)) - surface_lab) >= 30
+    ] or [(60, 60, 60)]
+    out = []
+    for i in sorted(rng.choice(len(leaves), size=count, replace=False).tolist()):
+        k, tip = leaves[i]
+        path = layout.paths[k]
+        at_start = bool(np.linalg.norm(path[0] - layout.nodes[tip]) < 1e-9)
+        own = path if at_start else path[::-1]  # from the leaf node inwards
+        steps = np.linalg.norm(np.diff(own, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(steps)])
+        length = min(float(rng.uniform(*_HOUSING_LENGTH_M)), _HOUSING_SHARE * float(s[-1]))
+        lift = layout.lifts.get(k)
+        if lift is not None:
+            raised = np.nonzero((lift if at_start else lift[::-1]) > 0)[0]
+            if raised.size:
+                length = min(length, float(s[raised[0]]) - STEP_M)
+        if length < 0.005:
+            continue
+        d = 2.0 * float(design.radii[k])
+        width = max(1.6 * d, d + 0.004) * float(rng.uniform(1.0, 1.3))
+        top = max(1.4 * d, d + 0.003) * float(rng.uniform(1.0, 1.3))
+        end = np.array([np.interp(length, s, own[:, 0]), np.interp(length, s, own[:, 1])])
+        axis = own[0] - end
+        axis /= np.linalg.norm(axis)
+        side = np.array([-axis[1], axis[0]]) * (0.5 * width)
+        polygon = np.array([own[0] + side, own[0] - side, end - side, end + side])
+        colour = colours[int(rng.integers(len(colours)))]
+        out.append(_Housing(segment=k, polygon_ab=polygon, height=top, colour=colour))
+    return out
+
+
+def _draw_housings(
+    scene: Scene,
+    housings: list[_Housing],
+    image_f: NDArray[np.float32],
+    labels: NDArray[np.int32],
+    height: NDArray[np.float32],
+    gain: NDArray[np.float32],
+    rng: np.random.Generator,
+) -> None:
+    """Paint the housings into the image, the label map (their leaf's) and the heights."""
+    camera = scene.camera
+    for housing in housings:
+        canvas = np.zeros((camera.height, camera.width), np.uint8)
+        uv = camera.project(scene.plane.to_camera(housing.polygon_ab, housing.height))
+        cv2.fillConvexPoly(canvas, np.round(uv * 16).astype(np.int32), 1, cv2.LINE_8, 4)
+        rows, cols = np.nonzero(canvas)
+        colour = np.array(housing.colour, np.float32)[None, :]
+        colour = colour * (0.92 + 0.05 * rng.standard_normal(len(rows), np.float32))[:, None]
+        image_f[rows, cols] = colour * gain[rows, cols][:, None]
+        labels[rows, cols] = housing.segment + 1
+        height[rows, cols] = housing.height
+
+
 def _disparity(
     camera: Camera,
     denom: NDArray[np.float32],
@@ -299,8 +470,48 @@ def _disparity(
     invalid = _blobs(harness, knobs.invalid_fraction, (1.5, 5.0), rng)
     bare = ~harness & (height == 0)
     invalid |= _blobs(bare, knobs.surface_invalid_fraction, (3.0, 12.0), rng)
+    if knobs.edge_dropout > 0:
+        # A stereo matcher loses its match where the depth jumps: at the silhouette's edge.
+        # Drawn after every other blob, so the rest of the sample stays its seed's.
+        ring = np.ones((5, 5), np.uint8)
+        solid = harness.astype(np.uint8)
+        band = (cv2.dilate(solid, ring) > 0) & (cv2.erode(solid, ring) == 0)
+        invalid |= _blobs(band, knobs.edge_dropout, (1.5, 4.0), rng)
     disparity[invalid] = np.nan
-    return disparity
+    return disparity.astype(np.float32)
+
+
+def _cast_shadows(
+    scene: Scene,
+    labels: NDArray[np.int32],
+    height: NDArray[np.float32],
+    image_f: NDArray[np.float32],
+    darkness: float,
+    rng: np.random.Generator,
+) -> None:
+    """Darken the table where the harness shadows it from one light, in the image only, in place.
+
+    The light comes from a random azimuth at 35–60° elevation: what stands ``h`` above the
+    table shadows it ``h / tan(elevation)`` away, soft-edged by a penumbra of half that. One
+    offset for the scene, from the harness's median height (a cable's diameter), is enough to
+    put a dark fringe beside every cable that background subtraction may take for harness.
+    """
+    camera = scene.camera
+    on = labels > 0
+    if not on.any():
+        return
+    azimuth = rng.uniform(0.0, 2 * math.pi)
+    elevation = math.radians(rng.uniform(35.0, 60.0))
+    z = float(scene.plane.origin[2])
+    reach_px = float(np.median(height[on])) / math.tan(elevation) * camera.fx / z
+    dx, dy = reach_px * math.cos(azimuth), reach_px * math.sin(azimuth)
+    shift = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy]], np.float32)
+    caster = on.astype(np.float32)
+    moved = cv2.warpAffine(caster, shift, (camera.width, camera.height))
+    sigma = max(0.5 * reach_px, 0.8)
+    shadow = np.asarray(cv2.GaussianBlur(moved, (0, 0), sigma), np.float32)
+    bare = ~on
+    image_f[bare] *= (1.0 - np.float32(darkness) * np.clip(shadow[bare], 0.0, 1.0))[:, None]
 
 
 def _past_leaf_ends(

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from graphs.topology import Topology
 from perception.stereo.sample import StereoSample, write_sample
-from perception.synthetic.design import SynthesisError, SynthKnobs, design_of
+from perception.synthetic.design import SynthesisError, SynthKnobs, built_design, design_of
 from perception.synthetic.layout import Scene, lay_out
 from perception.synthetic.render import Attachment, render
 from perception.synthetic.station import Camera
@@ -72,6 +72,7 @@ def synthesize(
         raise SynthesisError(f"seed must be an integer ≥ 0, got {seed!r}", field="seed")
     design = design_of(topology, knobs)
     rng = np.random.default_rng(seed)
+    design = built_design(design, knobs, rng)  # draws only with length_deviation_rel > 0
     scene = lay_out(design, knobs, rng)
     drawn = render(scene, knobs, rng)
     return StereoSample(
@@ -164,7 +165,7 @@ def sample_truth(
     segments = []
     for k, path in enumerate(layout.paths):
         r = float(design.radii[k])
-        xyz = plane.to_camera(path, r)
+        xyz = plane.to_camera(path, layout.heights(k, r))
         length = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
         inside = camera.in_frame(camera.project(xyz))
         steps = np.linalg.norm(np.diff(xyz, axis=0), axis=1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -15,6 +16,8 @@ from graphs.topology import build_topology
 from perception.image.masks import background_mask
 from perception.stereo import StereoSample, backproject, read_sample
 from perception.synthetic import SynthesisError, SynthKnobs, synthesize, write_synthetic_set
+from perception.synthetic.design import built_design, design_of
+from perception.synthetic.layout import Scene, lay_out
 from schemas.sample import ATTACHMENT_LABEL
 from schemas.topology import HarnessTopology
 
@@ -266,3 +269,182 @@ def test_a_set_is_written_with_seed_plus_index(tmp_path: Path) -> None:
     np.testing.assert_array_equal(second.segments, again.segments)
     np.testing.assert_array_equal(second.image, again.image)
     assert second.truth == again.truth and second.truth.seed == 8
+
+
+# --- The table's knobs (issue 16 item 4) -------------------------------------------------------
+
+TABLE_KNOBS = ("length_deviation_rel", "mono_colour", "crossings", "connectors", "shadows")
+
+
+def _scene(topology: HarnessTopology, seed: int, knobs: SynthKnobs) -> Scene:
+    """The scene ``synthesize`` draws for this seed (its first draws, in its order)."""
+    rng = np.random.default_rng(seed)
+    design = built_design(design_of(topology, knobs), knobs, rng)
+    return lay_out(design, knobs, rng)
+
+
+@pytest.mark.parametrize(
+    ("knobs", "field"),
+    [
+        ({"crossings": 4}, "knobs.crossings"),
+        ({"crossings": 1.5}, "knobs.crossings"),
+        ({"length_deviation_rel": -0.01}, "knobs.length_deviation_rel"),
+        ({"length_deviation_rel": 0.2}, "knobs.length_deviation_rel"),
+        ({"mono_colour": "yes"}, "knobs.mono_colour"),
+        ({"connectors": 1.5}, "knobs.connectors"),
+        ({"shadows": 0.95}, "knobs.shadows"),
+        ({"edge_dropout": -0.1}, "knobs.edge_dropout"),
+        ({"edge_dropout": float("nan")}, "knobs.edge_dropout"),
+    ],
+)
+def test_bad_table_knobs_name_their_field(knobs: dict, field: str) -> None:
+    with pytest.raises(SynthesisError) as info:
+        SynthKnobs(**knobs)
+    assert info.value.field == field
+
+
+def _from_json(knobs: dict) -> SynthKnobs:
+    return SynthKnobs(**{k: tuple(v) if isinstance(v, list) else v for k, v in knobs.items()})
+
+
+def test_table_knobs_are_recorded_only_when_set() -> None:
+    """A default sample's ``truth.json`` keeps its earlier keys; a set knob is recorded."""
+    plain = SynthKnobs().to_json()
+    assert not set(plain) & {*TABLE_KNOBS, "edge_dropout"}
+    assert _from_json(plain) == SynthKnobs()
+    table = SynthKnobs(crossings=2, mono_colour=True, edge_dropout=0.3)
+    written = table.to_json()
+    assert (written["crossings"], written["mono_colour"], written["edge_dropout"]) == (2, True, 0.3)
+    assert "shadows" not in written
+    assert _from_json(written) == table
+
+
+def test_a_crossing_shows_the_upper_cable_on_top_raised_by_the_lower_one() -> None:
+    knobs = replace(SMALL, crossings=2)
+    sample = synthesize(paper_harness(), seed=1, knobs=knobs)
+    scene = _scene(paper_harness(), 1, knobs)
+    assert len(scene.layout.crossings) == 2
+    design = scene.design
+    normal = np.array(sample.truth.surface.normal)
+    for crossing in scene.layout.crossings:
+        r_up = float(design.radii[crossing.upper])
+        assert crossing.lift == pytest.approx(2 * float(design.radii[crossing.lower]))
+        xyz = scene.plane.to_camera(crossing.point[None, :], r_up + crossing.lift)
+        u, v = (round(c) for c in scene.camera.project(xyz)[0])
+        # The upper cable is drawn whole across the lower one: its label, not the lower's.
+        assert set(np.unique(sample.segments[v - 1 : v + 2, u - 1 : u + 2]).tolist()) == {
+            crossing.upper + 1
+        }
+        # The lower cable goes on under it, on both sides.
+        around = sample.segments[v - 12 : v + 13, u - 12 : u + 13]
+        assert (around == crossing.lower + 1).sum() > 10
+        # The stereo matcher sees the upper cable's top a lower diameter above a cable's top.
+        window = np.zeros(sample.segments.shape, bool)
+        window[v - 2 : v + 3, u - 2 : u + 3] = True
+        top = float(np.median(_heights(sample, window)))
+        assert top - 2 * r_up == pytest.approx(crossing.lift, abs=0.3 * crossing.lift)
+    # The climb does not stretch the cable: every 3D length is still the design's.
+    _check_geometry(sample)
+    heights = (
+        np.array([n.position_m for n in sample.truth.nodes]) - sample.truth.surface.point_m
+    ) @ normal
+    assert np.all(np.abs(heights) < 0.011)  # nodes lie on the table
+
+
+def test_too_many_crossings_for_a_design_are_refused() -> None:
+    doc = {
+        "name": "line",
+        "nodes": [{"id": "a"}, {"id": "b"}],
+        "segments": [{"id": "s", "from": "a", "to": "b", "length": 0.3}],
+    }
+    with pytest.raises(SynthesisError) as info:
+        synthesize(HarnessTopology.model_validate(doc), seed=0, knobs=replace(SMALL, crossings=1))
+    assert info.value.field == "knobs.crossings"
+
+
+def test_built_lengths_deviate_from_the_design_and_the_truth_keeps_both() -> None:
+    sigma = 0.02
+    sample = synthesize(paper_harness(), seed=2, knobs=replace(SMALL, length_deviation_rel=sigma))
+    design = _design_lengths(sample)
+    assert design == {s.id: s.length for s in paper_harness().segments}  # the design's
+    rel = np.array([s.length_m / design[s.id] - 1 for s in sample.truth.segments])
+    assert np.all(np.abs(rel) <= 3 * sigma + 1e-6)  # drawn within 3σ of the design length
+    assert 0.3 * sigma < rel.std() < 2 * sigma  # and drawn: spread about σ
+    assert sample.truth.knobs["length_deviation_rel"] == sigma
+
+
+def test_a_mono_colour_harness_is_one_dark_tape() -> None:
+    sample = synthesize(paper_harness(), seed=3, knobs=replace(SMALL, mono_colour=True))
+    medians = []
+    for seg in sample.truth.segments:
+        pixels = sample.image[sample.segments == seg.label]
+        medians.append(np.median(pixels, axis=0))
+    medians_a = np.array(medians)
+    assert medians_a.max() < 70  # near black on every channel
+    assert np.ptp(medians_a, axis=0).max() < 15  # and alike: colour tells no branch apart
+
+
+def test_connector_housings_end_the_leaves_and_raise_them() -> None:
+    plain = synthesize(paper_harness(), seed=3, knobs=SMALL)
+    housed = synthesize(paper_harness(), seed=3, knobs=replace(SMALL, connectors=1.0))
+    tree = paper_harness()
+    degree: dict[str, int] = defaultdict(int)
+    for s in tree.segments:
+        degree[s.from_] += 1
+        degree[s.to] += 1
+    label = {s.id: s.label for s in housed.truth.segments}
+    tips = {
+        (s.to if degree[s.to] == 1 else s.from_): label[s.id]
+        for s in tree.segments
+        if 1 in (degree[s.to], degree[s.from_])
+    }
+    pixel = {n.id: n.pixel for n in housed.truth.nodes}
+    added = housed.segments != plain.segments
+    assert added.any()
+    claimed = np.zeros_like(added)
+    for tip, leaf in tips.items():
+        u, v = (round(c) for c in pixel[tip])
+        near = np.zeros_like(added)
+        near[max(0, v - 25) : v + 26, max(0, u - 25) : u + 26] = True
+        here = added & near
+        assert here.sum() > 10, tip  # every leaf ends in a housing, wider than its cable …
+        assert set(np.unique(housed.segments[here]).tolist()) == {leaf}  # … part of the leaf
+        claimed |= here
+    assert not (added & ~claimed).any()  # and nothing else changed
+    # The housing stands above the cable's top (its disparity says so).
+    cable_top = 2 * max(float(s.diameter or 0.01) / 2 for s in tree.segments)
+    assert np.median(_heights(housed, added)) > cable_top + 0.002
+    assert housed.truth.segments == plain.truth.segments  # lengths still run to the leaf node
+
+
+def test_shadows_darken_the_table_in_the_image_only() -> None:
+    plain = synthesize(paper_harness(), seed=3, knobs=SMALL)
+    shaded = synthesize(paper_harness(), seed=3, knobs=replace(SMALL, shadows=0.5))
+    np.testing.assert_array_equal(plain.disparity, shaded.disparity)
+    np.testing.assert_array_equal(plain.segments, shaded.segments)
+    np.testing.assert_array_equal(plain.background, shaded.background)
+    harness = plain.segments > 0
+    np.testing.assert_array_equal(plain.image[harness], shaded.image[harness])
+    darker = plain.image.astype(np.int16) - shaded.image.astype(np.int16)
+    ring = (cv2.dilate(harness.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0) & ~harness
+    far = cv2.dilate(harness.astype(np.uint8), np.ones((61, 61), np.uint8)) == 0
+    assert darker[ring].mean() > 3  # a dark fringe beside the cables
+    assert np.abs(darker[far]).mean() < 0.05  # the open table as it was
+
+
+def test_edge_dropout_invalidates_disparity_at_the_silhouette_edge() -> None:
+    plain = synthesize(paper_harness(), seed=3, knobs=SMALL)
+    dropped = synthesize(paper_harness(), seed=3, knobs=replace(SMALL, edge_dropout=0.3))
+    np.testing.assert_array_equal(plain.image, dropped.image)
+    np.testing.assert_array_equal(plain.segments, dropped.segments)
+    was, now = np.isnan(plain.disparity), np.isnan(dropped.disparity)
+    assert not (was & ~now).any()
+    both = ~was & ~now
+    np.testing.assert_array_equal(plain.disparity[both], dropped.disparity[both])
+    solid = (plain.segments > 0).astype(np.uint8)
+    ring = np.ones((5, 5), np.uint8)
+    band = (cv2.dilate(solid, ring) > 0) & (cv2.erode(solid, ring) == 0)
+    new = now & ~was
+    assert 0.2 < new[band].mean() + was[band].mean() < 0.5  # about 30 % of the edge band
+    reach = cv2.dilate(band.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+    assert not (new & ~reach).any()  # blobs of ≤ 4 px on the band: nowhere else
