@@ -7,7 +7,9 @@ other on the same machine. The measurements come first: the data README's cabin 
 mesh file (``MESHFILE``; without it the same cylinder written as a PLY, which checks the mesh
 reader and must give the cylinder's row), and none (triangulation across views); then the
 control that must fail (the cylinder with every view given another view's mask,
-``--shuffle-masks 0``); the design ribbons last, labelled: a surface built from the design, for
+``--shuffle-masks 0``); the cylinder with every camera pose turned by 0.5° and moved by 5 mm
+(``pose_noise=(0.5, 0.005, 0)``: a pose tracker's drift, the robustness issue 17 asks for); the
+design ribbons last, labelled: a surface built from the design, for
 checking the pipeline, not a measurement. Beside them the paper's LABD figures: 84 candidate
 routes with the 14 cables among them, error mostly under 20 mm (its Fig. 8; the paper used the
 scan and 20 views, the public copy has 19). "ident. mm" pools the identified cables, "all mm"
@@ -52,7 +54,7 @@ def _mm(x: float | None) -> str:
 def _row(label: str, r: dict[str, Any]) -> str:
     px = r["reprojection_error_px_median"]
     return (
-        f"{label:<24} {r['views']:>5} {r['candidate_routes']:>5} "
+        f"{label:<26} {r['views']:>5} {r['candidate_routes']:>5} "
         f"{r['cables_identified']:>5}/{r['cables_designed']:<3} "
         f"{_mm(r['route_error_median_m']):>6} {_mm(r['route_error_p90_m']):>6} "
         f"{_mm(r['route_error_all_median_m']):>6} {_mm(r['route_error_all_p90_m']):>6} "
@@ -67,9 +69,9 @@ def main() -> None:
         print(f"no LABD data under {data}")
         return
     header = (
-        f"{'surface':<24} {'views':>5} {'cand.':>5} {'ident.':>9} "
+        f"{'surface':<26} {'views':>5} {'cand.':>5} {'ident.':>9} "
         f"{'ident. mm':>13} {'all mm':>13} {'rep px':>6} {'sec':>6}\n"
-        f"{'':<24} {'':>5} {'':>5} {'':>9} {'med':>6} {'p90':>6} {'med':>6} {'p90':>6}"
+        f"{'':<26} {'':>5} {'':>5} {'':>9} {'med':>6} {'p90':>6} {'med':>6} {'p90':>6}"
     )
     print(header)
     print("-" * len(header.splitlines()[0]))
@@ -80,12 +82,13 @@ def main() -> None:
             (f"mesh ({mesh.name})", {"surface": str(mesh)}),
             ("none", {"surface": "none"}),
             ("control: shuffled masks", {"surface": "cylinder", "shuffle": 0}),
+            ("cylinder, poses 0.5°/5 mm", {"surface": "cylinder", "pose_noise": (0.5, 0.005, 0)}),
             ("ribbon (not a measure)", {"surface": "ribbon"}),
         ]
         for label, kwargs in rows:
             print(_row(label, evaluate_scene(root, design, **kwargs)), flush=True)
     print(
-        f"{'paper':<24} {20:>5} {ANCHORS['candidate_routes']:>5} "
+        f"{'paper':<26} {20:>5} {ANCHORS['candidate_routes']:>5} "
         f"{ANCHORS['cables']:>5}/{ANCHORS['cables']:<3} {ANCHORS['error']}"
     )
     print("ribbon: a surface built from the design: for checking the pipeline, not a measurement")

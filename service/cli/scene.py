@@ -2,7 +2,8 @@
 :mod:`service.cli.eval.scene` (kept apart so ``loom -h`` does not import the scene pipeline).
 
 ``loom eval scene --root DIR --design DIR [--surface ribbon|cylinder|none|MESHFILE]
-[--principal-point file|center] [--no-refine] [--shuffle-masks SEED] [--plot OUT.png] [--json]``
+[--principal-point file|center] [--no-refine] [--shuffle-masks SEED] [--pose-noise DEG,M SEED]
+[--plot OUT.png] [--json]``
 
 ``--surface ribbon`` is a surface built from the design: for checking the pipeline, not a
 measurement; a ribbon run warns on stderr (and in ``warnings`` of ``--json``).
@@ -16,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_scene_eval_parser", "run_eval_scene"]
+__all__ = ["add_scene_eval_parser", "pose_noise_argument", "run_eval_scene"]
 
 
 def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
@@ -61,9 +62,39 @@ def add_scene_eval_parser(eval_subparsers: Any) -> argparse.ArgumentParser:
         help="control that must fail: give each view another view's mask (a derangement "
         "seeded by SEED); almost no cable may be identified",
     )
+    scene.add_argument(
+        "--pose-noise",
+        nargs=2,
+        type=str,
+        metavar=("DEG,M", "SEED"),
+        help="robustness to pose drift: turn every camera by DEG degrees and move it by M "
+        "metres, in random directions drawn with SEED (e.g. --pose-noise 0.5,0.005 0)",
+    )
     scene.add_argument("--plot", type=Path, metavar="OUT.png", help="draw the routes in 3-D")
     scene.add_argument("--json", action="store_true", help="print JSON")
+    scene.set_defaults(usage_error=scene.error)
     return scene
+
+
+def pose_noise_argument(amount: str, seed: str) -> tuple[float, float, int]:
+    """``--pose-noise DEG,M SEED`` as ``(degrees, metres, seed)``.
+
+    Raises
+    ------
+    ValueError
+        Not two numbers and a whole number, or out of range; the message says what is wanted.
+    """
+    wanted = f"--pose-noise wants DEG,M SEED (e.g. 0.5,0.005 0), got {amount!r} {seed!r}"
+    parts = amount.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        degrees, metres, number = float(parts[0]), float(parts[1]), int(seed)
+    except ValueError:
+        raise ValueError(wanted) from None
+    if not (0 <= degrees < 180 and 0 <= metres < 1e3) or number < 0:
+        raise ValueError(f"{wanted}: an angle in [0, 180) degrees, metres >= 0, a seed >= 0")
+    return degrees, metres, number
 
 
 def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
@@ -73,6 +104,12 @@ def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
     from service.cli.eval.scene import evaluate_scene, print_scene_report
 
     del settings  # nothing configurable beyond the arguments
+    pose_noise = None
+    if args.pose_noise is not None:
+        try:
+            pose_noise = pose_noise_argument(*args.pose_noise)
+        except ValueError as exc:
+            args.usage_error(str(exc))
     require_folder(args.root, "--root", "a LABD-Syn-like scene folder (imgs/, masks/, json/)")
     require_folder(args.design, "--design", "a folder of W0x_y.json designed cables")
     report = evaluate_scene(
@@ -84,6 +121,7 @@ def run_eval_scene(args: argparse.Namespace, settings: Any) -> None:
         refine=args.refine,
         plot=args.plot,
         shuffle=args.shuffle_masks,
+        pose_noise=pose_noise,
         progress=progress_bar(sys.stderr),
     )
     for line in report["warnings"]:

@@ -28,6 +28,7 @@ from perception.scene.camera import GL_TO_CV, PinholeCamera
 from perception.scene.carry import scene_pairs
 from perception.scene.path3d import resample
 from perception.scene.surfaces import Surfaces, plane_mesh
+from schemas.errors import LoomError
 from schemas.scene import DesignedRoute, SceneResult
 from tests.conftest import require_data
 
@@ -349,3 +350,23 @@ def test_a_junction_seen_across_splits_the_merged_path3d() -> None:
     assert found is not None and {c.cable for c in found if c.identified} == {"A", "B"}
     split = [p for p in net.paths if "across" in p.views and "." in p.id]
     assert split, "the stretch across the junction was not split"
+
+
+def test_pose_noise_turns_and_moves_every_camera_by_the_amount_asked() -> None:
+    from service.cli.eval.scene import perturb_poses
+
+    views: list = [*scene_views(y_harness()), failed_view("broken", "no pose file")]
+    moved = perturb_poses(views, 0.5, 0.005, seed=0)
+    assert moved[-1] is views[-1]  # a failed view is left as it is
+    for before, after in zip(views[:-1], moved[:-1], strict=True):
+        shift = np.linalg.norm(after.camera.center - before.camera.center)
+        turn = after.camera.pose[:3, :3] @ before.camera.pose[:3, :3].T
+        angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1) / 2, -1, 1)))
+        assert shift == pytest.approx(0.005, abs=1e-9) and angle == pytest.approx(0.5, abs=1e-6)
+        assert after.mask is before.mask and np.array_equal(after.camera.K, before.camera.K)
+    again = perturb_poses(views, 0.5, 0.005, seed=0)
+    other = perturb_poses(views, 0.5, 0.005, seed=1)
+    assert np.array_equal(again[0].camera.pose, moved[0].camera.pose)
+    assert not np.allclose(other[0].camera.pose, moved[0].camera.pose)
+    with pytest.raises(LoomError):
+        perturb_poses(views, -0.5, 0.005, seed=0)

@@ -153,6 +153,24 @@ def test_cli_parses_and_prints(labd: tuple[Path, Path], capsys: pytest.CaptureFi
     assert args.shuffle_masks == 5
 
 
+def test_pose_noise_is_parsed_and_bad_values_are_usage_errors(
+    labd: tuple[Path, Path], capsys: pytest.CaptureFixture
+) -> None:
+    from service.cli.scene import pose_noise_argument
+
+    assert pose_noise_argument("0.5,0.005", "3") == (0.5, 0.005, 3)
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="action")
+    add_scene_eval_parser(sub)
+    root, design = labd
+    for bad in (["0.5", "0"], ["0.5,x", "0"], ["200,0.005", "0"], ["0.5,0.005", "s"]):
+        argv = ["scene", "--root", str(root), "--design", str(design), "--pose-noise", *bad]
+        with pytest.raises(SystemExit) as stop:
+            run_eval_scene(parser.parse_args(argv), None)
+        assert stop.value.code == 2
+        assert "--pose-noise wants DEG,M SEED" in capsys.readouterr().err
+
+
 def test_help_says_what_ribbons_are() -> None:
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="action")

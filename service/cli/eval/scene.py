@@ -17,13 +17,15 @@ better), ``reprojection_error_px_median`` (median over the network's path3Ds of 
 median pixel distance, projected into every view that sees it, to its skeleton paths:
 :func:`perception.scene.metrics.reprojection_errors`), ``per_cable``, ``seconds`` (the whole
 run, reading and imports done inside included), plus ``surface``, ``principal_point``,
-``shuffle_masks``, ``problems`` (one line per view that was left out or stands alone) and
-``warnings``.
+``shuffle_masks``, ``pose_noise``, ``problems`` (one line per view that was left out or stands
+alone) and ``warnings``.
 
 ``--surface ribbon`` is a surface built from the design: for checking the pipeline, not a
 measurement (every ray that hits a ribbon lands within 30 mm of a designed centreline); its
 runs carry a warning. ``--shuffle-masks SEED`` is the control that must fail: each view gets
 another view's mask (a derangement drawn with ``SEED``), and almost nothing may be identified.
+``pose_noise=(DEG, M, SEED)`` (:func:`perturb_poses`) turns every camera by ``DEG`` degrees
+and moves it by ``M`` metres, as a pose tracker's drift would.
 
 References
 ----------
@@ -51,6 +53,7 @@ __all__ = [
     "MissingScene",
     "evaluate_scene",
     "load_surfaces",
+    "perturb_poses",
     "print_scene_report",
     "read_labd_views",
     "shuffle_masks",
@@ -153,6 +156,46 @@ def shuffle_masks(views: Sequence[Any], seed: int) -> list[Any]:
     return out
 
 
+def perturb_poses(views: Sequence[Any], degrees: float, metres: float, seed: int) -> list[Any]:
+    """The views with every camera pose perturbed: turned by ``degrees`` and moved by ``metres``.
+
+    How robust the scene is to the tracking error of a pose-aware camera (a HoloLens drifts by
+    a few millimetres and tenths of a degree): each loaded view's camera is turned about its
+    own centre by exactly ``degrees`` about a random axis, and its centre moved by exactly
+    ``metres`` in a random direction (both uniform on the sphere, drawn with
+    ``numpy.random.default_rng(seed)`` in view order). Intrinsics, images and masks stay;
+    failed views are left as they are.
+
+    Raises
+    ------
+    LoomError
+        A negative angle or distance.
+    """
+    from perception.scene import PinholeCamera, SceneView
+
+    if degrees < 0 or metres < 0:
+        raise LoomError(
+            f"pose noise must not be negative, got {degrees}°, {metres} m", field="pose_noise"
+        )
+    rng = np.random.default_rng(seed)
+    out = list(views)
+    for i, v in enumerate(views):
+        if not isinstance(v, SceneView):
+            continue
+        axis, shift = rng.normal(size=3), rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        shift *= metres / np.linalg.norm(shift)
+        a = np.radians(degrees)
+        cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        turn = np.eye(3) + np.sin(a) * cross + (1 - np.cos(a)) * (cross @ cross)  # Rodrigues
+        pose = v.camera.pose.copy()
+        pose[:3, :3] = turn @ pose[:3, :3]
+        pose[:3, 3] += shift
+        camera = PinholeCamera(v.camera.K, pose, v.camera.width, v.camera.height)
+        out[i] = SceneView(v.name, v.image, v.mask, camera)
+    return out
+
+
 def load_surfaces(
     surface: str,
     *,
@@ -193,11 +236,14 @@ def evaluate_scene(
     refine: bool = True,
     plot: Path | None = None,
     shuffle: int | None = None,
+    pose_noise: tuple[float, float, int] | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the scene pipeline on a LABD-style folder and score it; the keys of ``--json``.
 
     ``shuffle``: a seed for :func:`shuffle_masks` (the control), ``None`` for the real masks.
+    ``pose_noise``: ``(degrees, metres, seed)`` for :func:`perturb_poses`, ``None`` for the
+    poses as read.
     """
     start = time.perf_counter()
     from perception.scene import read_design_dir, run_scene, scene_png, view_reports
@@ -209,6 +255,8 @@ def evaluate_scene(
     views = read_labd_views(Path(root), principal_point=principal_point, progress=progress)
     if shuffle is not None:
         views = shuffle_masks(views, shuffle)
+    if pose_noise is not None:
+        views = perturb_poses(views, *pose_noise)
     surfaces = load_surfaces(surface, designed=designed, orientation=orientation)
     net, found = run_scene(views, surfaces, designed=designed, refine=refine)
     assert found is not None
@@ -242,6 +290,7 @@ def evaluate_scene(
         "route_error_all_p90_m": _stat(errors_every, 90),
         "reprojection_error_px_median": _stat(np.asarray(reprojection), 50),
         "shuffle_masks": shuffle,
+        "pose_noise": None if pose_noise is None else list(pose_noise),
         "per_cable": per_cable,
         "problems": problems,
         "warnings": warnings,
