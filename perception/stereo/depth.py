@@ -16,6 +16,11 @@ Along a skeleton tree (:class:`TreeDepth`) two rules make that robust:
   segment is interpolated linearly in arc length between its valid neighbours; a segment
   with no valid pixel at all takes the disparities of its end nodes (or, failing those, the
   harness's median).
+* **At a crossing** (:mod:`perception.stereo.crossings`) the disparity map sees only the cable
+  on top. The cable whose depth on both sides of the crossing, bridged across it, is nearest
+  (the largest disparity) is on top, and keeps what the map says along its way across; every
+  other cable's way across is treated as invalid, so it is bridged from both sides like a gap
+  and does not climb over the upper cable.
 
 References
 ----------
@@ -30,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d
 
+from perception.stereo.crossings import Crossing
 from perception.stereo.tree import SkeletonTree, polyline_length
 from schemas.sample import StereoCalibration
 
@@ -183,6 +189,9 @@ class TreeDepth:
         self._cache: dict[bytes, NDArray[np.float64]] = {}
         self._median: NDArray[np.float64] | None = None
         self._known: NDArray[np.bool_] = np.zeros((0, 0), dtype=bool)
+        #: For each of ``tree.crossings``, the index of the pass on top (``None`` where no
+        #: side of any pass has a valid disparity).
+        self.upper: tuple[int | None, ...] = tuple(self._hide_lower(c) for c in tree.crossings)
         self._node_disp = self._nodes(tree)
 
     def _window_median(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
@@ -197,6 +206,31 @@ class TreeDepth:
             self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
             self._known[todo[:, 0], todo[:, 1]] = True
         return self._median[rc[:, 0], rc[:, 1]]
+
+    def _hide_lower(self, crossing: Crossing) -> int | None:
+        """Which pass of ``crossing`` is on top; the others' ways across it made invalid.
+
+        A pass's depth at the crossing is the mean of its two sides' medians (each the median
+        of the window medians along a cable width just beyond the cut): the cables on both
+        sides, bridged across. The nearest is on top. The others' pixels across the crossing
+        (their ends excepted: those are the sides' first pixels) get no disparity of their
+        own, so :meth:`disparity_along` bridges them.
+        """
+        bridged = []
+        for way in crossing.passes:
+            sides = [self._window_median(side) for side in way.sides if len(side)]
+            medians = [float(np.median(v[np.isfinite(v)])) for v in sides if np.isfinite(v).any()]
+            bridged.append(float(np.mean(medians)) if medians else -np.inf)
+        if not np.isfinite(max(bridged)):
+            return None
+        upper = int(np.argmax(bridged))
+        assert self._median is not None  # made by the window medians above
+        for k, way in enumerate(crossing.passes):
+            if k != upper and len(way.pixels) > 2:
+                rc = way.pixels[1:-1]
+                self._median[rc[:, 0], rc[:, 1]] = np.nan
+                self._known[rc[:, 0], rc[:, 1]] = True
+        return upper
 
     def _nodes(self, tree: SkeletonTree) -> dict[tuple[int, int], float]:
         """Each node's disparity: its window, else the nearest valid along its segments."""

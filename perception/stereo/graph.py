@@ -13,6 +13,10 @@ Why each step is as it is:
 * **Disparity along the tree** is a window median, bridged over invalid pixels, never placed
   at infinity (:class:`perception.stereo.depth.TreeDepth`); the whole harness invalid is an
   error.
+* **Crossings** (the harness lying across itself) are no nodes: both cables pass through
+  (:mod:`perception.stereo.crossings`). The nearer one is on top; the depth of the one below
+  is bridged across from both sides, not read off the upper cable. ``crossings`` says where
+  they were, and which observed segment lies on which.
 * **Lengths** are chords over every 8th point of the path smoothed along the tree
   (disparity at σ = ``smooth_px``, pixel coordinates at σ = 2 px): raw pixel steps
   overestimate a digital curve by up to 8 % (its staircase) and raw depth noise of
@@ -22,7 +26,8 @@ Why each step is as it is:
 * **How sure each length is**: every segment reports ``length_std``, the standard deviation
   of its length from the error model measured on synthetic samples
   (:mod:`perception.stereo.noise`), wider for a segment that leaves the frame, one that ends
-  at a junction merged from several branch points, and one cut open at a skeleton loop.
+  at a junction merged from several branch points, one cut open at a skeleton loop, and one
+  that passes a crossing.
 * The estimate of [Topo23]_ §III — farthest point sampling of 10 points per segment, chords
   between them — is kept beside it (``features.length_fps_m``) for comparison: it cuts
   corners of bent segments, so it underestimates ([Topo23]_ Fig. 7 shows the spread).
@@ -61,6 +66,7 @@ from schemas.graph import ObservedGraphSpec
 
 __all__ = [
     "InvalidDisparity",
+    "SeenCrossing",
     "StereoGraph",
     "StereoOptions",
     "farthest_point_length",
@@ -102,6 +108,26 @@ class StereoOptions:
     length_noise: LengthNoise = LENGTH_NOISE
 
 
+@dataclass(frozen=True, slots=True)
+class SeenCrossing:
+    """Where the harness lies across itself, and which observed segment lies on which.
+
+    Attributes
+    ----------
+    pixel : (int, int)
+        Where the cables' lines meet, ``(row, col)``.
+    upper : str or None
+        The observed segment on top (the nearer); ``None`` where no depth could tell, or its
+        cable was pruned.
+    lower : tuple of str
+        The observed segments below it (one for an X).
+    """
+
+    pixel: tuple[int, int]
+    upper: str | None
+    lower: tuple[str, ...]
+
+
 @dataclass(frozen=True)
 class StereoGraph:
     """What :func:`stereo_graph` saw: the graph for the matcher and how it was made.
@@ -122,6 +148,9 @@ class StereoGraph:
         What a person should know (ignored clutter, fewer leaves than the design's).
     timings_ms : dict of str to float
         ``mask``, ``skeleton``, ``graph``.
+    crossings : tuple of SeenCrossing
+        The crossings resolved in the skeleton (``tree.crossings``), with the segments through
+        each.
     """
 
     spec: ObservedGraphSpec
@@ -131,6 +160,7 @@ class StereoGraph:
     pixels: dict[str, NDArray[np.intp]]
     warnings: tuple[str, ...]
     timings_ms: dict[str, float]
+    crossings: tuple[SeenCrossing, ...] = ()
 
 
 def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.bool_]:
@@ -266,6 +296,7 @@ def stereo_graph(
         pixels=pixels,
         warnings=tuple(warnings),
         timings_ms=timings,
+        crossings=_seen_crossings(tree, depth.upper, pixels),
     )
 
 
@@ -328,6 +359,30 @@ def _prune_short_leaves(tree: SkeletonTree, depth: TreeDepth, min_leaf_m: float)
             break
         tree = drop_leaf(tree, min(short)[1])
     return tree
+
+
+def _seen_crossings(
+    tree: SkeletonTree, upper: tuple[int | None, ...], pixels: dict[str, NDArray[np.intp]]
+) -> tuple[SeenCrossing, ...]:
+    """Each crossing of ``tree`` with the observed segments through it: a pass belongs to the
+    segment that runs through its pixel a quarter of the way across (the middle one may be
+    shared with the other pass)."""
+    if not tree.crossings:
+        return ()
+    where: dict[tuple[int, int], str] = {}
+    for sid, rc in pixels.items():
+        for r, c in rc.tolist():
+            where[(r, c)] = sid
+    out = []
+    for crossing, top in zip(tree.crossings, upper, strict=True):
+        owners = []
+        for way in crossing.passes:
+            r, c = way.pixels[len(way.pixels) // 4]
+            owners.append(where.get((int(r), int(c))))
+        up = owners[top] if top is not None else None
+        below = tuple(o for k, o in enumerate(owners) if k != top and o is not None)
+        out.append(SeenCrossing(crossing.centre, up, below))
+    return tuple(out)
 
 
 def _observed_spec(

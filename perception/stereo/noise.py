@@ -14,6 +14,10 @@ full and partial views, 6,388 observed segments; the evaluation seeds ≥ 1000 w
     σ² += n_loose · s_truncated²           per end where the MST cut a skeleton loop (a
                                            crossing): such an end is not a cable end, and its
                                            length is a lower bound as at the border
+    σ² += n_crossings · s_crossing²        per crossing the segment passes (resolved by
+                                           :mod:`perception.stereo.crossings`): its way across
+                                           is a straight run, and below the upper cable its
+                                           depth is bridged, not seen
 
 σ is fitted so that 2σ — what the matcher's rule counts as noise — covers 95 % of the errors
 (quantile regression), not as their root mean square: the errors have heavy tails (a junction
@@ -21,8 +25,9 @@ misplaced by centimetres where thin branches leave it at a shallow angle), which
 every σ for a few gross failures that no σ describes. Measured so, segments at merged junctions
 are no less accurate than others (95 % within 2σ(L) already; their tail is heavier: 1 % beyond
 12 mm against 8 mm), so ``s_merged`` came out 0 and stays in the model for designs and cameras
-where it does not. Crossings do not occur in Loom's synthetic samples (the layout never
-overlaps cables), so ``n_loose`` reuses the border's term: not measured, stated as such.
+where it does not. ``bench/length_noise.py`` measures no sample with crossings (its samples are
+laid out without overlap), so ``n_loose`` reuses the border's term and ``s_crossing`` is set to
+the same value: neither is measured, stated as such.
 """
 
 from __future__ import annotations
@@ -30,9 +35,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from perception.stereo.tree import SkeletonTree
 
-__all__ = ["LENGTH_NOISE", "LengthNoise", "SegmentEnds", "segment_ends"]
+__all__ = ["LENGTH_NOISE", "LengthNoise", "SegmentEnds", "passed_crossings", "segment_ends"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,12 +57,15 @@ class LengthNoise:
         ``s_merged``: added in quadrature per end at a merged junction.
     truncated_m : float
         ``s_truncated``: added in quadrature for a truncated segment, and per loose end.
+    crossing_m : float
+        ``s_crossing``: added in quadrature per crossing the segment passes.
     """
 
     base_m: float
     per_m: float
     merged_m: float
     truncated_m: float
+    crossing_m: float = 0.0
 
     def std(self, length_m: float, ends: SegmentEnds) -> float:
         """The standard deviation (m) of one observed segment's length.
@@ -82,13 +93,17 @@ class LengthNoise:
         plain = self.base_m + self.per_m * max(length_m, 0.0)
         extra = ends.merged * self.merged_m**2
         extra += (int(ends.truncated) + ends.loose) * self.truncated_m**2
+        extra += ends.crossings * self.crossing_m**2
         return math.sqrt(plain**2 + extra)
 
 
 #: Fitted by ``nice -n 10 .venv/bin/python bench/length_noise.py`` on 2026-12-17 (seeds 0–99,
 #: paper harness and movo, full and partial views; the table is in docs/STEREO.md): a = 2.12 mm,
-#: b = 1.54 mm per metre, s_merged = 0, s_truncated = 3.29 mm.
-LENGTH_NOISE = LengthNoise(base_m=0.00212, per_m=0.00154, merged_m=0.0, truncated_m=0.00329)
+#: b = 1.54 mm per metre, s_merged = 0, s_truncated = 3.29 mm; s_crossing is not measured and
+#: takes s_truncated's value (module notes).
+LENGTH_NOISE = LengthNoise(
+    base_m=0.00212, per_m=0.00154, merged_m=0.0, truncated_m=0.00329, crossing_m=0.00329
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -105,12 +120,16 @@ class SegmentEnds:
         Its ends (0–2) at a junction contracted from several branch points.
     loose : int
         Its ends (0–2) where the MST cut a loop of the skeleton.
+    crossings : int
+        Crossings it passes (:attr:`SkeletonTree.crossings`; a cable that passes one twice
+        counts twice).
     """
 
     leaf: bool = False
     truncated: bool = False
     merged: int = 0
     loose: int = 0
+    crossings: int = 0
 
 
 def segment_ends(tree: SkeletonTree) -> list[SegmentEnds]:
@@ -134,6 +153,39 @@ def segment_ends(tree: SkeletonTree) -> list[SegmentEnds]:
             truncated=s.truncated,
             merged=(s.a in merged) + (s.b in merged),
             loose=(s.a in loose) + (s.b in loose),
+            crossings=passed_crossings(tree, s.pixels),
         )
         for s in tree.segments
     ]
+
+
+def passed_crossings(tree: SkeletonTree, pixels: NDArray[np.intp]) -> int:
+    """How many times a pixel path runs across one of the tree's crossings.
+
+    Parameters
+    ----------
+    tree : SkeletonTree
+    pixels : (N, 2) ndarray of intp
+        A path of the tree, ``(row, col)``.
+
+    Returns
+    -------
+    int
+        The passes (:class:`perception.stereo.crossings.CrossingPass`) whose pixel a quarter of
+        the way across the path runs through (not the middle one: where two passes cross, they
+        may share it).
+    """
+    if not tree.crossings or not len(pixels):
+        return 0
+    width = tree.shape[1]
+    keys = np.unique(pixels[:, 0].astype(np.int64) * width + pixels[:, 1])
+    marks = np.array(
+        [
+            int(way.pixels[len(way.pixels) // 4][0]) * width
+            + int(way.pixels[len(way.pixels) // 4][1])
+            for crossing in tree.crossings
+            for way in crossing.passes
+        ],
+        dtype=np.int64,
+    )
+    return int(np.isin(marks, keys).sum())

@@ -8,6 +8,12 @@ decides which edits to make and freezes the result. Paths are ``(row, col)`` pix
 ordered from its first node to its second. The pixels of nodes made by a contraction are kept
 (``merged``): the lengths of the segments that meet there are less certain (each was extended
 along part of the contracted path), which the observed graph's ``length_std`` says.
+
+While crossings are resolved (:mod:`perception.stereo.crossings`) the paths form a graph with
+cycles (a harness lying across itself makes loops in its skeleton): :meth:`PathTree.cycle_segments`
+finds the segments on a cycle, the small edits (``trim_end``, ``add_segment``, ``join_at``, …)
+rewire a junction into the cables passing through it, and :meth:`PathTree.cut_cycles` opens
+whatever cycle is left, so the result is a tree again.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ class PathTree:
         self.nodes = {k: (int(v[0]), int(v[1])) for k, v in nodes.items()}
         self.segs: dict[int, tuple[int, int, NDArray[np.intp]]] = dict(enumerate(segs))
         self._next = len(segs)
+        self._next_node = max(self.nodes, default=-1) + 1
         #: Pixels ``(row, col)`` where a contraction put a node (a junction merged from several
         #: branch points); a pixel stays listed after its node is gone, so ask per node.
         self.merged: set[tuple[int, int]] = {(int(r), int(c)) for r, c in merged}
@@ -109,10 +116,10 @@ class PathTree:
         for key, (x, y, q) in list(self.segs.items()):
             for node, lead in ((a, to_a), (b, to_b)):
                 if x == node:
-                    q = _without_detours(np.concatenate([lead, q[1:]]))
+                    q = _without_detours(np.concatenate([lead, q[1:]]), head=len(lead))
                     x = -1
                 if y == node:
-                    q = _without_detours(np.concatenate([q, lead[::-1][1:]]))
+                    q = _without_detours(np.concatenate([q, lead[::-1][1:]]), tail=len(lead))
                     y = -1
             self.segs[key] = (a if x == -1 else x, a if y == -1 else y, q)
         self.nodes[a] = (int(rc[mid][0]), int(rc[mid][1]))
@@ -160,6 +167,220 @@ class PathTree:
         for node in (a, b):
             if deg.get(node, 0) == 2:
                 self._dissolve(node)
+
+    def copy(self) -> PathTree:
+        """An independent copy (the pixel arrays are shared: edits never write into them).
+
+        Returns
+        -------
+        PathTree
+        """
+        other = PathTree({}, [], self.merged)
+        other.nodes = dict(self.nodes)
+        other.segs = dict(self.segs)
+        other._next, other._next_node = self._next, self._next_node
+        return other
+
+    def add_node(self, pixel: tuple[int, int]) -> int:
+        """A new node at ``pixel``, with no segment yet.
+
+        Parameters
+        ----------
+        pixel : (int, int)
+            ``(row, col)``.
+
+        Returns
+        -------
+        int
+            Its id, unused so far.
+        """
+        node = self._next_node
+        self._next_node += 1
+        self.nodes[node] = (int(pixel[0]), int(pixel[1]))
+        return node
+
+    def add_segment(self, a: int, b: int, pixels: NDArray[np.intp]) -> int:
+        """A new segment from node ``a`` to node ``b`` along ``pixels``.
+
+        Parameters
+        ----------
+        a, b : int
+            Existing nodes; ``pixels`` runs from ``a``'s pixel to ``b``'s.
+        pixels : (N, 2) ndarray of intp
+
+        Returns
+        -------
+        int
+            Its key.
+        """
+        key = self._next
+        self._next += 1
+        self.segs[key] = (a, b, pixels)
+        return key
+
+    def remove_segment(self, key: int) -> None:
+        """Drop a segment; its nodes stay, whatever their degree now.
+
+        Parameters
+        ----------
+        key : int
+        """
+        del self.segs[key]
+
+    def remove_node(self, node: int) -> None:
+        """Drop a node that no segment touches any more.
+
+        Parameters
+        ----------
+        node : int
+
+        Raises
+        ------
+        ValueError
+            A segment still ends at it.
+        """
+        if any(node in (a, b) for a, b, _ in self.segs.values()):
+            raise ValueError(f"node {node} still has segments")
+        del self.nodes[node]
+
+    def trim_end(self, key: int, side: int, count: int) -> int:
+        """Cut ``count`` pixels off one end of a segment, which then ends at a new node.
+
+        Parameters
+        ----------
+        key : int
+            The segment; it keeps its key.
+        side : {0, 1}
+            ``0`` for the end at its first node, ``1`` for the end at its second.
+        count : int
+            Pixels dropped, ≥ 0 and leaving at least two.
+
+        Returns
+        -------
+        int
+            The new node, at the segment's new end pixel; the old end node stays.
+        """
+        a, b, p = self.segs[key]
+        if not 0 <= count <= len(p) - 2:
+            raise ValueError(f"cannot cut {count} of the {len(p)} pixels of segment {key}")
+        if side == 0:
+            p = p[count:]
+            a = self.add_node((int(p[0][0]), int(p[0][1])))
+            self.segs[key] = (a, b, p)
+            return a
+        p = p[: len(p) - count]
+        b = self.add_node((int(p[-1][0]), int(p[-1][1])))
+        self.segs[key] = (a, b, p)
+        return b
+
+    def join_at(self, node: int) -> None:
+        """Join the two segments at a node of degree 2 into one, and drop the node.
+
+        Nothing happens where both ends of one segment meet there (a closed ring).
+
+        Parameters
+        ----------
+        node : int
+            Of degree 2.
+        """
+        if sum(node in (a, b) for a, b, _ in self.segs.values()) == 2:
+            self._dissolve(node)
+
+    def cycle_segments(self) -> set[int]:
+        """The segments that lie on a cycle of the graph (those whose removal disconnects
+        nothing): a self-loop, and every segment on the tree path that a chord of a spanning
+        forest closes.
+
+        Returns
+        -------
+        set of int
+            Segment keys; empty for a tree.
+        """
+        parent, depth, chords = self._spanning_forest()
+        on: set[int] = set()
+        for key in chords:
+            a, b, _ = self.segs[key]
+            on.add(key)
+            while a != b:  # climb from the deeper end until the two meet
+                if depth[a] < depth[b]:
+                    a, b = b, a
+                up, via = parent[a]
+                on.add(via)
+                a = up
+        return on
+
+    def cut_cycles(self) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+        """Open every cycle once, in the middle of a chord of a spanning forest.
+
+        The chord's two halves end at two new leaves (loose ends, not cable ends); a chord
+        of fewer than four pixels is dropped whole (two nodes next to each other).
+
+        Returns
+        -------
+        list of ((int, int), (int, int))
+            The pixels of the two loose ends of each cut.
+        """
+        _, _, chords = self._spanning_forest()
+        cuts = []
+        for key in chords:
+            a, b, p = self.segs.pop(key)
+            if len(p) < 4:
+                continue
+            mid = len(p) // 2
+            x = self.add_node((int(p[mid - 1][0]), int(p[mid - 1][1])))
+            y = self.add_node((int(p[mid][0]), int(p[mid][1])))
+            self.add_segment(a, x, p[:mid])
+            self.add_segment(y, b, p[mid:])
+            cuts.append((self.nodes[x], self.nodes[y]))
+        return cuts
+
+    def components(self) -> int:
+        """How many connected pieces the nodes and segments make.
+
+        Returns
+        -------
+        int
+        """
+        root = {n: n for n in self.nodes}
+
+        def find(n: int) -> int:
+            while root[n] != n:
+                root[n] = root[root[n]]
+                n = root[n]
+            return n
+
+        for a, b, _ in self.segs.values():
+            root[find(a)] = find(b)
+        return sum(1 for n in self.nodes if find(n) == n)
+
+    def _spanning_forest(
+        self,
+    ) -> tuple[dict[int, tuple[int, int]], dict[int, int], list[int]]:
+        """A breadth-first spanning forest: each node's (parent, segment to it), its depth,
+        and the segments left out of the forest (the chords; each closes one cycle)."""
+        incident: dict[int, list[tuple[int, int]]] = {n: [] for n in self.nodes}
+        for key, (a, b, _) in self.segs.items():
+            incident[a].append((key, b))
+            if a != b:
+                incident[b].append((key, a))
+        parent: dict[int, tuple[int, int]] = {}
+        depth: dict[int, int] = {}
+        used: set[int] = set()
+        for start in sorted(self.nodes):
+            if start in depth:
+                continue
+            depth[start] = 0
+            queue = [start]
+            for node in queue:
+                for key, other in incident[node]:
+                    if key in used or other in depth:
+                        continue
+                    used.add(key)
+                    depth[other] = depth[node] + 1
+                    parent[other] = (node, key)
+                    queue.append(other)
+        chords = [k for k in sorted(self.segs) if k not in used]
+        return parent, depth, chords
 
     def _dissolve(self, node: int) -> None:
         """Join the two segments at a node of degree 2 into one."""
@@ -213,19 +434,23 @@ class PathTree:
         return nodes, segments
 
 
-def _without_detours(path: NDArray[np.intp]) -> NDArray[np.intp]:
-    """The path with every excursion that comes back to a pixel it left cut out.
+def _without_detours(path: NDArray[np.intp], *, head: int = 0, tail: int = 0) -> NDArray[np.intp]:
+    """The path with every excursion that comes back to a pixel it left cut out, where the
+    excursion starts in its first ``head`` pixels or returns in its last ``tail``.
 
-    Extending a segment along a contracted junction path can make it run out and back
-    over the same pixels (where the segment left the junction on the far side); lengths
-    would count that twice.
+    Extending a segment along a contracted junction path (the lead, at the head or the tail)
+    can make it run out and back over the same pixels (where the segment left the junction on
+    the far side); lengths would count that twice. Only returns that involve the lead count: a
+    cable that passes one crossing twice (a loop lying across itself) visits the crossing's
+    pixel twice, rightly.
     """
     keys = path[:, 0].astype(np.int64) * 1_000_003 + path[:, 1]
     out: list[int] = []
     seen: dict[int, int] = {}
+    first_tail = len(path) - tail
     for i, key in enumerate(keys.tolist()):
         j = seen.get(key)
-        if j is not None:
+        if j is not None and (out[j] < head or i >= first_tail):
             for dropped in out[j + 1 :]:
                 seen.pop(int(keys[dropped]), None)
             del out[j + 1 :]

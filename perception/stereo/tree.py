@@ -23,6 +23,15 @@ Then three steps make the tree look like the harness rather than its thinning:
    (:func:`prune_to_leaves`, as [Topo23]_ §II-C prunes): attachments, clips and connectors
    make short extra leaves.
 
+**Crossings.** A harness is a tree, so every cycle of its skeleton is an artefact of the view:
+most often a harness lying across itself, whose X the MST would cut somewhere, leaving two
+false leaves and one or two false branch points. Before the steps above, each junction on a
+cycle whose ends pair into cables passing straight through is rewired so that both cables
+pass it (:mod:`perception.stereo.crossings`); only what is left of the cycles (pinholes, small
+rings, junctions whose ends do not pair) is cut open, as the MST would, with its cut ends
+flagged as loose ends. A loop shorter than ``crossing_loop`` widths around is no crossing
+(thinning's rings around pinholes): the MST's cut is kept as it is.
+
 Everything is in pixels, ``(row, col)``; :mod:`perception.stereo.graph` lifts it to 3D.
 
 References
@@ -39,15 +48,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+from scipy.sparse import coo_matrix, csr_matrix, triu
+from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
 from perception.image.thinning import thin
+from perception.instances.options import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
+from perception.stereo.crossings import Crossing, resolve_crossings
 from perception.stereo.pathtree import LengthOf, PathTree
 from schemas.errors import LoomError
 
 __all__ = [
+    "Crossing",
     "NoSkeleton",
     "SkeletonTree",
     "TreeOptions",
@@ -85,12 +97,30 @@ class TreeOptions:
     border_px : int
         A segment with a pixel this close to the image border (plus half a cable width:
         thinning stops that short of it) is ``truncated``.
+    crossings : bool
+        Resolve junctions on skeleton cycles into cables passing through (module notes);
+        ``False`` cuts every loop with the MST, as [Topo23]_ does.
+    crossing_turn, crossing_ratio : float
+        The crossing test (:func:`perception.instances.junctions.straight_through`): the
+        sharpest turn in degrees and the largest width ratio of a cable through a crossing;
+        the instance pipeline's settings (``perception/instances/options.py``).
+    crossing_reach : float
+        Two branch points joined by a path up to this many widths long are judged as one
+        junction (a crossing at angle θ splits into two about width / tan(θ / 2) apart).
+    crossing_loop : float
+        Skeleton loops shorter than this many widths around are no crossing (rings around
+        pinholes, staircases of the thinning): the MST cuts them.
     """
 
     gap: float = 3.0
     junction_merge: float = 1.5
     spur: float = 0.75
     border_px: int = 2
+    crossings: bool = True
+    crossing_turn: float = CROSSING_TURN
+    crossing_ratio: float = CROSSING_RATIO
+    crossing_reach: float = CROSSING_REACH
+    crossing_loop: float = 4.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,12 +156,15 @@ class SkeletonTree:
     border_px : int
         A segment with a pixel this close to the image border is ``truncated``.
     cut_pixels : frozenset of (int, int)
-        Leaves the MST made by opening a loop of the skeleton (where cables overlap in the
-        image, the skeleton has cycles; a tree must cut each somewhere). They are not
-        cable ends: :attr:`loose_ends` lists them.
+        Leaves made by opening a loop of the skeleton (where cables overlap in the image,
+        the skeleton has cycles; a tree must cut each that is no resolved crossing
+        somewhere). They are not cable ends: :attr:`loose_ends` lists them.
     merged_pixels : frozenset of (int, int)
         Where branch points were contracted into one node (a junction of the true degree,
         :func:`merge_to_branches`); :attr:`merged_nodes` lists the nodes still there.
+    crossings : tuple of Crossing
+        Junctions of the skeleton resolved into cables passing through them (a harness lying
+        across itself): no node; each cable's stretch across it is in ``passes``.
     """
 
     shape: tuple[int, int]
@@ -144,6 +177,7 @@ class SkeletonTree:
     border_px: int = 2
     cut_pixels: frozenset[tuple[int, int]] = frozenset()
     merged_pixels: frozenset[tuple[int, int]] = frozenset()
+    crossings: tuple[Crossing, ...] = ()
 
     def degree(self) -> dict[int, int]:
         """The degree of every node.
@@ -311,7 +345,7 @@ def skeleton_tree(
         raise NoSkeleton("the mask has no skeleton: nothing cable-like was seen", field="mask")
     import cv2  # local: the distance transform only
 
-    dist = cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5)
+    dist = np.asarray(cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32)
     width = float(2.0 * np.median(dist[pixels[:, 0], pixels[:, 1]]))
     width = max(width, 1.0)
 
@@ -323,16 +357,29 @@ def skeleton_tree(
     count, labels = connected_components(tree, directed=False)
     keep = int(np.argmax(np.bincount(labels)))
     in_tree = labels == keep
-    nodes, segments = _walk(tree, in_tree)
     tree_degree = np.diff(tree.indptr)
     cut = np.flatnonzero(in_tree & (tree_degree == 1) & (skeleton_degree >= 2))
-    if not segments:
-        raise NoSkeleton("the mask's skeleton is a single dot", field="mask")
+    cut_pixels = {(int(pixels[i, 0]), int(pixels[i, 1])) for i in cut}
     length = length_of or pixel_length
-    work = PathTree(
-        {i: (int(pixels[i, 0]), int(pixels[i, 1])) for i in nodes},
-        [(a, b, pixels[np.asarray(path)]) for a, b, path in segments],
-    )
+    resolved = None
+    if opts.crossings:
+        loops = _loop_closures(edges, tree, in_tree, max(8, round(opts.crossing_loop * width)))
+        if len(loops):
+            resolved = _resolved(pixels, tree, in_tree, loops, dist, width, opts, length)
+    crossings: tuple[Crossing, ...] = ()
+    if resolved is not None:
+        work, found, cuts = resolved
+        crossings = tuple(found)
+        cut_pixels -= {(int(pixels[i, 0]), int(pixels[i, 1])) for i in loops.ravel()}
+        cut_pixels |= {p for pair in cuts for p in pair}
+    else:
+        nodes, segments = _walk(tree, in_tree)
+        if not segments:
+            raise NoSkeleton("the mask's skeleton is a single dot", field="mask")
+        work = PathTree(
+            {i: (int(pixels[i, 0]), int(pixels[i, 1])) for i in nodes},
+            [(a, b, pixels[np.asarray(path)]) for a, b, path in segments],
+        )
 
     def merge_limit(a: tuple[int, int], b: tuple[int, int]) -> float:
         # the wider of the cable and the junction's own blob (where many cables meet, the
@@ -354,8 +401,9 @@ def skeleton_tree(
         tree_pixels=int(in_tree.sum()),
         dropped_pieces=count - 1,
         border_px=border,
-        cut_pixels=frozenset((int(pixels[i, 0]), int(pixels[i, 1])) for i in cut),
+        cut_pixels=frozenset(cut_pixels),
         merged_pixels=frozenset(work.merged),
+        crossings=crossings,
     )
 
 
@@ -540,13 +588,87 @@ def _neighbour_graph(
     return edges.astype(np.intp), np.maximum(weights, 1e-6), degree
 
 
+def _loop_closures(
+    edges: NDArray[np.intp], tree: csr_matrix, in_tree: NDArray[np.bool_], min_hops: int
+) -> NDArray[np.intp]:
+    """The skeleton edges the MST left out that close a loop of ``min_hops`` pixels or more
+    in the harness's piece (shorter ones close the pixel triangles and small rings of the
+    thinning), as ``(k, 2)`` pixel indices."""
+    n = tree.shape[0]
+    lo = np.minimum(edges[:, 0], edges[:, 1]).astype(np.int64)
+    hi = np.maximum(edges[:, 0], edges[:, 1]).astype(np.int64)
+    upper = triu(tree, k=1).tocoo()
+    in_mst = np.isin(lo * n + hi, upper.row.astype(np.int64) * n + upper.col)
+    left = ~in_mst & (lo != hi) & in_tree[lo] & in_tree[hi]
+    if not left.any():
+        return np.zeros((0, 2), dtype=np.intp)
+    pairs = np.unique(np.stack([lo[left], hi[left]], axis=1), axis=0)
+    root = int(np.flatnonzero(in_tree)[0])
+    hops, pred = dijkstra(
+        tree, directed=False, indices=root, unweighted=True, return_predecessors=True
+    )
+    loops = []
+    for u, v in pairs.tolist():
+        a, b, steps = u, v, 0
+        while a != b and steps < min_hops:  # climb to the common ancestor, a few steps only
+            if hops[a] >= hops[b]:
+                a = int(pred[a])
+            else:
+                b = int(pred[b])
+            steps += 1
+        if a != b:
+            loops.append((u, v))
+    return np.asarray(loops, dtype=np.intp).reshape(-1, 2)
+
+
+def _resolved(
+    pixels: NDArray[np.intp],
+    tree: csr_matrix,
+    in_tree: NDArray[np.bool_],
+    loops: NDArray[np.intp],
+    dist: NDArray[np.float32],
+    width: float,
+    opts: TreeOptions,
+    length: LengthOf,
+) -> tuple[PathTree, list[Crossing], list[tuple[tuple[int, int], tuple[int, int]]]] | None:
+    """The skeleton's paths with its loops closed again, crossings resolved and what cycles
+    remain cut open; with the crossings and the cuts. ``None`` where no crossing was found
+    (the MST's own tree stands)."""
+    stops = np.unique(loops.ravel())
+    nodes, segments = _walk(tree, in_tree, stops)
+    work = PathTree(
+        {i: (int(pixels[i, 0]), int(pixels[i, 1])) for i in nodes},
+        [(a, b, pixels[np.asarray(path)]) for a, b, path in segments]
+        + [(int(u), int(v), pixels[[u, v]]) for u, v in loops],
+    )
+    for node in stops.tolist():
+        if node in work.nodes:
+            work.join_at(int(node))
+    # thinning's stubs at a crossing would be ends of it: drop them first
+    work.drop_spurs(length, opts.spur * width)
+    work, crossings = resolve_crossings(
+        work,
+        dist,
+        width,
+        reach=opts.crossing_reach,
+        max_turn=opts.crossing_turn,
+        max_ratio=opts.crossing_ratio,
+    )
+    if not crossings:
+        return None
+    return work, crossings, work.cut_cycles()
+
+
 def _walk(
-    tree: csr_matrix, keep: NDArray[np.bool_]
+    tree: csr_matrix, keep: NDArray[np.bool_], stops: NDArray[np.intp] | None = None
 ) -> tuple[list[int], list[tuple[int, int, list[int]]]]:
-    """Nodes (pixel indices of degree ≠ 2) and the pixel paths between them."""
+    """Nodes (pixel indices of degree ≠ 2, and ``stops``) and the pixel paths between them."""
     indptr, indices = tree.indptr, tree.indices
     degree = np.diff(indptr)
-    nodes = [int(i) for i in np.flatnonzero(keep & (degree != 2))]
+    is_node = keep & (degree != 2)
+    if stops is not None:
+        is_node[stops] = True
+    nodes = [int(i) for i in np.flatnonzero(is_node)]
     node_set = set(nodes)
     seen_edges: set[tuple[int, int]] = set()
     segments: list[tuple[int, int, list[int]]] = []

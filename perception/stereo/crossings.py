@@ -1,0 +1,413 @@
+"""Crossings in the skeleton: where a harness lies across itself, which cables pass straight on.
+
+A harness is a tree, but one lying on a table crosses itself: the mask shows an X, and its
+skeleton a loop. [Topo23]_ §II-C's minimum spanning tree cuts every loop once, wherever the
+weights happen to put the cut; the cut ends become false leaves and the X one or two false
+branch points, so the observed graph has another topology than the design. Here each junction
+on a cycle of the skeleton is asked whether cables pass straight through it, as
+[CVF-DLO]_ §III-A pairs the ends at an intersection:
+
+1. **Candidates** are the branch nodes on a cycle (:meth:`PathTree.cycle_segments`), alone or
+   two of them joined by a path up to ``reach`` cable widths long (thinning splits a crossing
+   at angle θ into two branch points about width / tan(θ / 2) apart). A real branch point of a
+   harness is on a cycle only where some crossing closes one through it; it has three ends, or
+   ends that do not pair straight, and stays a node.
+2. **The test** is the instance pipeline's crossing test
+   (:func:`perception.instances.junctions.straight_through`): an even number (4–8) of ends with
+   a pairing in which no cable turns by more than ``max_turn`` degrees or changes its width by
+   more than ``max_ratio``. Directions and widths are read on each arm just outside the
+   junction (from its blob's radius to two widths beyond), where thinning no longer bends the
+   skeleton towards the other cable.
+3. **The pairs** are [CVF-DLO]_'s End Pairs (:func:`perception.dlo.pairing.greedy_pairs` on
+   ``C_D + C_C`` of :func:`perception.dlo.pairing.cost_matrix`; the mask has no colour, so
+   ``C_H`` is 0), each of which must pass the test on its own.
+4. **The rewiring**: each arm is cut back to where the cable has left the other's band (half
+   the other's width over the sine of the crossing angle, plus half its own, at least the
+   blob's radius), and the two arms of a pair are joined by a straight run of pixels through
+   the crossing. The junction is no node any more: both cables pass through it, and a length
+   measured along either runs straight across, as the cable does.
+5. **Order**: the straightest crossing first; after each the cycles are found again, so a
+   junction that a resolved crossing took off its cycle is no candidate any more. A rewiring
+   that would split the harness in two (two cables that only meet at the junction cannot both
+   be the one harness) is not made.
+
+Whatever cycle is left — a pinhole, a small ring, a junction whose ends do not pair into
+straight pass-throughs — is cut open afterwards as before (:meth:`PathTree.cut_cycles`), and its
+cut ends are loose ends. Each resolved crossing is reported (:class:`Crossing`) with the stretch
+of every cable across it, which :class:`perception.stereo.depth.TreeDepth` uses to tell which
+cable lies on top (the nearer) and to bridge the depth of the others there from both sides: the
+one below is not seen at the crossing, and the disparity there is the upper cable's.
+
+References
+----------
+.. [Topo23] "Topology Matching of Branched Deformable Linear Objects" (our copy names no
+   authors or venue: ``shared/seeds/001_c22d32d606564ae4.txt``).
+.. [CVF-DLO] C. Yu, J. Wang, P. Feng, D. Yu and J. Zhang, "CVF-DLO: Cross-Visual-Field
+   Branched Deformable Linear Objects Route Estimation", preprint (our copy:
+   ``shared/seeds/000_960795ffa2cb823f.txt``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from perception.dlo.features import EndFeature
+from perception.dlo.pairing import cost_matrix, greedy_pairs
+from perception.dlo.skeleton import PathEnd
+from perception.instances.junctions import straight_through
+from perception.stereo.pathtree import PathTree
+
+__all__ = ["Crossing", "CrossingPass", "resolve_crossings"]
+
+#: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
+#: back as far as this one: 4 widths at most beyond the blob).
+_MIN_SIN = math.sin(math.radians(7.0))
+#: An end of the pairing cost's colour: the mask has none, so every end is alike.
+_NO_COLOUR = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class CrossingPass:
+    """One cable's way across a crossing.
+
+    Attributes
+    ----------
+    pixels : (N, 2) ndarray of intp
+        The straight run joining its two arms, ``(row, col)`` from one arm's cut pixel to the
+        other's: the stretch where a cable above hides this one.
+    sides : ((K, 2) ndarray of intp, (M, 2) ndarray of intp)
+        Up to a cable width of each arm just beyond its cut, ordered away from the crossing:
+        where this cable is seen on either side.
+    """
+
+    pixels: NDArray[np.intp]
+    sides: tuple[NDArray[np.intp], NDArray[np.intp]]
+
+
+@dataclass(frozen=True, slots=True)
+class Crossing:
+    """A junction of the skeleton resolved into cables that pass through it.
+
+    Attributes
+    ----------
+    centre : (int, int)
+        Where the cables' lines meet, ``(row, col)``.
+    passes : tuple of CrossingPass
+        The cables through it (two for an X).
+    turn_deg : float
+        The sharpest turn any of them makes through it (0 = all straight on).
+    """
+
+    centre: tuple[int, int]
+    passes: tuple[CrossingPass, ...]
+    turn_deg: float
+
+
+def resolve_crossings(
+    work: PathTree,
+    dist: NDArray[np.float32],
+    width: float,
+    *,
+    reach: float,
+    max_turn: float,
+    max_ratio: float,
+) -> tuple[PathTree, list[Crossing]]:
+    """Rewire every junction on a cycle whose ends pass straight through (module notes).
+
+    Parameters
+    ----------
+    work : PathTree
+        The skeleton's paths with their cycles (not modified).
+    dist : (H, W) ndarray of float32
+        Distance to the background (the mask's distance transform), px.
+    width : float
+        The cable width, px.
+    reach : float
+        Two branch nodes joined by a path up to this many widths long are judged as one
+        junction.
+    max_turn, max_ratio : float
+        As in :func:`perception.instances.junctions.straight_through`.
+
+    Returns
+    -------
+    work : PathTree
+        A copy with the crossings rewired (cycles that are no crossing still in it), or
+        ``work`` itself where there is none.
+    crossings : list of Crossing
+        In the order they were resolved.
+    """
+    crossings: list[Crossing] = []
+    refused: set[tuple[frozenset[int], frozenset[int]]] = set()
+    while True:
+        on_cycle = work.cycle_segments()
+        if not on_cycle:
+            break
+        plans = [
+            plan
+            for group, inner in _candidates(work, on_cycle, reach * width)
+            if (plan := _plan(work, group, inner, dist, width, max_turn, max_ratio)) is not None
+            and plan.key not in refused
+        ]
+        plans.sort(key=lambda p: p.turn)
+        for plan in plans:
+            rewired = _apply(work, plan)
+            if rewired is not None:
+                work = rewired
+                crossings.append(plan.crossing)
+                break
+            refused.add(plan.key)
+        else:
+            break
+    return work, crossings
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """How one junction is rewired: its ends paired, each cut ``cut[i]`` pixels from the
+    junction; ``turn`` is the worst ``C_D`` of the pairs (smaller is straighter)."""
+
+    group: tuple[int, ...]
+    inner: frozenset[int]
+    ends: tuple[tuple[int, int], ...]
+    pairs: tuple[tuple[int, int], ...]
+    cut: tuple[int, ...]
+    turn: float
+    crossing: Crossing
+
+    @property
+    def key(self) -> tuple[frozenset[int], frozenset[int]]:
+        return frozenset(self.group), frozenset(k for k, _ in self.ends)
+
+
+def _incident(work: PathTree) -> dict[int, list[tuple[int, int]]]:
+    """Node → its segment ends ``(key, side)`` (a self-loop gives two)."""
+    out: dict[int, list[tuple[int, int]]] = {n: [] for n in work.nodes}
+    for key, (a, b, _) in work.segs.items():
+        out[a].append((key, 0))
+        out[b].append((key, 1))
+    return out
+
+
+def _candidates(
+    work: PathTree, on_cycle: set[int], reach_px: float
+) -> list[tuple[tuple[int, ...], frozenset[int]]]:
+    """Junctions to judge: each branch node on a cycle, and each pair of branch nodes (one on
+    a cycle) joined by a path up to ``reach_px`` long; with the short paths inside each
+    (joining its members, or a small ring on one), which are no ends of it."""
+    incident = _incident(work)
+    branch = {n for n, ends in incident.items() if len(ends) >= 3}
+    cyclic = {n for n in branch if any(k in on_cycle for k, _ in incident[n])}
+    short = {k: len(p) <= reach_px for k, (_, _, p) in work.segs.items()}
+
+    def inner_of(members: set[int]) -> frozenset[int]:
+        return frozenset(
+            k for k, (a, b, _) in work.segs.items() if a in members and b in members and short[k]
+        )
+
+    out: list[tuple[tuple[int, ...], frozenset[int]]] = [
+        ((n,), inner_of({n})) for n in sorted(cyclic)
+    ]
+    pairs = sorted(
+        {
+            (min(a, b), max(a, b))
+            for k, (a, b, _) in work.segs.items()
+            if a != b and short[k] and a in branch and b in branch and (a in cyclic or b in cyclic)
+        }
+    )
+    out.extend(((a, b), inner_of({a, b})) for a, b in pairs)
+    return out
+
+
+@dataclass(frozen=True)
+class _Arm:
+    """One end of a junction: its path outwards, and the run just outside the junction."""
+
+    out: NDArray[np.intp]
+    far: NDArray[np.intp]
+    direction: NDArray[np.float64]
+    width: float
+
+
+def _plan(
+    work: PathTree,
+    group: tuple[int, ...],
+    inner: frozenset[int],
+    dist: NDArray[np.float32],
+    width: float,
+    max_turn: float,
+    max_ratio: float,
+) -> _Plan | None:
+    """The rewiring of one junction, or ``None`` where its ends do not pass straight."""
+    members = set(group)
+    ends = tuple(
+        (k, side)
+        for k, (a, b, _) in sorted(work.segs.items())
+        if k not in inner
+        for side, node in ((0, a), (1, b))
+        if node in members
+    )
+    if len(ends) < 4 or len(ends) % 2 or len(ends) > 8:
+        return None
+    core = [np.asarray([work.nodes[m] for m in group], dtype=np.float64)]
+    core += [work.segs[k][2].astype(np.float64) for k in inner]
+    points = np.concatenate(core)
+    centre0 = points.mean(axis=0)
+    spread = float(np.linalg.norm(points - centre0, axis=1).max())
+    blob = max(float(dist[work.nodes[m]]) for m in group)
+    r0 = max(width, blob, spread + 0.5 * width)
+    arms = []
+    for k, side in ends:
+        p = work.segs[k][2]
+        arm = _arm(p if side == 0 else p[::-1], centre0, r0, width, dist)
+        if arm is None:
+            return None
+        arms.append(arm)
+    keys = [PathEnd(i, 0, (int(a.far[0][0]), int(a.far[0][1])), 0) for i, a in enumerate(arms)]
+    directions = {
+        e: (float(a.direction[0]), float(a.direction[1])) for e, a in zip(keys, arms, strict=True)
+    }
+    widths = {e: a.width for e, a in zip(keys, arms, strict=True)}
+
+    def straight(chosen: list[PathEnd]) -> bool:
+        return straight_through(chosen, directions, max_turn, widths, max_ratio)
+
+    if not straight(keys):
+        return None
+    features = [EndFeature(e, e.pixel, directions[e], _NO_COLOUR, _NO_COLOUR) for e in keys]
+    terms = cost_matrix(features)
+    chosen, alone = greedy_pairs(terms[1] + terms[2])
+    pairs = tuple((i, j) for i, j, _ in chosen)
+    if alone or not all(straight([keys[i], keys[j]]) for i, j in pairs):
+        return None
+    if any(ends[i][0] == ends[j][0] for i, j in pairs):
+        return None  # both ends of one path: a ring, not a cable through
+    centre = _meeting_point([np.concatenate([arms[i].far, arms[j].far]) for i, j in pairs])
+    if centre is None or np.linalg.norm(centre - centre0) > r0:
+        centre = centre0
+    axes = [_axis(arms[i].direction, -arms[j].direction) for i, j in pairs]
+    cut = [0] * len(ends)
+    passes = []
+    for n, (i, j) in enumerate(pairs):
+        band = 0.0
+        for m, (x, y) in enumerate(pairs):
+            if m != n:
+                sin = max(abs(_cross(axes[n], axes[m])), _MIN_SIN)
+                other = 0.5 * (arms[x].width + arms[y].width)
+                band = max(band, 0.5 * other / sin)
+        r_cut = max(r0, min(band, r0 + 4 * width) + 0.25 * (arms[i].width + arms[j].width))
+        for e in (i, j):
+            d = np.linalg.norm(arms[e].out - centre, axis=1)
+            beyond = np.flatnonzero(d >= r_cut)
+            if beyond.size == 0:
+                return None
+            cut[e] = int(beyond[0])
+        line = _line(arms[i].out[cut[i]], arms[j].out[cut[j]])
+        sides = tuple(arms[e].out[cut[e] + 1 : cut[e] + 1 + max(2, round(width))] for e in (i, j))
+        passes.append(CrossingPass(line, (sides[0], sides[1])))
+    for k in {k for k, _ in ends}:  # a path with both ends here: the cuts may not meet
+        both = [cut[e] for e, (key, _) in enumerate(ends) if key == k]
+        if sum(both) > len(work.segs[k][2]) - 2 - (len(both) - 1):
+            return None
+    if any(cut[e] > len(arms[e].out) - 2 for e in range(len(ends))):
+        return None
+    turn = max(1.0 + float(np.dot(arms[i].direction, arms[j].direction)) for i, j in pairs) / 2
+    crossing = Crossing(
+        (round(float(centre[0])), round(float(centre[1]))),
+        tuple(passes),
+        round(math.degrees(math.acos(1.0 - 2.0 * min(max(turn, 0.0), 1.0))), 1),
+    )
+    return _Plan(group, inner, ends, pairs, tuple(cut), turn, crossing)
+
+
+def _arm(
+    out: NDArray[np.intp],
+    centre: NDArray[np.float64],
+    r0: float,
+    width: float,
+    dist: NDArray[np.float32],
+) -> _Arm | None:
+    """The path ``out`` (ordered away from the junction) read just outside it: the first run
+    from ``r0`` to ``r0 + 2·width`` from ``centre``, its direction (the fitted line's, pointing
+    outwards) and its width (twice the median distance to the background)."""
+    d = np.linalg.norm(out - centre, axis=1)
+    beyond = np.flatnonzero(d >= r0)
+    if beyond.size == 0:
+        return None
+    i0 = int(beyond[0])
+    past = np.flatnonzero(d[i0:] > r0 + 2.0 * width)
+    far = out[i0 : i0 + (int(past[0]) if past.size else len(out) - i0)]
+    if len(far) < 3:
+        return None
+    pts = far.astype(np.float64)
+    mean = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - mean)
+    u = vt[0]
+    if float(np.dot(u, mean - centre)) < 0:
+        u = -u
+    half = np.sort(dist[far[:, 0], far[:, 1]])
+    return _Arm(out, far, u, float(2.0 * half[len(half) // 2]))
+
+
+def _axis(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The unit mean of two unit directions (a pass's line through the crossing)."""
+    m = u + v
+    n = float(np.linalg.norm(m))
+    return m / n if n > 0 else u
+
+
+def _cross(u: NDArray[np.float64], v: NDArray[np.float64]) -> float:
+    """The 2-D cross product: the sine of the angle from ``u`` to ``v`` (unit vectors)."""
+    return float(u[0] * v[1] - u[1] * v[0])
+
+
+def _meeting_point(runs: list[NDArray[np.intp]]) -> NDArray[np.float64] | None:
+    """Least-squares meeting point of the lines fitted to ``runs``; ``None`` where they are
+    (nearly) parallel."""
+    a = np.zeros((2, 2))
+    b = np.zeros(2)
+    for run in runs:
+        pts = run.astype(np.float64)
+        mean = pts.mean(axis=0)
+        _, _, vt = np.linalg.svd(pts - mean)
+        proj = np.eye(2) - np.outer(vt[0], vt[0])
+        a += proj
+        b += proj @ mean
+    if np.linalg.cond(a) > 1e3:
+        return None
+    return np.asarray(np.linalg.solve(a, b), dtype=np.float64)
+
+
+def _line(p: NDArray[np.intp], q: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The 8-connected pixels of the straight line from ``p`` to ``q``, both included."""
+    steps = int(max(abs(int(q[0]) - int(p[0])), abs(int(q[1]) - int(p[1]))))
+    t = np.linspace(0.0, 1.0, steps + 1)[:, None]
+    line = np.rint(p[None, :] * (1.0 - t) + q[None, :] * t).astype(np.intp)
+    line.setflags(write=False)
+    return line
+
+
+def _apply(work: PathTree, plan: _Plan) -> PathTree | None:
+    """``work`` with the junction of ``plan`` rewired; ``None`` where that would split the
+    harness into pieces."""
+    new = work.copy()
+    before = work.components()
+    stub = [new.trim_end(k, side, plan.cut[e]) for e, (k, side) in enumerate(plan.ends)]
+    for k in plan.inner:
+        new.remove_segment(k)
+    for m in plan.group:
+        new.remove_node(m)
+    for (i, j), through in zip(plan.pairs, plan.crossing.passes, strict=True):
+        new.add_segment(stub[i], stub[j], through.pixels)
+    for node in stub:
+        if node in new.nodes:
+            new.join_at(node)
+    if new.components() != before:
+        return None
+    return new

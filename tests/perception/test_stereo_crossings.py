@@ -1,0 +1,167 @@
+"""A harness lying across itself: crossings in the skeleton tree and in the stereo graph."""
+
+from __future__ import annotations
+
+import itertools
+
+import cv2
+import numpy as np
+import pytest
+
+from perception.stereo.graph import StereoGraph, stereo_graph
+from perception.stereo.noise import LENGTH_NOISE, SegmentEnds, segment_ends
+from perception.stereo.sample import StereoSample
+from perception.stereo.tree import SkeletonTree, TreeOptions, pixel_length, skeleton_tree
+from schemas.sample import StereoCalibration
+
+H, W, WIDTH = 500, 640, 9
+FX, B = 1400.0, 0.25
+CAL = StereoCalibration(width=W, height=H, fx=FX, fy=FX, cx=W / 2, cy=H / 2, baseline_m=B)
+CENTRE = (300, 250)  # (x, y) of the harness's one branch node
+
+# A Y: leaf a to the left, leaf b down to the right, and leaf c, which leaves the node up and
+# to the right and comes back down across b (at about 95°, or at about 40°).
+A = [CENTRE, (80, 250)]
+B_LEAF = [CENTRE, (450, 420)]
+C_STEEP = [CENTRE, (430, 200), (500, 300), (340, 420)]
+C_SHALLOW = [CENTRE, (400, 170), (560, 300), (300, 360)]
+
+
+def _drawn(points: list[tuple[int, int]]) -> float:
+    return float(sum(np.hypot(q[0] - p[0], q[1] - p[1]) for p, q in itertools.pairwise(points)))
+
+
+def _mask(*polylines: list[tuple[int, int]], width: int = WIDTH) -> np.ndarray:
+    m = np.zeros((H, W), np.uint8)
+    for line in polylines:
+        cv2.polylines(m, [np.array(line, np.int32)], False, 1, width)
+    return m > 0
+
+
+def _ending_near(tree: SkeletonTree, xy: tuple[int, int]) -> int:
+    """Index of the segment with an end nearest ``xy`` (x, y)."""
+    rc = np.array([xy[1], xy[0]])
+    return min(
+        range(len(tree.segments)),
+        key=lambda i: min(
+            np.linalg.norm(tree.segments[i].pixels[0] - rc),
+            np.linalg.norm(tree.segments[i].pixels[-1] - rc),
+        ),
+    )
+
+
+@pytest.mark.parametrize("c_leaf", [C_STEEP, C_SHALLOW], ids=["95deg", "40deg"])
+def test_a_leaf_lying_across_a_branch_keeps_the_designs_topology(
+    c_leaf: list[tuple[int, int]],
+) -> None:
+    tree = skeleton_tree(_mask(A, B_LEAF, c_leaf))
+    assert sorted(tree.degree().values()) == [1, 1, 1, 3]
+    assert tree.loose_ends == []
+    assert len(tree.crossings) == 1
+    # the branch node is the drawn one, not a false one at the crossing
+    (node,) = tree.branch_nodes
+    assert np.hypot(*np.subtract(tree.nodes[node], CENTRE[::-1])) < 6
+    # both cables are as long across the crossing as they are where nothing crosses them:
+    # b beside a c that stops before it, c beside a b that stops before it (the same node)
+    b_short = [CENTRE, (345, 301)]  # 30 % of b
+    alone = {
+        "b": skeleton_tree(_mask(A, B_LEAF, c_leaf[:-1])),
+        "c": skeleton_tree(_mask(A, b_short, c_leaf)),
+    }
+    for name, leaf in (("b", B_LEAF), ("c", c_leaf)):
+        got = pixel_length(tree.segments[_ending_near(tree, leaf[-1])].pixels)
+        ref = alone[name]
+        want = pixel_length(ref.segments[_ending_near(ref, leaf[-1])].pixels)
+        assert abs(got - want) <= 3, (name, got, want)
+        # and about as long as drawn (the node sits a few px off the drawn centre, thinning
+        # rounds the polyline's corners)
+        assert _drawn(leaf) - 16 <= got <= _drawn(leaf) + 6, (name, got)
+
+
+def test_the_crossing_is_reported_where_the_cables_cross() -> None:
+    tree = skeleton_tree(_mask(A, B_LEAF, C_STEEP))
+    (crossing,) = tree.crossings
+    # b: (300, 250) + t (150, 170); c's last piece: (500, 300) + s (-160, 120); they meet at
+    # t = 0.708: (406, 370)
+    assert np.hypot(crossing.centre[0] - 370.4, crossing.centre[1] - 406.2) < 4
+    assert len(crossing.passes) == 2 and crossing.turn_deg < 20
+    ends = segment_ends(tree)
+    crossed = {i for i, e in enumerate(ends) if e.crossings}
+    b, c = _ending_near(tree, B_LEAF[-1]), _ending_near(tree, C_STEEP[-1])
+    assert crossed == {b, c}
+    assert [ends[i].crossings for i in (b, c)] == [1, 1]
+
+
+def test_without_crossings_the_mst_cut_makes_false_leaves() -> None:
+    """What resolving crossings changes: the same mask cut open by the MST alone."""
+    tree = skeleton_tree(_mask(A, B_LEAF, C_STEEP), options=TreeOptions(crossings=False))
+    assert tree.crossings == ()
+    assert len(tree.loose_ends) >= 1
+    assert sorted(tree.degree().values()) != [1, 1, 1, 3]
+
+
+def test_a_true_four_way_node_off_any_loop_stays_a_node() -> None:
+    out = [(300 + dx, 250 + dy) for dx, dy in ((200, 0), (0, 180), (-200, 0), (0, -200))]
+    tree = skeleton_tree(_mask(*[[CENTRE, tip] for tip in out]))
+    assert sorted(tree.degree().values()) == [1, 1, 1, 1, 4]
+    assert tree.crossings == ()
+
+
+def test_a_loop_that_is_no_crossing_is_cut_as_before() -> None:
+    # a lasso: a cable ending in a ring of radius 60 (the ring meets it in a T: three ends)
+    mask = _mask([(60, 250), (300, 250)])
+    cv2.circle(mask.view(np.uint8), (360, 250), 60, 1, WIDTH)
+    tree = skeleton_tree(mask)
+    before = skeleton_tree(mask, options=TreeOptions(crossings=False))
+    assert tree.crossings == ()
+    assert sorted(tree.degree().values()) == sorted(before.degree().values())
+    assert len(tree.loose_ends) == len(before.loose_ends) == 2
+    assert len(tree.segments) == len(before.segments)
+
+
+def test_a_pinhole_ring_beside_a_crossing_is_still_cut_open() -> None:
+    mask = _mask(A, B_LEAF, C_STEEP, width=11)
+    mask[250, 180] = False  # a one-pixel hole in leaf a: thinning rings it
+    tree = skeleton_tree(mask)
+    assert len(tree.crossings) == 1
+    assert sorted(tree.degree().values()) == [1, 1, 1, 3]
+
+
+def _sample(upper_nearer_m: float) -> StereoSample:
+    """The steep X on a plane 1 m away; cable c raised ``upper_nearer_m`` where it crosses."""
+    mask = _mask(A, B_LEAF, C_STEEP)
+    disp = np.full((H, W), FX * B / 1.0, np.float32)
+    if upper_nearer_m:
+        raised = _mask(C_STEEP) & (
+            np.hypot(*np.meshgrid(np.arange(W) - 406.2, np.arange(H) - 370.4)) < 45
+        )
+        disp[raised] = FX * B / (1.0 - upper_nearer_m)
+    image = np.where(mask[..., None], 40, 200).astype(np.uint8).repeat(3, axis=2)
+    return StereoSample(image=image, disparity=disp, calibration=CAL, mask=mask)
+
+
+def _length_through(graph: StereoGraph, xy: tuple[int, int]) -> tuple[str, float, float]:
+    i = _ending_near(graph.tree, xy)
+    seg = graph.spec.segments[i]
+    assert seg.length_std is not None  # perception always says how sure a length is
+    return seg.id, seg.length, seg.length_std
+
+
+def test_the_cable_below_is_bridged_not_lifted_onto_the_upper_one() -> None:
+    flat = stereo_graph(_sample(0.0))
+    lifted = stereo_graph(_sample(0.05))  # c lies 5 cm nearer over the crossing
+    b_id, b_flat, _ = _length_through(flat, B_LEAF[-1])
+    b_id2, b_lifted, b_std = _length_through(lifted, B_LEAF[-1])
+    c_id, c_flat, _ = _length_through(flat, C_STEEP[-1])
+    c_id2, c_lifted, _ = _length_through(lifted, C_STEEP[-1])
+    # the lower cable's length across the crossing is what it is on the flat table: the
+    # upper cable's depth is not read onto it (that would add about 2 × 5 cm)
+    assert abs(b_lifted - b_flat) < 0.001
+    # the upper one is seen climbing over it
+    assert c_lifted > c_flat + 0.02
+    (seen,) = lifted.crossings
+    assert seen.upper == c_id2 and seen.lower == (b_id2,)
+    assert b_id == b_id2 and c_id == c_id2
+    # a segment through a crossing is less sure of its length
+    plain = LENGTH_NOISE.std(b_lifted, SegmentEnds(leaf=True))
+    assert b_std > plain
