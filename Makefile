@@ -1,5 +1,5 @@
 # The two commands of the README. Each one sets the machine up first (scripts/setup.sh).
-.PHONY: setup serve test lint bench
+.PHONY: setup serve test lint bench segmenter
 
 VENV ?= .venv
 
@@ -27,3 +27,9 @@ bench: setup
 	$(VENV)/bin/python bench/scene.py
 	$(VENV)/bin/python bench/service.py
 	$(VENV)/bin/python bench/guards.py
+
+## Rebuild the shipped cable segmenter from the dev split (docs/SEGMENTER.md; about 25 minutes on 2 cores)
+LOOM_DATA ?= ../shared/data
+segmenter: setup
+	$(VENV)/bin/loom segmenter train --datasets $(LOOM_DATA)/cvf-dlo --init scratch \
+		--epochs 24 --seed 0 --threads 1 -o perception/image/models/cable_segmenter.onnx

@@ -44,6 +44,7 @@ want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "setup: installing Loom and its dependencies into $VENV (first time: a few minutes)"
   "$VENV/bin/python" -m pip install -q --upgrade pip
-  "$VENV/bin/python" -m pip install -q -e '.[dev]'
+  # the training extra too: the tests train tiny segmenters (torch, CPU build)
+  "$VENV/bin/python" -m pip install -q -e '.[dev,train]'
   echo "$want" > "$stamp"
 fi

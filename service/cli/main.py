@@ -4,7 +4,8 @@
 reads a design (our JSON, KBL, VEC or trackDLO, detected by content);
 ``loom match`` says which observed segment is which design segment (from an observed
 graph, or from a stereo sample); ``loom synth`` makes stereo samples of a design and
-``loom graph`` the observed graph of one; ``loom eval`` measures a pipeline.
+``loom graph`` the observed graph of one; ``loom eval`` measures a pipeline; ``loom segmenter``
+trains the cable segmenter on a station's own pictures.
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ from typing import Any
 
 from schemas.errors import LoomError
 from service.cli import scene as cli_scene
+from service.cli import segmenter as cli_segmenter
 from service.cli import stereo as cli_stereo
 from service.cli.args import require_folder, tolerance, whole_number
-from service.cli.eval.instances import MASK_CHOICES
+from service.cli.eval.masks import MASK_CHOICES
 from service.cli.output import print_error
-from service.jobs.requests import MATCH_VIEWS, MAX_HIDDEN, VIEWS, K
+from service.jobs.requests import BRANCHED, MATCH_VIEWS, MAX_HIDDEN, VIEWS, K
 from service.settings import Settings, get_settings
 from service.version import VERSION
 
@@ -52,6 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_match(commands)
     _add_eval(commands)
     cli_stereo.add_parsers(commands)
+    cli_segmenter.add_parsers(commands)
     return parser
 
 
@@ -136,25 +139,53 @@ def _add_match(commands: Any) -> None:
     match.set_defaults(usage_error=match.error)
 
 
-def _add_eval(commands: Any) -> None:
-    """``loom eval instances|stereo|scene``."""
-    evaluate = commands.add_parser("eval", help="evaluate a pipeline on a public data set")
-    eval_sub = evaluate.add_subparsers(dest="action", required=True)
-    inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
-    inst.add_argument(
+_MASK_HELP = (
+    "color: Loom's colour rule; color-authors: the CVF-DLO authors' SBHC thresholds; "
+    "r101, r50: the authors' DeepLabv3+ masks; model: Loom's cable segmenter (or --model)"
+)
+
+
+def _add_data_set(parser: argparse.ArgumentParser, *, mask_default: str | None) -> None:
+    """``--dataset``, ``--root``, ``--mask`` and ``--model``: the options of both image evals."""
+    parser.add_argument(
         "--dataset",
         required=True,
         choices=("bwh", "ewd", "sbhc", "labd"),
         help="which CVF-DLO set's layout --root has (README, section Data)",
     )
-    inst.add_argument(
+    parser.add_argument(
         "--root", required=True, type=Path, help="the data-set folder, e.g. $LOOM_DATA/cvf-dlo/BWH"
     )
-    inst.add_argument(
+    parser.add_argument(
         "--mask",
-        default="gt",
+        default=mask_default,
+        required=mask_default is None,
         choices=MASK_CHOICES,
-        help="color: Loom's colour rule; color-authors: the CVF-DLO authors' SBHC thresholds",
+        help=_MASK_HELP,
+    )
+    parser.add_argument(
+        "--model",
+        type=Path,
+        metavar="FILE",
+        help="with --mask model: an ONNX segmenter instead of the shipped one "
+        "(threads: LOOM_SEGMENTER_THREADS)",
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.set_defaults(usage_error=parser.error)
+
+
+def _add_eval(commands: Any) -> None:
+    """``loom eval instances|masks|stereo|scene``."""
+    evaluate = commands.add_parser("eval", help="evaluate a pipeline on a public data set")
+    eval_sub = evaluate.add_subparsers(dest="action", required=True)
+    inst = eval_sub.add_parser("instances", help="one image -> DLO instances (CVF-DLO)")
+    _add_data_set(inst, mask_default="gt")
+    inst.add_argument(
+        "--branched",
+        default="auto",
+        choices=BRANCHED,
+        help="auto (default): decided at each junction, crossing or bifurcation; yes / no: "
+        "every image is / is not a branched harness",
     )
     inst.add_argument(
         "--method",
@@ -162,7 +193,6 @@ def _add_eval(commands: Any) -> None:
         choices=("loom", "faithful"),
         help="Loom's pipeline (default) or the faithful CVF-DLO one",
     )
-    inst.add_argument("--json", action="store_true", help="print JSON")
     inst.add_argument("--overlays", type=Path, metavar="OUTDIR", help="write PNG overlays here")
     inst.add_argument(
         "--repeat",
@@ -171,6 +201,10 @@ def _add_eval(commands: Any) -> None:
         metavar="N",
         help="time each image N times and keep its fastest run (default 1)",
     )
+    masks = eval_sub.add_parser(
+        "masks", help="a mask source against the ground-truth masks (mask IoU, time)"
+    )
+    _add_data_set(masks, mask_default=None)
     cli_stereo.add_eval_parser(eval_sub)
     cli_scene.add_scene_eval_parser(eval_sub)
 
@@ -330,14 +364,28 @@ def _print_match(report: Any) -> None:
         print(f"solution {i}: cost {sol.cost:.4f}: {pairs}")
 
 
+def _data_set(args: argparse.Namespace) -> None:
+    """Check what both image evals read before any work: the folder, ``--model`` with its mask."""
+    if args.model is not None and args.mask != "model":
+        args.usage_error(f"--model needs --mask model (got --mask {args.mask})")
+    require_folder(args.root, "--root", "a data-set folder, e.g. $LOOM_DATA/cvf-dlo/BWH")
+
+
+def _mask_name(args: argparse.Namespace) -> str:
+    return f"{args.mask} mask" + ("" if args.model is None else f" {args.model}")
+
+
 def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
     from service.cli.eval.instances import evaluate_instances, progress_bar
 
-    require_folder(args.root, "--root", "a data-set folder, e.g. $LOOM_DATA/cvf-dlo/BWH")
+    _data_set(args)
     report = evaluate_instances(
         args.dataset,
         args.root,
         mask=args.mask,
+        model=args.model,
+        threads=settings.segmenter_threads,
+        branched=args.branched,
         method=args.method,
         overlays=args.overlays,
         progress=progress_bar(sys.stderr),
@@ -347,8 +395,9 @@ def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
         _print_json(report)
         return
     print(
-        f"{args.dataset} ({args.mask} mask): {report['images']} images, "
-        f"{report['ms_per_image_median']:.1f} ms per image (median)"
+        f"{args.dataset} ({_mask_name(args)}, branched {args.branched}): {report['images']} "
+        f"images, {report['ms_per_image_median']:.1f} ms per image (median; the mask "
+        f"{report['mask_ms_per_image_median']:.1f} ms)"
     )
     print(f"{'tier':<8} {'images':>6} {'PQ_dlo':>8} {'PQ':>8} {'DICE':>8}")
     rows = [*report["per_tier"].items(), ("all", report)]
@@ -357,6 +406,34 @@ def _eval_instances(args: argparse.Namespace, settings: Settings) -> None:
             f"{tier:<8} {m['images']:>6} {100 * m['pq_dlo']:>8.2f} {100 * m['pq']:>8.2f} "
             f"{100 * m['dice']:>8.2f}"
         )
+    print(
+        f"PQ over the whole set {100 * report['pq_pooled']:.2f} "
+        f"(TP {report['tp']}, FP {report['fp']}, FN {report['fn']})"
+    )
+
+
+def _eval_masks(args: argparse.Namespace, settings: Settings) -> None:
+    from service.cli.eval.instances import progress_bar
+    from service.cli.eval.masks import evaluate_masks
+
+    _data_set(args)
+    report = evaluate_masks(
+        args.dataset,
+        args.root,
+        mask=args.mask,
+        model=args.model,
+        threads=settings.segmenter_threads,
+        progress=progress_bar(sys.stderr),
+    )
+    if args.json:
+        _print_json(report)
+        return
+    print(
+        f"{args.dataset} ({_mask_name(args)}): {report['images']} images, mask IoU "
+        f"{report['mask_iou']:.4f} over the set (median per image "
+        f"{report['mask_iou_median']:.4f}), {report['ms_per_image_median']:.1f} ms per image "
+        "(median)"
+    )
 
 
 def _serve(args: argparse.Namespace, settings: Settings) -> None:
@@ -392,12 +469,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             cli_scene.run_eval_scene(args, settings)
         elif args.command == "eval" and args.action == "stereo":
             cli_stereo.run_eval(args, settings)
+        elif args.command == "eval" and args.action == "masks":
+            _eval_masks(args, settings)
         elif args.command == "eval":
             _eval_instances(args, settings)
         elif args.command == "synth":
             cli_stereo.run_synth(args, settings)
         elif args.command == "graph":
             cli_stereo.run_graph(args, settings)
+        elif args.command == "segmenter":
+            cli_segmenter.run(args, settings)
         else:
             handlers[args.action](args, settings)
     except LoomError as exc:

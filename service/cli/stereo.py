@@ -168,12 +168,19 @@ def run_graph(args: argparse.Namespace, settings: Settings) -> None:
 def run_match(args: argparse.Namespace, settings: Settings) -> tuple[Any, dict[str, Any]]:
     """``loom match --sample``: the report of ``loom match``, and what perception saw."""
     from perception.stereo.match import match_overlay, match_sample
-    from service.reports import match_report
+    from service.reports import match_report, noise_model
 
     topology = _design(args.topology, settings)
     sample = _sample(args.sample, settings)
     view = {"auto": None, "full": False, "partial": True}[args.view]
-    found = match_sample(topology, sample, k=args.k, partial=view, max_hidden=args.max_hidden)
+    found = match_sample(
+        topology,
+        sample,
+        k=args.k,
+        partial=view,
+        max_hidden=args.max_hidden,
+        noise=noise_model(settings.length_tolerance_rel),
+    )
     if args.overlay is not None:
         _write_png(args.overlay, match_overlay(sample.image, found))
     extras = {

@@ -126,3 +126,21 @@ def test_the_form_documents_the_model_source_and_part(client: TestClient) -> Non
     assert "model" in form["mask_source"]["enum"] and form["model"]["format"] == "binary"
     (branched,) = [p for p in operation["parameters"] if p["name"] == "branched"]
     assert branched["schema"]["default"] == "auto"
+
+
+def test_the_shipped_segmenter_is_the_model_source_by_default(client: TestClient) -> None:
+    """``mask_source=model`` with no model part runs Loom's own cable segmenter."""
+    from tests.perception.test_segmenter import _cable_picture
+
+    image, truth = _cable_picture(5, size=(180, 320))
+    r = client.post(
+        "/v1/instances",
+        files={"image": ("img.png", _png(image), "image/png")},
+        data={"mask_source": "model"},
+    )
+    assert r.status_code == 200, r.text
+    content = r.json()["content"]
+    assert content["mask_source"] == "model" and len(content["routes"]) >= 1
+    # the longest route follows the drawn cable: most of its pixels lie on the true mask
+    route = np.array(max(content["routes"], key=lambda rt: len(rt["pixels"]))["pixels"])
+    assert len(route) > 150 and truth[route[:, 0], route[:, 1]].mean() > 0.8
