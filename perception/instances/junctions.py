@@ -42,12 +42,12 @@ References
 
 from __future__ import annotations
 
-import math
-from collections.abc import Collection, Iterator, Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Final, Literal, Protocol
 
 import numpy as np
 
+from perception.dlo.crossing import straight_through
 from perception.dlo.skeleton import Intersection, PathEnd, Skeleton
 from perception.instances.cleanup import rebuild_skeleton
 
@@ -59,18 +59,12 @@ __all__ = [
     "crossing_settings",
     "judge_junctions",
     "merge_junctions",
-    "straight_through",
 ]
 
 #: What a junction was taken for: two cables crossing, or a harness branching.
 JunctionKind = Literal["crossing", "bifurcation"]
 #: The values of :data:`JunctionKind`.
 JUNCTION_KINDS: Final = ("crossing", "bifurcation")
-
-
-#: Junctions with more ends than this are bifurcations unseen (the pairings to try grow as
-#: the number of perfect matchings: 105 for 8 ends).
-_MAX_ENDS: Final = 8
 
 
 def arm_width(skeleton: Skeleton, end: PathEnd, width: float) -> float:
@@ -102,77 +96,6 @@ def arm_width(skeleton: Skeleton, end: PathEnd, width: float) -> float:
     return float(half[n // 2] + half[(n - 1) // 2])
 
 
-def straight_through(
-    ends: Sequence[PathEnd],
-    directions: Mapping[PathEnd, tuple[float, float]],
-    max_turn: float,
-    widths: Mapping[PathEnd, float] | None = None,
-    max_ratio: float = math.inf,
-) -> bool:
-    """Whether ``ends`` pair up into cables that each go straight through.
-
-    Parameters
-    ----------
-    ends : sequence of PathEnd
-        The ends of one junction (or of a group judged as one).
-    directions : mapping of PathEnd to (float, float)
-        Unit direction of each end into its path
-        (:func:`~perception.instances.end_matching.end_directions`).
-    max_turn : float
-        Degrees: the sharpest turn any pair may make (0 = straight on).
-    widths : mapping of PathEnd to float, optional
-        The width on each end's side (:func:`arm_width`); with ``max_ratio``, the two ends of
-        a pair must be about as wide: a cable keeps its width through a crossing, while a
-        trunk is wider than the branch it continues into.
-    max_ratio : float, optional
-        The most one end of a pair may be wider than the other (a factor; default: any).
-
-    Returns
-    -------
-    bool
-        ``True`` for an even number (2 to 8) of ends with a perfect pairing in which no pair
-        turns by more than ``max_turn`` or differs in width by more than ``max_ratio``.
-
-    Examples
-    --------
-    An X: the ends pointing left, right, up and down pair into two straight cables; a Y does
-    not (three ends).
-
-    >>> e = [PathEnd(k, 0, (0, 0), 0) for k in range(4)]
-    >>> d = {e[0]: (0.0, -1.0), e[1]: (0.0, 1.0), e[2]: (-1.0, 0.0), e[3]: (1.0, 0.0)}
-    >>> straight_through(e, d, 45.0), straight_through(e[:3], d, 45.0)
-    (True, False)
-
-    The same X where the arm on the left is twice as wide as the one it would continue into:
-
-    >>> w = {e[0]: 20.0, e[1]: 10.0, e[2]: 10.0, e[3]: 10.0}
-    >>> straight_through(e, d, 45.0, w, max_ratio=1.5)
-    False
-    """
-    n = len(ends)
-    if n < 2 or n % 2 or n > _MAX_ENDS:
-        return False
-    # C_D of a turn: (1 - cos) / 2, with cos = -d_a · d_b (both point away from the junction)
-    limit = (1.0 - math.cos(math.radians(max_turn))) / 2.0 + 1e-12
-    vec = np.array([directions[e] for e in ends], dtype=np.float64)
-    ok = (1.0 + vec @ vec.T) / 2.0 <= limit
-    if widths is not None and math.isfinite(max_ratio) and ok.any():
-        w = np.maximum(np.array([widths[e] for e in ends], dtype=np.float64), 1e-9)
-        ok &= np.maximum(w[:, None] / w[None, :], w[None, :] / w[:, None]) <= max_ratio
-    return any(True for _ in _perfect(tuple(range(n)), ok))
-
-
-def _perfect(free: tuple[int, ...], ok: np.ndarray) -> Iterator[None]:
-    """Yield once per perfect matching of ``free`` using only the pairs ``ok`` allows."""
-    if not free:
-        yield None
-        return
-    i, rest = free[0], free[1:]
-    for k, j in enumerate(rest):
-        if ok[i, j]:
-            yield from _perfect(rest[:k] + rest[k + 1 :], ok)
-
-
 def judge_junctions(
     skeleton: Skeleton,
     directions: Mapping[PathEnd, tuple[float, float]],
@@ -201,7 +124,7 @@ def judge_junctions(
         Junctions joined by paths up to this many widths long are judged together; where they
         are one crossing, each is a crossing, but they stay apart (``0``: never).
     max_turn, max_ratio : float
-        As in :func:`straight_through`.
+        As in :func:`~perception.dlo.crossing.straight_through`.
 
     Returns
     -------

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Final, Literal
 
 from graphs.routes import DEFAULT_LIMIT, DEFAULT_MAX_STEPS, Rule, Unpaired
+from perception.dlo.crossing import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
 from perception.dlo.features import Reducer
 from perception.dlo.pairing import Leftover
 
@@ -43,20 +44,6 @@ __all__ = [
 #: ([CVF-DLO]_'s fixed KS = max(W, H) // 200 only joins ones a few pixels apart).
 CROSSING_MERGE: Final[float] = 2.5
 
-#: ``branched="auto"``: degrees, the sharpest turn a cable may make through a junction judged
-#: a crossing (:mod:`perception.instances.junctions`). Cables crossing at one point turn by
-#: under 20° (End Pair directions over 1.5 widths), the ends of a crossing that thinning split
-#: in two a little more; a branch leaving a trunk turns by far more than this against any
-#: other branch.
-CROSSING_TURN: Final[float] = 60.0
-#: ``branched="auto"``: junctions joined by paths up to this many cable widths long are judged
-#: as one. Thinning splits a crossing at angle θ into two branch points about
-#: width / tan(θ / 2) apart: 6 widths is a crossing at 19°.
-CROSSING_REACH: Final[float] = 6.0
-#: ``branched="auto"``: at a crossing each cable keeps its width, so the two ends of a cable
-#: through it differ in width by at most this factor; a trunk two cables wide continuing into
-#: one of its branches does not.
-CROSSING_RATIO: Final[float] = 1.5
 
 #: ``method=`` of :func:`~perception.instances.segment_instances`.
 Method = Literal["faithful", "loom"]

@@ -13,7 +13,7 @@ on a cycle of the skeleton is asked whether cables pass straight through it, as
    harness is on a cycle only where some crossing closes one through it; it has three ends, or
    ends that do not pair straight, and stays a node.
 2. **The test** is the instance pipeline's crossing test
-   (:func:`perception.instances.junctions.straight_through`): an even number (4–8) of ends with
+   (:func:`perception.dlo.crossing.straight_through`): an even number (4–8) of ends with
    a pairing in which no cable turns by more than ``max_turn`` degrees or changes its width by
    more than ``max_ratio``. Directions and widths are read on each arm just outside the
    junction (from its blob's radius to two widths beyond), where thinning no longer bends the
@@ -55,10 +55,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from perception.dlo.crossing import straight_through
 from perception.dlo.features import EndFeature
 from perception.dlo.pairing import cost_matrix, greedy_pairs
 from perception.dlo.skeleton import PathEnd
-from perception.instances.junctions import straight_through
 from perception.stereo.pathtree import PathTree
 
 __all__ = ["Crossing", "CrossingPass", "resolve_crossings"]
@@ -130,7 +130,7 @@ def resolve_crossings(
         Two branch nodes joined by a path up to this many widths long are judged as one
         junction.
     max_turn, max_ratio : float
-        As in :func:`perception.instances.junctions.straight_through`.
+        As in :func:`perception.dlo.crossing.straight_through`.
 
     Returns
     -------

@@ -52,8 +52,8 @@ from scipy.sparse import coo_matrix, csr_matrix, triu
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
+from perception.dlo.crossing import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
 from perception.image.thinning import thin
-from perception.instances.options import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
 from perception.stereo.crossings import Crossing, resolve_crossings
 from perception.stereo.pathtree import LengthOf, PathTree
 from schemas.errors import LoomError
@@ -101,9 +101,9 @@ class TreeOptions:
         Resolve junctions on skeleton cycles into cables passing through (module notes);
         ``False`` cuts every loop with the MST, as [Topo23]_ does.
     crossing_turn, crossing_ratio : float
-        The crossing test (:func:`perception.instances.junctions.straight_through`): the
+        The crossing test (:func:`perception.dlo.crossing.straight_through`): the
         sharpest turn in degrees and the largest width ratio of a cable through a crossing;
-        the instance pipeline's settings (``perception/instances/options.py``).
+        the instance pipeline's settings (``perception/dlo/crossing.py``).
     crossing_reach : float
         Two branch points joined by a path up to this many widths long are judged as one
         junction (a crossing at angle θ splits into two about width / tan(θ / 2) apart).

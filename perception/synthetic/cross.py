@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import TYPE_CHECKING, Final
+from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
 
 from perception.synthetic.design import Design, SynthKnobs
 from perception.synthetic.grow import Crossing, Layout
-
-if TYPE_CHECKING:  # layout.py calls this module: no import at run time
-    from perception.synthetic.layout import Scene
+from perception.synthetic.scene import Scene
 
 __all__ = ["add_crossings"]
 

@@ -15,42 +15,19 @@ frame, the visible rest in one piece.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from perception.synthetic.cross import add_crossings
 from perception.synthetic.design import Design, SynthesisError, SynthKnobs
 from perception.synthetic.grow import Layout, frame_region, grow_layout
+from perception.synthetic.scene import Scene
 from perception.synthetic.station import Camera, Plane
 
-__all__ = ["Scene", "lay_out"]
-
-
-@dataclass(frozen=True, slots=True)
-class Scene:
-    """A design laid out on the work surface before the camera: what the renderer draws."""
-
-    design: Design
-    camera: Camera
-    plane: Plane
-    layout: Layout
-
-    def centrelines_px(self) -> list[NDArray[np.float64]]:
-        """Each segment's centreline (at height r above the surface) projected to pixels.
-
-        Returns
-        -------
-        list of (P, 2) ndarray of float64
-            Pixels ``[u, v]``, one polyline per segment in design order.
-        """
-        return [
-            self.camera.project(
-                self.plane.to_camera(path, self.layout.heights(k, float(self.design.radii[k])))
-            )
-            for k, path in enumerate(self.layout.paths)
-        ]
+__all__ = ["lay_out"]
 
 
 def lay_out(design: Design, knobs: SynthKnobs, rng: np.random.Generator) -> Scene:
@@ -84,8 +61,6 @@ def lay_out(design: Design, knobs: SynthKnobs, rng: np.random.Generator) -> Scen
 
 def _cross(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> Scene:
     """The scene with ``knobs.crossings`` crossings; other layouts drawn while one has no room."""
-    from perception.synthetic.cross import add_crossings
-
     for _ in range(12):
         crossed = add_crossings(scene, knobs, rng)
         if crossed is not None:

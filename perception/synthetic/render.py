@@ -36,8 +36,8 @@ from numpy.typing import NDArray
 
 from perception.synthetic.design import STEP_M, Design, SynthKnobs
 from perception.synthetic.grow import Layout
-from perception.synthetic.layout import Scene
 from perception.synthetic.palette import ATTACHMENT_COLOURS, HIGHLIGHT, SURFACES, cable_colours, lab
+from perception.synthetic.scene import Scene
 from perception.synthetic.station import Camera, Plane
 from schemas.sample import ATTACHMENT_LABEL
 

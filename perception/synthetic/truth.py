@@ -20,8 +20,9 @@ from numpy.typing import NDArray
 from graphs.topology import Topology
 from perception.stereo.sample import StereoSample, write_sample
 from perception.synthetic.design import SynthesisError, SynthKnobs, built_design, design_of
-from perception.synthetic.layout import Scene, lay_out
+from perception.synthetic.layout import lay_out
 from perception.synthetic.render import Attachment, render
+from perception.synthetic.scene import Scene
 from perception.synthetic.station import Camera
 from schemas.sample import (
     SampleTruth,

@@ -17,7 +17,8 @@ from perception.image.masks import background_mask
 from perception.stereo import StereoSample, backproject, read_sample
 from perception.synthetic import SynthesisError, SynthKnobs, synthesize, write_synthetic_set
 from perception.synthetic.design import built_design, design_of
-from perception.synthetic.layout import Scene, lay_out
+from perception.synthetic.layout import lay_out
+from perception.synthetic.scene import Scene
 from schemas.sample import ATTACHMENT_LABEL
 from schemas.topology import HarnessTopology
 
