@@ -298,6 +298,124 @@ class TreeDepth:
         self._cache[key] = pts
         return pts
 
+    def raised_like_a_housing(
+        self, rc: NDArray[np.intp], start: int, cable_px: float, fg: NDArray[np.bool_]
+    ) -> bool:
+        """Whether a leaf's wide tip from ``rc[start]`` on stands at least half its cable's height.
+
+        A connector housing is a solid block that holds the cable's terminals, at least as
+        tall as the cable and raised across its whole width; what else widens a tip's mask — a
+        shadow or a stain on the table beside it — lies at the table, one cable diameter below
+        the cable's top, beside the cable. So the test looks beside the cable: at each tip
+        pixel, the mask's pixels half a cable width plus 2 px to either side, off the cable
+        itself; the median of their depth less the cable's own (the line fitted to the four
+        widths before the tip, extended, as :meth:`points_on_cable` does: a tilted table
+        changes the depth along the tip) must be under half the cable's diameter (its width
+        at that depth). Where no such pixel has a valid disparity (a housing no wider than a
+        thin cable plus 2 px) nothing contradicts a housing: ``True``.
+        """
+        own = self._window_median(rc)
+        xy = rc.astype(np.float64)
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))]
+        valid = np.isfinite(own) & (own > 0)
+        before = valid & (s >= s[start] - 4.0 * cable_px) & (s <= s[start] - 0.5 * cable_px)
+        before[start:] = False
+        if before.sum() < 3 or np.ptp(s[before]) == 0:
+            return True
+        slope, offset = np.polyfit(s[before], own[before], 1)
+        heading = xy[-1] - xy[start] if len(xy) - start > 1 else xy[start] - xy[max(start - 1, 0)]
+        norm = float(np.hypot(*heading))
+        if norm == 0:
+            return True
+        side = np.array([-heading[1], heading[0]]) / norm * (0.5 * cable_px + 2.0)
+        h, w = self._disp.shape
+        beside, where = [], []
+        for k in range(start, len(xy)):
+            for sign in (-1.0, 1.0):
+                r, c = np.rint(xy[k] + sign * side).astype(int)
+                if 0 <= r < h and 0 <= c < w and fg[r, c] and np.isfinite(self._disp[r, c]):
+                    beside.append(float(self._disp[r, c]))
+                    where.append(s[k])
+        if not beside:
+            return True
+        line = offset + slope * np.asarray(where)
+        d = np.asarray(beside)
+        if not ((line > 0).all() and (d > 0).all()):
+            return True
+        focal_baseline = self.calib.fx * self.calib.baseline_m
+        lower = float(np.median(focal_baseline / d - focal_baseline / line))
+        diameter_m = cable_px * (focal_baseline / float(np.median(own[before]))) / self.calib.fx
+        return lower <= 0.5 * diameter_m
+
+    def points_on_cable(
+        self,
+        rc: NDArray[np.intp],
+        start: int,
+        end: NDArray[np.float64],
+        cable_px: float,
+    ) -> NDArray[np.float64]:
+        """3D points of a leaf path whose cable runs into a housing at ``rc[start]``.
+
+        Up to ``start`` the path is measured as :meth:`points` does; from there the cable runs
+        straight to ``end`` (the housing's face, :func:`perception.stereo.housings.find_housing`)
+        at the cable's own depth: the disparity along it is the line fitted, in arc length, to
+        the cable's window medians over the four cable widths before the housing (less the
+        last half width, whose windows reach onto the housing's rounded corner), extended.
+        A cable on a table lies in its plane, and over a few centimetres the disparity of a
+        plane is linear along a line; the housing's top, which the disparity map sees, is not
+        where the cable runs.
+
+        Parameters
+        ----------
+        rc : (N, 2) ndarray of intp
+            The leaf's pixels, ordered from its inner node to its tip.
+        start : int
+            Index of the path's first pixel on the housing.
+        end : (2,) ndarray of float64
+            ``(row, col)`` of the housing's face on the cable's line.
+        cable_px : float
+            The cable's width (px): the length of the fit.
+
+        Returns
+        -------
+        (M, 3) ndarray of float64
+            Metres: the path's first ``start + 1`` points, then points 1 px apart to ``end``.
+        """
+        head = rc[: start + 1].astype(np.float64)
+        run = float(np.hypot(*(end - head[-1])))
+        k = max(1, int(np.ceil(run)))
+        tail = head[-1] + np.linspace(0.0, 1.0, k + 1)[1:, None] * (end - head[-1])[None, :]
+        xy = np.vstack([head, tail])
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))]
+        own = self._window_median(rc[: start + 1])
+        finite = np.isfinite(own)
+        near = node = self._node_disp.get(tuple(rc[0]))
+        s_head = s[: start + 1]
+        fit = (
+            finite
+            & (s_head >= s_head[-1] - 4.0 * cable_px)
+            & (s_head <= s_head[-1] - 0.5 * cable_px)
+        )
+        if fit.sum() >= 3 and np.ptp(s_head[fit]) > 0:
+            slope, offset = np.polyfit(s_head[fit], own[fit], 1)
+        else:  # too little cable before it: hold the nearest disparity seen before
+            if finite.any():
+                near = float(own[np.flatnonzero(finite)[-1]])
+            slope, offset = 0.0, near if near is not None else self._global
+        if finite.any():
+            d_head = np.interp(s_head, s_head[finite], own[finite])
+        else:
+            d_head = offset + slope * s_head
+        d = np.r_[d_head, offset + slope * s[start + 1 :]]
+        if len(d) >= 3 and self.smooth_px > 0:
+            d = gaussian_filter1d(d, self.smooth_px, mode="nearest")
+        if node is not None:
+            d[0] = node
+        if len(xy) >= 3:
+            inner = gaussian_filter1d(xy, 2.0, axis=0, mode="nearest")
+            xy = np.vstack([xy[:1], inner[1:-1], xy[-1:]])
+        return backproject(xy[:, 0], xy[:, 1], d, self.calib)
+
     def tip_m(self, rc: NDArray[np.intp], z: float) -> float:
         """From the path's last pixel to where the cable ends, along its end direction (m).
 

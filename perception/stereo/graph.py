@@ -49,6 +49,7 @@ from numpy.typing import NDArray
 from perception.image.io import InvalidImage, binarize
 from perception.image.masks import background_mask, clean_mask
 from perception.stereo.depth import TreeDepth, backproject
+from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
 from perception.stereo.sample import StereoSample
 from perception.stereo.tree import (
@@ -399,6 +400,7 @@ def _observed_spec(
     deg = tree.degree()
     ends = segment_ends(tree)
     centres = _junction_centres(tree, depth.dist)
+    crossed = {(int(r), int(c)) for x in tree.crossings for way in x.passes for r, c in way.pixels}
     node_xyz: dict[int, list[float]] = {}
     segments = []
     polylines: dict[str, NDArray[np.float64]] = {}
@@ -406,11 +408,20 @@ def _observed_spec(
     for i, seg in enumerate(tree.segments):
         sid = f"o{i}"
         pts = depth.points(seg.pixels)
-        length = polyline_length(pts)
-        fps = farthest_point_length(pts)
+        housed, line, housing_m = _housed(seg, deg, depth, fg, tree.width_px, crossed)
+        if housed is None:
+            length = polyline_length(pts)
+            fps = farthest_point_length(pts)
+        else:
+            length = polyline_length(line)
+            fps = farthest_point_length(line)
         for node, end in ((seg.a, 0), (seg.b, -1)):
             away = seg.pixels if end == 0 else seg.pixels[::-1]  # from this node outwards
             z = float(pts[end][2])
+            if node == housed:  # measured to the housing's face already, on the cable's line
+                if node not in node_xyz:
+                    node_xyz[node] = [round(float(v), 5) for v in line[end]]
+                continue
             if deg[node] == 1 and len(pts) > 1:  # thinning stops short of the tip
                 r = depth.tip_m(away[::-1], z)
                 length += r
@@ -424,6 +435,10 @@ def _observed_spec(
                 xyz = backproject([at[0]], [at[1]], [depth.node_disparity(away[0])], depth.calib)
                 node_xyz[node] = [round(float(v), 5) for v in xyz[0]]
         width_m = _width_m(seg, depth, pts)
+        features: dict[str, object] = {"length_fps_m": round(fps, 5), "pixels": len(seg.pixels)}
+        if housed is not None:
+            pts = line
+            features["housing_m"] = round(housing_m, 5)
         polylines[sid] = pts
         pixels[sid] = seg.pixels
         step = max(1, len(pts) // 64)
@@ -437,7 +452,7 @@ def _observed_spec(
                 "polyline": [[round(float(v), 5) for v in p] for p in pts[::step]],
                 "diameter": width_m,
                 "truncated": seg.truncated,
-                "features": {"length_fps_m": round(fps, 5), "pixels": len(seg.pixels)},
+                "features": features,
             }
         )
     nodes = [{"id": f"on{k}", "position": node_xyz[k]} for k in sorted(node_xyz)]
@@ -445,6 +460,47 @@ def _observed_spec(
         {"units": "m", "frame": "camera", "nodes": nodes, "segments": segments}
     )
     return spec, polylines, pixels
+
+
+def _housed(
+    seg: TreeSegment,
+    deg: dict[int, int],
+    depth: TreeDepth,
+    fg: NDArray[np.bool_],
+    width_px: float,
+    crossings: set[tuple[int, int]],
+) -> tuple[int | None, NDArray[np.float64], float]:
+    """A leaf segment that ends in a connector housing, measured along its cable.
+
+    Returns the leaf node whose end is a housing (:func:`perception.stereo.housings.find_housing`;
+    ``None`` where neither end is, and for a segment at the image border, whose end is no
+    cable end), the segment's 3D points in ``seg.pixels`` order with the housing's stretch on
+    the cable's line and depth (:meth:`TreeDepth.points_on_cable`), and that stretch's length
+    (m). Of a segment with two free ends (a harness of one cable) the first housing found is
+    taken. A wide end that holds a pixel of a resolved crossing (``crossings``) is the other
+    cable across it, and one at the table's level (:meth:`TreeDepth.raised_like_a_housing`) a
+    shadow or a stain beside the tip; neither is a housing.
+    """
+    none = np.zeros((0, 3))
+    if seg.truncated:
+        return None, none, 0.0
+    for node, path in ((seg.b, seg.pixels), (seg.a, seg.pixels[::-1])):
+        if deg[node] != 1:
+            continue
+        housing = find_housing(path, fg, width_px)
+        if housing is None or _crosses(path[housing.start :], crossings):
+            continue
+        if not depth.raised_like_a_housing(path, housing.start, housing.cable_px, fg):
+            continue  # a shadow or stain at the table's level, not a block on it
+        line = depth.points_on_cable(path, housing.start, housing.end, housing.cable_px)
+        stretch = polyline_length(line[housing.start :], step=1)
+        return node, (line if node == seg.b else line[::-1]), stretch
+    return None, none, 0.0
+
+
+def _crosses(path: NDArray[np.intp], crossings: set[tuple[int, int]]) -> bool:
+    """Whether a pixel path runs over any of the pixels in ``crossings``."""
+    return bool(crossings) and any((int(r), int(c)) in crossings for r, c in path)
 
 
 def _junction_centres(
