@@ -54,8 +54,9 @@ assignment. Design segments on no observed chain are reported as unmatched.
 *Which view* (``partial=None``): the full view where it exists, unless its best
 needs a block's length error far beyond the noise model and the partial view's
 best explains every block within it (:func:`_by_evidence`; the bounds are
-:func:`graphs.confidence.far_beyond_noise` and :func:`graphs.confidence.explains`).
-Where the collapsed graphs differ only the partial view exists.
+:func:`graphs.confidence.far_beyond_noise` and :func:`graphs.confidence.explains`;
+designs of up to :data:`EVIDENCE_MAX_SEGMENTS` segments, above which the full view
+stands). Where the collapsed graphs differ only the partial view exists.
 
 Both views find the exact optimum of the same cost: tests compare them with
 brute-force enumeration. One exception, for chains no exact alignment could
@@ -285,7 +286,7 @@ def _match(
                 )
     problem = full or partial_view()
     found = _solve(problem, is_px)
-    if full is not None and partial is None:
+    if full is not None and partial is None and len(topology.segments) <= EVIDENCE_MAX_SEGMENTS:
         problem, found = _by_evidence(full, found, partial_view, is_px, noise)
     if found is None:
         raise Unmatchable(
@@ -370,6 +371,13 @@ def _compared_features(problem: Problem) -> tuple[str, ...]:
     if any(s.color for s in design) and any(e.color for e in observed):
         features.append("color")
     return tuple(features)
+
+
+#: Designs above this many segments keep the full view whenever it exists: the partial view
+#: the evidence rule would solve costs far more than the full one on large designs (1,000
+#: segments at 5 % noise: 12.8 s against 0.04 s), and their segments get no confidence either
+#: (:data:`graphs.confidence.MAX_SEGMENTS`, the same bound).
+EVIDENCE_MAX_SEGMENTS = CONFIDENCE_MAX_SEGMENTS
 
 
 def _solve(

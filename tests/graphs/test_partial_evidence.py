@@ -136,3 +136,18 @@ def test_the_boundary_follows_the_noise_model() -> None:
     assert _threshold(0.2, NoiseModel()) < 0.03 < _threshold(0.2, loose)
     assert match(chain, seen.graph).partial
     assert not match(chain, seen.graph, noise=loose).partial
+
+
+def test_large_designs_keep_the_full_view() -> None:
+    """Above EVIDENCE_MAX_SEGMENTS the partial view is not tried: its solve costs far more."""
+    from graphs.optimal import EVIDENCE_MAX_SEGMENTS
+
+    n = EVIDENCE_MAX_SEGMENTS + 6
+    chain = chain_topology([0.1 + 0.001 * i for i in range(n - 1)] + [0.3])
+    keep = {f"s{i}" for i in range(n - 1)}
+    seen = observe(chain, rng=random.Random(0), keep=keep)
+    result = match(chain, seen.graph)
+    assert not result.partial and result.unmatched_segments == ()
+    small = chain_topology([0.3, 0.2, 0.15, 0.12])
+    seen = observe(small, rng=random.Random(0), keep={"s0", "s1", "s2"})
+    assert match(small, seen.graph).partial
