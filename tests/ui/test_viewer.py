@@ -15,6 +15,7 @@ from urllib.parse import parse_qs, urlsplit
 import pytest
 import requests
 from selenium.webdriver.common.by import By
+from selenium.webdriver.support.ui import WebDriverWait
 
 from graphs.examples import paper_harness
 from graphs.topology import build_topology
@@ -149,6 +150,8 @@ def test_the_design_list_shows_zeta_at_the_typed_tolerance(browser, live: Live) 
     field = browser.find_element(By.NAME, "length_tol")
     field.send_keys("0.2")
     field.submit()
+    # submit() returns before the browser has loaded the new page: wait for it, not a race
+    WebDriverWait(browser, 30).until(lambda b: "length_tol=" in b.current_url)
     assert parse_qs(urlsplit(browser.current_url).query) == {"length_tol": ["0.2"]}
     cells = [td.text for td in browser.find_elements(By.CSS_SELECTOR, "table.designs td")]
     u = uniqueness(PAPER, tolerances=Tolerances(length_abs=0.2))
