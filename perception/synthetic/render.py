@@ -350,10 +350,30 @@ def _draw_attachments(
         ar, ac = np.nonzero(att_mask)
         which = att_mask[ar, ac].astype(np.int64) - 1
         colour = np.array([a.colour for a in attachments], np.float32)[which]
-        colour *= (0.92 + 0.05 * rng.standard_normal(len(ar), np.float32))[:, None]
-        image_f[ar, ac] = colour * gain[ar, ac][:, None]
-        labels[ar, ac] = ATTACHMENT_LABEL
-        height[ar, ac] = np.array([a.height for a in attachments], np.float32)[which]
+        tops = np.array([a.height for a in attachments], np.float32)[which]
+        _paint_solid((ar, ac), colour, ATTACHMENT_LABEL, tops, (image_f, labels, height), gain, rng)
+
+
+def _paint_solid(
+    pixels: tuple[NDArray[np.intp], NDArray[np.intp]],
+    colour: NDArray[np.float32],
+    label: int,
+    top: float | NDArray[np.float32],
+    maps: tuple[NDArray[np.float32], NDArray[np.int32], NDArray[np.float32]],
+    gain: NDArray[np.float32],
+    rng: np.random.Generator,
+) -> None:
+    """Paint a solid object (an attachment, a housing) into the image, labels and heights.
+
+    A matte block: its colour (one row, or one per pixel) shaded by a few per cent of noise per
+    pixel and lit by ``gain``; it hides whatever was drawn there.
+    """
+    rows, cols = pixels
+    image_f, labels, height = maps
+    shaded = colour * (0.92 + 0.05 * rng.standard_normal(len(rows), np.float32))[:, None]
+    image_f[rows, cols] = shaded * gain[rows, cols][:, None]
+    labels[rows, cols] = label
+    height[rows, cols] = top
 
 
 @dataclass(frozen=True, slots=True)
@@ -443,12 +463,11 @@ def _draw_housings(
         canvas = np.zeros((camera.height, camera.width), np.uint8)
         uv = camera.project(scene.plane.to_camera(housing.polygon_ab, housing.height))
         cv2.fillConvexPoly(canvas, np.round(uv * 16).astype(np.int32), 1, cv2.LINE_8, 4)
-        rows, cols = np.nonzero(canvas)
         colour = np.array(housing.colour, np.float32)[None, :]
-        colour = colour * (0.92 + 0.05 * rng.standard_normal(len(rows), np.float32))[:, None]
-        image_f[rows, cols] = colour * gain[rows, cols][:, None]
-        labels[rows, cols] = housing.segment + 1
-        height[rows, cols] = housing.height
+        maps = (image_f, labels, height)
+        label = housing.segment + 1
+        rows, cols = np.nonzero(canvas)
+        _paint_solid((rows, cols), colour, label, housing.height, maps, gain, rng)
 
 
 def _disparity(
