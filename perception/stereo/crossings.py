@@ -50,6 +50,7 @@ References
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +62,7 @@ from perception.dlo.pairing import cost_matrix, greedy_pairs
 from perception.dlo.skeleton import PathEnd
 from perception.stereo.pathtree import PathTree
 
-__all__ = ["Crossing", "CrossingPass", "resolve_crossings"]
+__all__ = ["Crossing", "CrossingPass", "meeting_point", "resolve_crossings"]
 
 #: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
 #: back as far as this one: 4 widths at most beyond the blob).
@@ -288,7 +289,7 @@ def _plan(
         return None
     if any(ends[i][0] == ends[j][0] for i, j in pairs):
         return None  # both ends of one path: a ring, not a cable through
-    centre = _meeting_point([np.concatenate([arms[i].far, arms[j].far]) for i, j in pairs])
+    centre = meeting_point([np.concatenate([arms[i].far, arms[j].far]) for i, j in pairs])
     if centre is None or np.linalg.norm(centre - centre0) > r0:
         centre = centre0
     axes = [_axis(arms[i].direction, -arms[j].direction) for i, j in pairs]
@@ -367,9 +368,16 @@ def _cross(u: NDArray[np.float64], v: NDArray[np.float64]) -> float:
     return float(u[0] * v[1] - u[1] * v[0])
 
 
-def _meeting_point(runs: list[NDArray[np.intp]]) -> NDArray[np.float64] | None:
-    """Least-squares meeting point of the lines fitted to ``runs``; ``None`` where they are
-    (nearly) parallel."""
+def meeting_point(runs: Sequence[NDArray[np.generic]]) -> NDArray[np.float64] | None:
+    """Least-squares meeting point of the lines fitted to ``runs`` of pixels; ``None`` where
+    there are none or they are (nearly) parallel.
+
+    Where cables' centrelines meet: thinning puts a junction's node somewhere in the blob, a
+    crossing's or a branch point's alike (:mod:`perception.stereo.graph` moves branch points
+    to it, the crossings here centre their passes on it).
+    """
+    if not runs:
+        return None
     a = np.zeros((2, 2))
     b = np.zeros(2)
     for run in runs:

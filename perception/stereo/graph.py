@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 
 from perception.image.io import InvalidImage, binarize
 from perception.image.masks import background_mask, clean_mask
+from perception.stereo.crossings import meeting_point
 from perception.stereo.depth import TreeDepth, backproject
 from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
@@ -525,23 +526,14 @@ def _junction_centres(
             continue
         origin = np.asarray(tree.nodes[node], dtype=np.float64)
         radius = max(float(dist[tree.nodes[node]]), tree.width_px)
-        a = np.zeros((2, 2))
-        b = np.zeros(2)
+        runs = []
         for path in paths:
             d = np.linalg.norm(path - origin, axis=1)
-            far = path[(d >= radius) & (d <= radius + 2 * tree.width_px)].astype(np.float64)
-            if len(far) < 3:
-                continue
-            mean = far.mean(axis=0)
-            _, _, vt = np.linalg.svd(far - mean)
-            u = vt[0]
-            proj = np.eye(2) - np.outer(u, u)
-            a += proj
-            b += proj @ mean
-        if np.linalg.cond(a) > 1e3:
-            continue
-        centre = np.asarray(np.linalg.solve(a, b), dtype=np.float64)
-        if np.linalg.norm(centre - origin) <= radius:
+            far = path[(d >= radius) & (d <= radius + 2 * tree.width_px)]
+            if len(far) >= 3:
+                runs.append(far)
+        centre = meeting_point(runs)
+        if centre is not None and np.linalg.norm(centre - origin) <= radius:
             centres[node] = (centre, radius)
     return centres
 
