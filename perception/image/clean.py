@@ -1,9 +1,10 @@
-""":func:`perception.image.masks.clean_mask` with its default sizes, by capped flood fills (numba).
+""":func:`perception.image.masks.clean_mask` by capped flood fills (numba).
 
 ``clean_mask`` labels every connected component of the background and then of the foreground
-(two full passes of OpenCV's labelling), although only components of at most 16 (holes) and
-31 pixels (specks) change anything. Here a flood fill starts from each not yet visited pixel
-and stops as soon as its component is known to be large: more pixels than the limit, a pixel
+(two full passes of OpenCV's labelling), although only components of at most ``max_hole_area``
+(holes, default 16) and ``min_area`` − 1 pixels (specks, default 31) change anything. Here a
+flood fill starts from each not yet visited pixel and stops as soon as its component is known
+to be large: more pixels than the limit, a pixel
 already known to belong to a large component, or (for holes) the image border. Large
 components are therefore only entered a few pixels deep from each start. A hole fill starts
 only at a background pixel whose left neighbour is foreground (the leftmost pixel of each row of
@@ -26,25 +27,35 @@ _SMALL = 1  # state: a pixel of a component found small
 _LARGE = 2  # state: a pixel of a component found large
 
 
-def clean_mask_fast(mask: NDArray[np.generic]) -> NDArray[np.bool_]:
-    """The same as ``clean_mask(mask)`` (16 px holes filled, specks under 32 px removed).
+def clean_mask_fast(
+    mask: NDArray[np.generic], *, max_hole_area: int = MAX_HOLE_AREA, min_area: int = MIN_AREA
+) -> NDArray[np.bool_]:
+    """The same as ``clean_mask(mask, max_hole_area=..., min_area=...)``, pixel for pixel.
 
     Parameters
     ----------
     mask : (H, W) array_like
         Non-zero = foreground.
+    max_hole_area, min_area : int, optional
+        As in :func:`perception.image.masks.clean_mask` (``0`` disables each).
 
     Returns
     -------
     (H, W) ndarray of bool
         A new array.
     """
+    if max_hole_area < 0 or min_area < 0:
+        raise ValueError(
+            f"max_hole_area and min_area must be ≥ 0, got {max_hole_area!r}, {min_area!r}"
+        )
     fg = np.ascontiguousarray(np.asarray(mask) != 0, dtype=np.uint8)
     if fg.ndim != 2:
         raise ValueError(f"mask must be 2-D, got shape {fg.shape}")
     if fg.any():
-        _fill_holes(fg, MAX_HOLE_AREA)
-        _drop_specks(fg, MIN_AREA - 1)
+        if max_hole_area > 0:
+            _fill_holes(fg, max_hole_area)
+        if min_area > 1:
+            _drop_specks(fg, min_area - 1)
     return fg.view(np.bool_)  # 0/1 bytes: a valid bool array, no copy
 
 

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from perception.image.clean import clean_mask_fast
 from perception.image.io import SOFT_LEVEL, as_bgr
-from perception.image.masks import MAX_HOLE_AREA, MIN_AREA, clean_mask, require_foreground
+from perception.image.masks import MAX_HOLE_AREA, MIN_AREA, require_foreground
 from perception.image.segmenter.metadata import InferenceSettings, settings_from_metadata
 from schemas.errors import LoomError
 
@@ -220,10 +220,7 @@ class OnnxMaskModel:
         out, is_logit = self._answer(as_bgr(image))
         level = math.log(self.threshold / (1.0 - self.threshold)) if is_logit else self.threshold
         mask = out >= level
-        if (self.max_hole_area, self.min_area) == (MAX_HOLE_AREA, MIN_AREA):
-            cleaned = clean_mask_fast(mask)  # the same pixels, by capped flood fills
-        else:
-            cleaned = clean_mask(mask, max_hole_area=self.max_hole_area, min_area=self.min_area)
+        cleaned = clean_mask_fast(mask, max_hole_area=self.max_hole_area, min_area=self.min_area)
         return require_foreground(cleaned, allow_empty=allow_empty, field="image")
 
     def _answer(self, bgr: NDArray[np.uint8]) -> tuple[NDArray[np.float32], bool]:

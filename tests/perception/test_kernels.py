@@ -82,6 +82,15 @@ def test_clean_fast_fills_holes_next_to_any_side() -> None:
         assert np.array_equal(clean_mask_fast(m), clean_mask(m))
 
 
+@pytest.mark.parametrize(("holes", "specks"), [(0, 32), (16, 0), (1, 1), (40, 2), (200, 300)])
+def test_clean_fast_equals_clean_at_any_sizes(holes: int, specks: int) -> None:
+    rng = np.random.default_rng(holes + specks)
+    for _ in range(10):
+        m = rng.random((60, 70)) < rng.uniform(0.1, 0.95)
+        want = clean_mask(m, max_hole_area=holes, min_area=specks)
+        assert np.array_equal(clean_mask_fast(m, max_hole_area=holes, min_area=specks), want)
+
+
 def test_bridges_round_in_box_coordinates() -> None:
     """A line's half-way pixels round half to even in the coordinates of the box, not of the
     padded label image: the same pixels as before the padding."""
