@@ -25,7 +25,7 @@ from scipy.optimize import linear_sum_assignment
 from graphs._match_groups import GROUP_MIN, ClassBlock, assign_by_class
 from graphs._match_types import BIG, ChildChoice, Entry, Key, SegmentMatch, Solution, block_matches
 from graphs._match_views import Chain, DesignView, JointClasses, ObservedView, centre_of
-from graphs.cost import CostWeights, align_chain
+from graphs.cost import Block, CostWeights, align_chain
 from graphs.topology import Segment
 from schemas.errors import Unmatchable
 
@@ -66,6 +66,9 @@ class Problem:
         self._toward: dict[str, str] = {}  # design node -> its segment toward ``forbid``
         self._memo: dict[Key, Entry] = {}
         self._memo_scale: float | None = None
+        #: align_chain's answers, kept across scales' memos and forbidding solves: the same
+        #: path and chain pair is aligned once per scale, however often the programme asks.
+        self._aligned: dict[tuple[object, ...], tuple[Chain, float, tuple[Block, ...]]] = {}
 
     # -- set-up -------------------------------------------------------------- #
     def _observed_root(self) -> str:
@@ -266,15 +269,31 @@ class Problem:
             sub, _ = self.entry(far, y, path[-1][0], scale)
             if sub >= best[0]:
                 continue
-            cost, blocks = align_chain(
-                path, chain, truncated_end=truncated, scale=scale, weights=self.weights
-            )
+            cost, blocks = self.align(path, chain, truncated, scale)
             if self.forbid and any(m in self.forbid for b in blocks for m in block_matches(b)):
                 continue
             total = cost + sub
             if total < best[0]:
                 best = (total, ChildChoice(chain, far, y, path[-1][0], first.id, blocks))
         return best
+
+    def align(
+        self, path: list[tuple[Segment, bool]], chain: Chain, truncated: bool, scale: float
+    ) -> tuple[float, tuple[Block, ...]]:
+        """:func:`graphs.cost.align_chain` of a design path and an observed chain, memoised.
+
+        The chain is named by its identity (it is one of ``observed.chains``, alive as long as
+        the problem); the entry keeps the chain itself, so an identity is never taken for
+        another's.
+        """
+        key = (id(chain), truncated, scale, *((seg.id, forward) for seg, forward in path))
+        hit = self._aligned.get(key)
+        if hit is None or hit[0] is not chain:
+            cost, blocks = align_chain(
+                path, chain, truncated_end=truncated, scale=scale, weights=self.weights
+            )
+            hit = self._aligned[key] = (chain, cost, blocks)
+        return hit[1], hit[2]
 
     # -- counting ------------------------------------------------------------- #
     def count(self) -> int:
