@@ -32,6 +32,10 @@ from schemas.errors import Unmatchable
 __all__ = ["BIG", "ChildChoice", "Entry", "Key", "Problem", "Solution", "assign"]
 
 
+#: What :meth:`Problem.align` answers: cost, blocks, and the pairings the blocks make.
+Aligned = tuple[float, tuple[Block, ...], frozenset[SegmentMatch]]
+
+
 class Problem:
     """One matching problem: the two graphs, the view and the weights.
 
@@ -68,7 +72,7 @@ class Problem:
         self._memo_scale: float | None = None
         #: align_chain's answers, kept across scales' memos and forbidding solves: the same
         #: path and chain pair is aligned once per scale, however often the programme asks.
-        self._aligned: dict[tuple[object, ...], tuple[Chain, float, tuple[Block, ...]]] = {}
+        self._aligned: dict[tuple[object, ...], tuple[Chain, Aligned]] = {}
 
     # -- set-up -------------------------------------------------------------- #
     def _observed_root(self) -> str:
@@ -269,8 +273,8 @@ class Problem:
             sub, _ = self.entry(far, y, path[-1][0], scale)
             if sub >= best[0]:
                 continue
-            cost, blocks = self.align(path, chain, truncated, scale)
-            if self.forbid and any(m in self.forbid for b in blocks for m in block_matches(b)):
+            cost, blocks, matches = self.align(path, chain, truncated, scale)
+            if self.forbid and not self.forbid.isdisjoint(matches):
                 continue
             total = cost + sub
             if total < best[0]:
@@ -279,12 +283,13 @@ class Problem:
 
     def align(
         self, path: list[tuple[Segment, bool]], chain: Chain, truncated: bool, scale: float
-    ) -> tuple[float, tuple[Block, ...]]:
+    ) -> tuple[float, tuple[Block, ...], frozenset[SegmentMatch]]:
         """:func:`graphs.cost.align_chain` of a design path and an observed chain, memoised.
 
-        The chain is named by its identity (it is one of ``observed.chains``, alive as long as
-        the problem); the entry keeps the chain itself, so an identity is never taken for
-        another's.
+        Returns its cost, its blocks and what they pair (:func:`block_matches`, for
+        :attr:`forbid`). The chain is named by its identity (it is one of
+        ``observed.chains``, alive as long as the problem); the entry keeps the chain
+        itself, so an identity is never taken for another's.
         """
         key = (id(chain), truncated, scale, *((seg.id, forward) for seg, forward in path))
         hit = self._aligned.get(key)
@@ -292,8 +297,9 @@ class Problem:
             cost, blocks = align_chain(
                 path, chain, truncated_end=truncated, scale=scale, weights=self.weights
             )
-            hit = self._aligned[key] = (chain, cost, blocks)
-        return hit[1], hit[2]
+            matches = frozenset(m for b in blocks for m in block_matches(b))
+            hit = self._aligned[key] = (chain, (cost, blocks, matches))
+        return hit[1]
 
     # -- counting ------------------------------------------------------------- #
     def count(self) -> int:

@@ -41,6 +41,9 @@ class DesignView:
         self.visible = [n for n in topology.nodes if len(self.adjacency[n]) != 2]
         self._chains: dict[tuple[str, str], tuple[list[tuple[Segment, bool]], str]] = {}
         self._toward: dict[str, dict[str, str]] = {}  # cache of :meth:`toward`
+        self._paths: dict[
+            tuple[str, str, int], tuple[tuple[list[tuple[Segment, bool]], str, int], ...]
+        ] = {}  # cache of :meth:`paths`
 
     def toward(self, segment: str) -> dict[str, str]:
         """Each design node's first segment on its way to ``segment`` (its own at its ends)."""
@@ -67,13 +70,24 @@ class DesignView:
 
     def paths(
         self, start: str, first: Segment, max_hidden: int
-    ) -> Iterator[tuple[list[tuple[Segment, bool]], str, int]]:
+    ) -> tuple[tuple[list[tuple[Segment, bool]], str, int], ...]:
         """Design paths from ``start`` beginning with ``first``: (path, end node, hidden).
 
         Each element is (segment, written forward along the walk). The walk goes
         on through inliners always, and through a branch node into each of its
         other branches while fewer than ``max_hidden`` branch nodes were passed.
+        Walked once per arguments (the programme asks for the same paths for every
+        observed chain and every forbidding solve); callers must not change the lists.
         """
+        key = (start, first.id, max_hidden)
+        hit = self._paths.get(key)
+        if hit is None:
+            hit = self._paths[key] = tuple(self._walk_paths(start, first, max_hidden))
+        return hit
+
+    def _walk_paths(
+        self, start: str, first: Segment, max_hidden: int
+    ) -> Iterator[tuple[list[tuple[Segment, bool]], str, int]]:
         stack = [([(first, first.design_from == start)], first, start, 0)]
         while stack:
             path, seg, came_from, hidden = stack.pop()

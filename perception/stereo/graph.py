@@ -450,7 +450,7 @@ def _observed_spec(
                 "to": f"on{seg.b}",
                 "length": round(length, 5),
                 "length_std": round(noise.std(length, ends[i]), 5),
-                "polyline": [[round(float(v), 5) for v in p] for p in pts[::step]],
+                "polyline": np.round(pts[::step], 5).tolist(),
                 "diameter": width_m,
                 "truncated": seg.truncated,
                 "features": features,

@@ -86,15 +86,23 @@ class PathTree:
             ``limit(pixel_a, pixel_b)``: the longest segment between branch nodes at these
             pixels that is contracted, in the units of ``length``.
         """
+        known: dict[int, tuple[NDArray[np.intp], float]] = {}  # key -> (its pixels, length)
+
+        def length_of(k: int, p: NDArray[np.intp]) -> float:
+            hit = known.get(k)
+            if hit is None or hit[0] is not p:  # measured again only once contract() changed it
+                hit = known[k] = (p, length(p))
+            return hit[1]
+
         while True:
             deg = self.degrees()
             short = [
-                (length(p), k)
+                (length_of(k, p), k)
                 for k, (a, b, p) in self.segs.items()
                 if a != b
                 and deg[a] >= 3
                 and deg[b] >= 3
-                and length(p) < limit(self.nodes[a], self.nodes[b])
+                and length_of(k, p) < limit(self.nodes[a], self.nodes[b])
             ]
             if not short:
                 return
