@@ -75,6 +75,13 @@ def add_parsers(commands: Any) -> None:
         metavar="F",
         help="fraction of each set held out and scored at the end (default 0.2)",
     )
+    train.add_argument(
+        "--width",
+        type=_positive,
+        metavar="C",
+        help="channels at 1/2 resolution, with --init scratch (default 16; --init default "
+        "keeps the shipped model's)",
+    )
     train.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed (default 0)")
     train.add_argument(
         "--threads",
@@ -152,6 +159,11 @@ def _train(args: argparse.Namespace, settings: Settings) -> None:
     train, held = split_holdout(pairs, args.holdout)
     threads = args.threads or settings.segmenter_threads
     init, init_name = _init_weights(args.init)
+    if init is not None and args.width is not None and args.width != init_width(init):
+        args.usage_error(
+            f"--width {args.width}: the shipped model has width {init_width(init)}; "
+            "a new width needs --init scratch"
+        )
     record = _fit_and_export(args, train, held, threads, init, init_name)
     _print_record(record, args.output, json_out=args.json, stream=sys.stdout)
 
@@ -172,6 +184,7 @@ def _fit_and_export(
         crops_per_image=args.crops_per_image,
         seed=args.seed,
         threads=threads,
+        width=init_width(init) if init is not None else (args.width or 16),
     )
     started = time.monotonic()
     model = train_segmenter(train, config, init=init, progress=_progress(sys.stderr, started))
@@ -239,6 +252,11 @@ def _init_weights(init: str) -> tuple[Any, str]:
         )
     props = {p.key: p.value for p in onnx.load(str(DEFAULT_MODEL)).metadata_props}
     return unpack_weights(props[WEIGHTS_KEY]), f"default ({DEFAULT_MODEL.name})"
+
+
+def init_width(weights: dict[str, Any]) -> int:
+    """The width of a :class:`CableNet` from its weights: the stem's output channels."""
+    return int(weights["stem.0.0.weight"].shape[0])
 
 
 def _torch_missing() -> str:

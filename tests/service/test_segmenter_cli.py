@@ -91,3 +91,30 @@ def test_masks_by_background_subtraction(
     cv2.imwrite(str(tmp_path / "small.png"), background[:30])
     assert main([*argv, str(tmp_path / "small.png"), "-o", str(out)]) == 1
     assert "but the background is 80×30" in capsys.readouterr().err
+
+
+@needs_torch
+def test_train_width_is_chosen_from_scratch_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import onnx
+
+    from perception.image.segmenter.metadata import WEIGHTS_KEY
+    from perception.image.segmenter.training import unpack_weights
+    from service.cli.segmenter import init_width
+
+    images, masks = _write_pairs(tmp_path, 4)
+    argv = ["segmenter", "train", "--images", str(images), "--masks", str(masks), "--epochs", "1"]
+    argv += ["--crops-per-image", "2", "--threads", "1", "--holdout", "0"]
+    out = tmp_path / "wide.onnx"
+    assert main([*argv, "--init", "scratch", "--width", "8", "-o", str(out)]) == 0
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert init_width(unpack_weights(props[WEIGHTS_KEY])) == 8
+    image = cv2.imread(str(images / "p0.jpg"))
+    assert OnnxMaskModel(out).probabilities(image).shape == image.shape[:2]
+    # the shipped model's weights fix its width: another one is a usage error, not a crash
+    with pytest.raises(SystemExit) as caught:
+        main([*argv, "--init", "default", "--width", "8", "-o", str(tmp_path / "m.onnx")])
+    assert caught.value.code == 2
+    assert "a new width needs --init scratch" in capsys.readouterr().err
+    assert not (tmp_path / "m.onnx").exists()
