@@ -29,7 +29,9 @@ design length; w: the length weight; k = 2). With one global σ this is
 A whole match is ``ok`` (every segment sure, every block's length error within
 3 · (σ_block + Σ t_i), σ_block = √Σσ_o² over the block's observed segments), ``doubtful``
 (some segment not sure) or ``mismatch`` (some block's length error beyond that: the harness
-seen is not the design, e.g. a branch built at a wrong length).
+seen is not the design, e.g. a branch built at a wrong length). The segments of a block beyond
+that bound are never sure, whatever their margin (:func:`doubt_unexplained`): their image does
+not fit them, so which segment it is cannot be vouched for.
 
 The same bounds choose the view (:func:`graphs.optimal.match` with ``partial=None``): a block's
 length error is *far* beyond the noise model above :data:`FAR_BEYOND` · (k · σ_block + Σ t_i),
@@ -55,9 +57,11 @@ __all__ = [
     "FAR_BEYOND",
     "NoiseModel",
     "SegmentConfidence",
+    "doubt_unexplained",
     "explains",
     "far_beyond_noise",
     "segment_confidence",
+    "unexplained",
     "verdict",
 ]
 
@@ -241,14 +245,44 @@ def explains(
     The bound of a ``mismatch`` verdict; blocks with a design length of ``null`` are not
     judged. ``scale`` as in :func:`verdict`.
     """
+    return not unexplained(blocks, noise, weight, scale=scale)
+
+
+def unexplained(
+    blocks: Iterable[Block], noise: NoiseModel, weight: float, *, scale: float | None = None
+) -> tuple[str, ...]:
+    """The design segments of the blocks whose length error is beyond 3 · (σ_block + Σ t_i).
+
+    Blocks with a design length of ``null`` are not judged. ``scale`` as in :func:`verdict`.
+    """
+    out: list[str] = []
     for block in blocks:
         if any(s.length is None for s in block.design):
             continue
         sigma = noise.sigma([o.id for o in block.observed], scale)
         allowed = 3.0 * (sigma + sum(noise.tolerance(s) for s in block.design))
         if block.length > weight * allowed:  # block.length: its weighted length error
-            return False
-    return True
+            out.extend(s.id for s in block.design)
+    return tuple(out)
+
+
+def doubt_unexplained(
+    confidence: Sequence[SegmentConfidence],
+    blocks: Iterable[Block],
+    noise: NoiseModel,
+    weight: float,
+    *,
+    scale: float | None = None,
+) -> tuple[SegmentConfidence, ...]:
+    """``confidence`` with every segment of an :func:`unexplained` block made not sure.
+
+    Why: ``sure`` says "this is that segment"; a segment whose own image is longer or shorter
+    than noise and tolerance allow is either built wrong or seen as something else (two
+    cables paired wrongly at a crossing, a hidden leaf merged into it), and the margin of a
+    correspondence that does not fit there does not tell which.
+    """
+    doubted = set(unexplained(blocks, noise, weight, scale=scale))
+    return tuple(replace(c, sure=False) if c.segment in doubted else c for c in confidence)
 
 
 def far_beyond_noise(

@@ -87,6 +87,7 @@ from graphs.confidence import MAX_SEGMENTS as CONFIDENCE_MAX_SEGMENTS
 from graphs.confidence import (
     NoiseModel,
     SegmentConfidence,
+    doubt_unexplained,
     explains,
     far_beyond_noise,
     segment_confidence,
@@ -315,6 +316,7 @@ def _match(
             noise,
             lambda solution: _to_match(problem, solution).assignment,
         )
+        confidence = doubt_unexplained(confidence, ranked[0].blocks, noise, weights.length)
         judged = verdict(confidence, ranked[0].blocks, noise, weights.length)
     confident = time.perf_counter()
     return MatchResult(

@@ -45,6 +45,7 @@ def straight_through(
     max_turn: float,
     widths: Mapping[PathEnd, float] | None = None,
     max_ratio: float = math.inf,
+    slack_px: float = 0.0,
 ) -> bool:
     """Whether ``ends`` pair up into cables that each go straight through.
 
@@ -63,6 +64,10 @@ def straight_through(
         width through a crossing, while a trunk is wider than the branch it continues into.
     max_ratio : float, optional
         The most one end of a pair may be wider than the other (a factor; default: any).
+    slack_px : float, optional
+        Pixels the wider end may exceed that factor by (default 0): a mask's edges are
+        quantised, so a thin cable's width read on two sides differs by about a pixel,
+        which is a large factor for a cable four pixels wide.
 
     Returns
     -------
@@ -95,7 +100,8 @@ def straight_through(
     ok = (1.0 + vec @ vec.T) / 2.0 <= limit
     if widths is not None and math.isfinite(max_ratio) and ok.any():
         w = np.maximum(np.array([widths[e] for e in ends], dtype=np.float64), 1e-9)
-        ok &= np.maximum(w[:, None] / w[None, :], w[None, :] / w[:, None]) <= max_ratio
+        wide, narrow = np.maximum(w[:, None], w[None, :]), np.minimum(w[:, None], w[None, :])
+        ok &= wide - slack_px <= max_ratio * narrow
     return any(True for _ in _perfect(tuple(range(n)), ok))
 
 

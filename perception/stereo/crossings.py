@@ -67,6 +67,10 @@ __all__ = ["Crossing", "CrossingPass", "meeting_point", "resolve_crossings"]
 #: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
 #: back as far as this one: 4 widths at most beyond the blob).
 _MIN_SIN = math.sin(math.radians(7.0))
+#: Pixels a cable's width read on one side of a crossing may exceed the width ratio by: the
+#: widths are twice a median distance to the background, whose edges are quantised (a thin
+#: cable four pixels wide read as 4.0 on one side and 6.4 on the other is one cable).
+WIDTH_SLACK_PX = 1.0
 #: An end of the pairing cost's colour: the mask has none, so every end is alike.
 _NO_COLOUR = (0.0, 0.0, 0.0)
 
@@ -277,7 +281,9 @@ def _plan(
     widths = {e: a.width for e, a in zip(keys, arms, strict=True)}
 
     def straight(chosen: list[PathEnd]) -> bool:
-        return straight_through(chosen, directions, max_turn, widths, max_ratio)
+        return straight_through(
+            chosen, directions, max_turn, widths, max_ratio, slack_px=WIDTH_SLACK_PX
+        )
 
     if not straight(keys):
         return None

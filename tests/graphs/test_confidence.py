@@ -37,7 +37,9 @@ def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_other
             if {a.segment: a for a in m.assignment}.get(c.segment) != best[c.segment]
         ]
         if not others:
-            assert c.margin is None and c.sure and c.exchanges_with == ()
+            assert c.margin is None and c.exchanges_with == ()
+            # sure, unless its own block does not fit (tested below)
+            assert c.sure or result.verdict == "mismatch"
             continue
         first = others[0]  # ranked by cost: the min-marginal
         assert c.margin == pytest.approx(first.cost - result.best.cost, abs=1e-12)
@@ -171,3 +173,21 @@ def test_the_verdict_weighs_each_blocks_error_by_its_own_sigma() -> None:
     assert _confidence(topo, _seen((0.32, 0.100, 0.200), (0.008,)))[1] == "ok"
     # A design tolerance of ± 10 mm on the trunk allows it too.
     assert _confidence(_star((0.3, 0.100, 0.200), (0.010,)), _seen((0.32, 0.100, 0.200)))[1] == "ok"
+
+
+def test_a_segment_whose_own_block_is_beyond_the_noise_is_never_sure() -> None:
+    spec = paper_harness()
+    topo = build_topology(spec)
+    # The harness on the table has s4 5 cm longer than its design: the verdict is a mismatch,
+    # and s4's identity cannot be vouched for, however far its alternatives are.
+    doc = spec.to_json_dict()
+    for segment in doc["segments"]:
+        if segment["id"] == "s4":
+            segment["length"] += 0.05
+    seen = observe(build_topology(type(spec).model_validate(doc)), rng=random.Random(2), noise=0)
+    result = match(topo, seen.graph, k=1)
+    by_segment = {c.segment: c for c in result.confidence}
+    assert result.verdict == "mismatch"
+    assert not by_segment["s4"].sure
+    # segments whose blocks fit stay sure where their margins say so
+    assert [s for s, c in by_segment.items() if not c.sure] == ["s4"]

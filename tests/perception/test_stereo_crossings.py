@@ -165,3 +165,20 @@ def test_the_cable_below_is_bridged_not_lifted_onto_the_upper_one() -> None:
     # a segment through a crossing is less sure of its length
     plain = LENGTH_NOISE.std(b_lifted, SegmentEnds(leaf=True))
     assert b_std > plain
+
+
+def test_a_thin_wire_read_a_pixel_wider_on_one_side_still_passes_straight_through() -> None:
+    from perception.dlo.crossing import CROSSING_RATIO, CROSSING_TURN, straight_through
+    from perception.dlo.skeleton import PathEnd
+    from perception.stereo.crossings import WIDTH_SLACK_PX
+
+    # An X: a wire (up/down) read 4.0 px wide above the crossing and 6.4 px below it (the
+    # mask's quantised edges), across a cable 8.8 px wide (left/right).
+    e = [PathEnd(k, 0, (0, 0), 0) for k in range(4)]
+    d = {e[0]: (-1.0, 0.0), e[1]: (1.0, 0.0), e[2]: (0.0, -1.0), e[3]: (0.0, 1.0)}
+    wire = {e[0]: 4.0, e[1]: 6.4, e[2]: 8.8, e[3]: 8.8}
+    assert not straight_through(e, d, CROSSING_TURN, wire, CROSSING_RATIO)
+    assert straight_through(e, d, CROSSING_TURN, wire, CROSSING_RATIO, slack_px=WIDTH_SLACK_PX)
+    # a trunk twice as wide as the branch it would continue into is still no crossing
+    trunk = {e[0]: 20.0, e[1]: 10.0, e[2]: 10.0, e[3]: 10.0}
+    assert not straight_through(e, d, CROSSING_TURN, trunk, CROSSING_RATIO, slack_px=WIDTH_SLACK_PX)
