@@ -175,18 +175,22 @@ def segment_confidence(
     sigma_best = {s: noise.k * noise.sigma(m.observed, scale) for s, m in base.items()}
 
     def bound(changed: Sequence[str], theirs: Mapping[str, SegmentMatch]) -> float:
-        # ``changed`` includes the segment itself; an image the alternative lacks counts as
-        # the best's (module docstring)
+        # ``changed`` includes the segment itself; an image one correspondence lacks counts
+        # as the other's (module docstring)
         total = 0.0
         for s in changed:
             alt = theirs.get(s)
-            moved = sigma_best[s] if alt is None else noise.k * noise.sigma(alt.observed, scale)
-            total += sigma_best[s] + moved + 2.0 * tolerance.get(s, 0.0)
+            moved = None if alt is None else noise.k * noise.sigma(alt.observed, scale)
+            own = sigma_best.get(s, moved)
+            assert own is not None  # s is in the best or in the alternative
+            total += own + (own if moved is None else moved) + 2.0 * tolerance.get(s, 0.0)
         return weight * total
 
     def changed_by(solution: Solution) -> tuple[dict[str, SegmentMatch], list[str]]:
+        # what the alternative assigns otherwise, and what it sees that the best left unseen
         theirs = {m.segment: m for m in assignment_of(solution)}
-        return theirs, [s for s, m in base.items() if theirs.get(s) != m]
+        changed = [s for s, m in base.items() if theirs.get(s) != m]
+        return theirs, changed + [s for s in theirs if s not in base]
 
     out = []
     for item in best:

@@ -191,3 +191,26 @@ def test_a_segment_whose_own_block_is_beyond_the_noise_is_never_sure() -> None:
     assert not by_segment["s4"].sure
     # segments whose blocks fit stay sure where their margins say so
     assert [s for s, c in by_segment.items() if not c.sure] == ["s4"]
+
+
+def test_a_segment_that_may_be_the_one_left_unseen_names_it() -> None:
+    # The star with one leaf hidden: the seen leaf (100 mm) may be s1 (100 mm) or s2 (101 mm).
+    # The alternative that makes it s2 leaves s1 unseen; s1's exchanges name s2, which only
+    # the alternative matches.
+    topo = _star((0.3, 0.100, 0.101))
+    spec = ObservedGraphSpec.model_validate(
+        {
+            "units": "m",
+            "nodes": [{"id": n} for n in "mxy"],
+            "segments": [
+                {"id": "e0", "from": "m", "to": "x", "length": 0.3},
+                {"id": "e1", "from": "m", "to": "y", "length": 0.1},
+            ],
+        }
+    )
+    result = match(topo, build_observed(spec), k=1, partial=True)
+    (hidden,) = result.unmatched_segments
+    by_segment = {c.segment: c for c in result.confidence}
+    (seen,) = {"s1", "s2"} - {hidden}
+    assert not by_segment[seen].sure
+    assert by_segment[seen].exchanges_with == (hidden,)
