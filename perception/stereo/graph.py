@@ -53,6 +53,7 @@ from perception.stereo.depth import TreeDepth, backproject
 from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
 from perception.stereo.sample import StereoSample
+from perception.stereo.shadows import table_shadows
 from perception.stereo.tree import (
     SkeletonTree,
     TreeOptions,
@@ -191,7 +192,11 @@ def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.
             "the sample has neither a mask nor a background image to subtract",
             field="background",
         )
-    return background_mask(sample.image, sample.background, threshold=threshold)
+    fg = background_mask(sample.image, sample.background, threshold=threshold)
+    shadow = table_shadows(fg, sample.image, sample.background, sample.disparity)
+    if not shadow.any():
+        return fg
+    return clean_mask(fg & ~shadow)
 
 
 def stereo_graph(
