@@ -375,7 +375,10 @@ def judge(
     left unassigned while in view is wrong. With the match's per-segment confidence
     (:mod:`graphs.confidence`), a wrong segment the match called sure is *confidently wrong*;
     one it was not sure of is *flagged* when the design segment it truly saw is among those it
-    ``exchanges_with``. Without confidence (large designs) every segment counts as sure.
+    ``exchanges_with``. A design segment left unseen while in view is not claimed surely
+    when segments the match is not sure of name it among theirs; it is flagged when one of
+    those holds its true image. Without confidence (large designs) every segment counts as
+    sure.
 
     Parameters
     ----------
@@ -399,13 +402,32 @@ def judge(
         a.segment: a.observed for a in found.result.best.assignment
     }
     confidence = {c.segment: c for c in found.result.confidence}
+    named_by: dict[str, list[str]] = {}  # a segment -> the segments not sure of, naming it
+    for c in found.result.confidence:
+        if not c.sure:
+            for other in c.exchanges_with:
+                named_by.setdefault(other, []).append(c.segment)
     wrong, unflagged, confidently_wrong, doubtful = [], [], [], []
     for seg_id in sorted(judged):
         c = confidence.get(seg_id)
+        observed = by_design.get(seg_id, ())
+        if not observed and c is None and seg_id in named_by:
+            # left unseen, but named by segments the match is not sure of: "unseen" is not
+            # claimed surely, and it is flagged where one of them holds its true image
+            doubtful.append(seg_id)
+            wrong.append(seg_id)
+            held = {
+                t
+                for n in named_by[seg_id]
+                for o in by_design.get(n, ())
+                for t in observed_truth.get(o, ())
+            }
+            if seg_id not in held:
+                unflagged.append(seg_id)
+            continue
         sure = c is None or c.sure
         if not sure:
             doubtful.append(seg_id)
-        observed = by_design.get(seg_id, ())
         if observed and all(
             any(_alike(topology, seg_id, t, tolerance_m) for t in observed_truth.get(o, ()))
             for o in observed

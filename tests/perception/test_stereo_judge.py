@@ -72,3 +72,38 @@ def test_a_swap_flagged_with_the_wrong_partner_is_not_excused(seen) -> None:
     misled = _swapped(found, "s7", "s8", {"s7": (("s5",), False), "s8": (("s7",), False)})
     verdict = judge(topology, misled, truth)
     assert not verdict.right_or_flagged and verdict.confidently_wrong == ()
+
+
+def _unseen(found, hidden: str, holder: str, confidence: dict[str, tuple[tuple[str, ...], bool]]):
+    """``found`` with ``hidden`` left unseen and its observed segment(s) given to ``holder``."""
+    by = {m.segment: m for m in found.result.best.assignment}
+    assignment = tuple(
+        SegmentMatch(m.segment, by[hidden].observed if m.segment == holder else m.observed, False)
+        for m in found.result.best.assignment
+        if m.segment != hidden
+    )
+    sure = []
+    for m in assignment:
+        exchanges, is_sure = confidence.get(m.segment, ((), True))
+        sure.append(SegmentConfidence(m.segment, 0.1, exchanges, is_sure))
+    result = replace(
+        found.result,
+        best=replace(found.result.best, assignment=assignment),
+        confidence=tuple(sure),
+        unmatched_segments=(hidden,),
+    )
+    return replace(found, result=result)
+
+
+def test_a_segment_left_unseen_in_view_is_confidently_wrong_unless_named(seen) -> None:
+    topology, found, truth = seen
+    # s8's image given to s7, s8 reported unseen, nobody in doubt: both confidently wrong
+    silent = judge(topology, _unseen(found, "s8", "s7", {}), truth)
+    assert silent.wrong == ("s7", "s8") and silent.confidently_wrong == ("s7", "s8")
+    # s7 not sure, naming s8: s8's "unseen" is not claimed surely, and s7 holds its image
+    named = judge(topology, _unseen(found, "s8", "s7", {"s7": (("s8",), False)}), truth)
+    assert named.confidently_wrong == () and named.doubtful == ("s7", "s8")
+    assert named.right_or_flagged and not named.right
+    # named by a segment that does not hold its image: doubtful, but not excused
+    other = judge(topology, _unseen(found, "s8", "s7", {"s5": (("s8",), False)}), truth)
+    assert "s8" not in other.confidently_wrong and not other.right_or_flagged
