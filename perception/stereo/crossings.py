@@ -50,7 +50,7 @@ References
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,7 +62,10 @@ from perception.dlo.pairing import cost_matrix, greedy_pairs
 from perception.dlo.skeleton import PathEnd
 from perception.stereo.pathtree import PathTree
 
-__all__ = ["Crossing", "CrossingPass", "meeting_point", "resolve_crossings"]
+__all__ = ["Confirm", "Crossing", "CrossingPass", "meeting_point", "resolve_crossings"]
+
+#: ``confirm(centre, runs, widths) -> bool`` of :func:`resolve_crossings`.
+Confirm = Callable[[NDArray[np.float64], Sequence[NDArray[np.intp]], Sequence[float]], bool]
 
 #: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
 #: back as far as this one: 4 widths at most beyond the blob).
@@ -120,6 +123,7 @@ def resolve_crossings(
     reach: float,
     max_turn: float,
     max_ratio: float,
+    confirm: Confirm | None = None,
 ) -> tuple[PathTree, list[Crossing]]:
     """Rewire every junction on a cycle whose ends pass straight through (module notes).
 
@@ -136,6 +140,15 @@ def resolve_crossings(
         junction.
     max_turn, max_ratio : float
         As in :func:`perception.dlo.crossing.straight_through`.
+    confirm : callable, optional
+        ``confirm(centre, runs, widths)``: whether what else is known (the depth: one cable
+        lies on the other) bears the crossing out, given its centre ``(row, col)``, the pixel
+        runs of its arms just outside it and their widths (px). The junctions it confirms are
+        resolved first (straightest first among them), then the others: a harness's own
+        branch point on a cycle that a crossing closes passes the mask's test as well as the
+        crossing does, and once the crossing is resolved it is on no cycle any more. The depth
+        does not veto: a thin cable under a thick one lifts it by less than the depth's noise.
+        ``None`` (the default, a mask alone): the straightest first.
 
     Returns
     -------
@@ -157,7 +170,14 @@ def resolve_crossings(
             if (plan := _plan(work, group, inner, dist, width, max_turn, max_ratio)) is not None
             and plan.key not in refused
         ]
-        plans.sort(key=lambda p: p.turn)
+        if confirm is None:
+            plans.sort(key=lambda p: p.turn)
+        else:  # the junctions the depth bears out first, then the straightest
+            borne = {
+                p.key: confirm(np.asarray(p.crossing.centre, dtype=np.float64), p.runs, p.widths)
+                for p in plans
+            }
+            plans.sort(key=lambda p: (not borne[p.key], p.turn))
         for plan in plans:
             rewired = _apply(work, plan)
             if rewired is not None:
@@ -185,6 +205,8 @@ class _Plan:
     cut: tuple[int, ...]
     turn: float
     crossing: Crossing
+    runs: tuple[NDArray[np.intp], ...]  # each arm's pixels just outside the junction
+    widths: tuple[float, ...]  # and its width (px)
 
     @property
     def key(self) -> tuple[frozenset[int], frozenset[int]]:
@@ -330,7 +352,17 @@ def _plan(
         tuple(passes),
         round(math.degrees(math.acos(1.0 - 2.0 * min(max(turn, 0.0), 1.0))), 1),
     )
-    return _Plan(group, inner, ends, pairs, tuple(cut), turn, crossing)
+    return _Plan(
+        group,
+        inner,
+        ends,
+        pairs,
+        tuple(cut),
+        turn,
+        crossing,
+        tuple(a.far for a in arms),
+        tuple(a.width for a in arms),
+    )
 
 
 def _arm(

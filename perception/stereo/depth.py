@@ -30,16 +30,32 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d
 
-from perception.stereo.crossings import Crossing
+from perception.stereo.crossings import Confirm, Crossing
 from perception.stereo.tree import SkeletonTree, polyline_length
 from schemas.sample import StereoCalibration
 
-__all__ = ["TreeDepth", "backproject", "clean_disparity", "disparity_to_depth"]
+__all__ = [
+    "LIFT_SHARE",
+    "TreeDepth",
+    "backproject",
+    "clean_disparity",
+    "disparity_to_depth",
+    "lifted_crossing",
+]
+
+#: A crossing's centre stands at least this share of one cable diameter nearer than its arms.
+#: One cable lying on another is lifted by the lower one's diameter there (Loom's synthesizer
+#: measured 0.9–1.5 px at 250–350 px of disparity, where a diameter is 1.5–2.2 px; a harness's
+#: own branch point, on a skeleton loop only because a crossing elsewhere closes one, −0.5
+#: to +0.1 px).
+LIFT_SHARE = 0.2
 
 
 def clean_disparity(disparity: ArrayLike) -> NDArray[np.float32]:
@@ -508,3 +524,54 @@ def _nan_median_windows(
     out = 0.5 * (lo + hi)
     out[k == 0] = np.nan
     return out
+
+
+def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: float) -> Confirm:
+    """The depth's say on a crossing (:func:`perception.stereo.crossings.resolve_crossings`).
+
+    Where one cable lies across another, the upper one is lifted by the lower one's diameter,
+    so the crossing's centre is nearer than the arms around it; at a branch point of the
+    harness every branch lies on the table. A junction is confirmed as a crossing when the
+    median disparity of the mask within half its widest arm of its centre exceeds the median
+    along its arms (the runs just outside it) by :data:`LIFT_SHARE` of the thinnest arm's
+    diameter in disparity there, ``d · width / fx`` (a diameter of ``width`` px at depth Z is
+    ``width · Z / fx`` metres, and disparity changes by ``d² / (fx · B)`` per metre; the
+    lower cable may be the thinner one). Where the disparity is invalid at half the centre's
+    pixels or more, or along every arm, the depth cannot tell, and the junction passes (the
+    mask's test stands alone).
+
+    Parameters
+    ----------
+    disparity : (H, W) ndarray of float32
+        Pixels; NaN where invalid.
+    fg : (H, W) ndarray of bool
+        The harness mask.
+    fx : float
+        Focal length (px).
+    """
+    h, w = fg.shape
+
+    def confirm(
+        centre: NDArray[np.float64], runs: Sequence[NDArray[np.intp]], widths: Sequence[float]
+    ) -> bool:
+        radius = max(1.0, 0.5 * max(widths))
+        r0, c0 = float(centre[0]), float(centre[1])
+        top, bottom = max(0, int(r0 - radius)), min(h, int(r0 + radius) + 1)
+        left, right = max(0, int(c0 - radius)), min(w, int(c0 + radius) + 1)
+        yy, xx = np.mgrid[top:bottom, left:right]
+        disc = ((yy - r0) ** 2 + (xx - c0) ** 2 <= radius**2) & fg[top:bottom, left:right]
+        at_centre = disparity[top:bottom, left:right][disc]
+        valid = np.isfinite(at_centre)
+        if 2 * int(valid.sum()) < at_centre.size:
+            return True  # a crossing often hides its own disparity: nothing to tell by
+        at_centre = at_centre[valid]
+        arms = np.concatenate([np.asarray(run, dtype=np.intp).reshape(-1, 2) for run in runs])
+        along = disparity[arms[:, 0], arms[:, 1]]
+        along = along[np.isfinite(along)]
+        if at_centre.size == 0 or along.size == 0:
+            return True
+        d_centre = float(np.median(at_centre))
+        lift = d_centre - float(np.median(along))
+        return lift >= LIFT_SHARE * d_centre * min(widths) / fx
+
+    return confirm

@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from perception.image.io import InvalidImage, binarize
 from perception.image.masks import background_mask, clean_mask
 from perception.stereo.crossings import meeting_point
-from perception.stereo.depth import TreeDepth, backproject
+from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
 from perception.stereo.sample import StereoSample
@@ -275,7 +275,9 @@ def stereo_graph(
             "no pixel of the harness has a valid disparity (all 0 or NaN)", field="disparity"
         )
     clock = time.perf_counter()
-    tree = skeleton_tree(fg, options=opts.tree)
+    tree = skeleton_tree(
+        fg, options=opts.tree, confirm_crossing=lifted_crossing(disparity, fg, calib.fx)
+    )
     timings["skeleton"] = _lap(clock)
     clock = time.perf_counter()
     depth = TreeDepth(tree, fg, disparity, calib, smooth_px=opts.smooth_px)

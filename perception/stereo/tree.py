@@ -54,7 +54,7 @@ from scipy.spatial import cKDTree
 
 from perception.dlo.crossing import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
 from perception.image.thinning import thin
-from perception.stereo.crossings import Crossing, resolve_crossings
+from perception.stereo.crossings import Confirm, Crossing, resolve_crossings
 from perception.stereo.pathtree import LengthOf, PathTree
 from schemas.errors import LoomError
 
@@ -304,6 +304,7 @@ def skeleton_tree(
     *,
     options: TreeOptions | None = None,
     length_of: LengthOf | None = None,
+    confirm_crossing: Confirm | None = None,
 ) -> SkeletonTree:
     """The skeleton tree of a harness mask (see the module notes).
 
@@ -316,6 +317,10 @@ def skeleton_tree(
     length_of : callable, optional
         Segment length from its pixels for the merge and spur thresholds; default
         :func:`pixel_length`. The thresholds are always in pixels (cable widths).
+    confirm_crossing : callable, optional
+        What else must bear a crossing out (the depth,
+        :func:`perception.stereo.depth.lifted_crossing`); see
+        :func:`perception.stereo.crossings.resolve_crossings`.
 
     Returns
     -------
@@ -365,7 +370,9 @@ def skeleton_tree(
     if opts.crossings:
         loops = _loop_closures(edges, tree, in_tree, max(8, round(opts.crossing_loop * width)))
         if len(loops):
-            resolved = _resolved(pixels, tree, in_tree, loops, dist, width, opts, length)
+            resolved = _resolved(
+                pixels, tree, in_tree, loops, dist, width, opts, length, confirm_crossing
+            )
     crossings: tuple[Crossing, ...] = ()
     if resolved is not None:
         work, found, cuts = resolved
@@ -630,6 +637,7 @@ def _resolved(
     width: float,
     opts: TreeOptions,
     length: LengthOf,
+    confirm: Confirm | None = None,
 ) -> tuple[PathTree, list[Crossing], list[tuple[tuple[int, int], tuple[int, int]]]] | None:
     """The skeleton's paths with its loops closed again, crossings resolved and what cycles
     remain cut open; with the crossings and the cuts. ``None`` where no crossing was found
@@ -653,6 +661,7 @@ def _resolved(
         reach=opts.crossing_reach,
         max_turn=opts.crossing_turn,
         max_ratio=opts.crossing_ratio,
+        confirm=confirm,
     )
     if not crossings:
         return None

@@ -182,3 +182,64 @@ def test_a_thin_wire_read_a_pixel_wider_on_one_side_still_passes_straight_throug
     # a trunk twice as wide as the branch it would continue into is still no crossing
     trunk = {e[0]: 20.0, e[1]: 10.0, e[2]: 10.0, e[3]: 10.0}
     assert not straight_through(e, d, CROSSING_TURN, trunk, CROSSING_RATIO, slack_px=WIDTH_SLACK_PX)
+
+
+# --- the depth's say: one cable lies on the other --------------------------------------------
+
+
+def _lift_scene(lift: float, hole: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Disparity and mask of an X of two 9 px cables on a table at 300 px of disparity, its
+    centre ``lift`` nearer."""
+    fg = _mask([(100, 300), (500, 300)], [(300, 100), (300, 500)])
+    disparity = np.full((H, W), 300.0, np.float32)
+    yy, xx = np.mgrid[0:H, 0:W]
+    disparity[fg] = 300.5
+    disparity[(np.hypot(yy - 300, xx - 300) <= 5) & fg] += lift
+    if hole:
+        disparity[np.hypot(yy - 300, xx - 300) <= 6] = np.nan
+    return disparity, fg
+
+
+def _arms() -> list[np.ndarray]:
+    out = []
+    for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+        out.append(np.array([[300 + k * dr, 300 + k * dc] for k in range(9, 27)], np.intp))
+    return out
+
+
+def test_the_depth_bears_out_a_cable_lying_on_another_and_not_a_flat_junction() -> None:
+    from perception.stereo.depth import lifted_crossing
+
+    centre = np.array([300.0, 300.0])
+    # a diameter (9 px at 300 px of disparity, fx 1400) is 1.9 px of disparity
+    lifted = lifted_crossing(*_lift_scene(1.9), FX)
+    flat = lifted_crossing(*_lift_scene(0.0), FX)
+    assert lifted(centre, _arms(), [9.0] * 4)
+    assert not flat(centre, _arms(), [9.0] * 4)
+    # where the crossing hides its own disparity, the depth cannot tell: it does not object
+    hidden = lifted_crossing(*_lift_scene(0.0, hole=True), FX)
+    assert hidden(centre, _arms(), [9.0] * 4)
+
+
+def test_with_the_movo_harness_the_crossing_the_depth_bears_out_is_resolved_first(
+    harness_dir,
+) -> None:
+    # Seed 1015 with two crossings: beside a true crossing, a 4-way branch point of the design
+    # sits on the cycle it closes and passes the mask's test straighter; resolved first it
+    # left the true crossing as two false branch points (no correspondence embedded).
+    from graphs.formats import read_topology
+    from graphs.topology import build_topology
+    from perception.stereo import judge, match_sample, true_segments
+    from perception.synthetic import SynthKnobs, synthesize
+    from service.cli.eval.stereo import min_leaf_length
+    from tests.perception.test_synthetic import MOVO
+
+    topology = build_topology(read_topology((harness_dir / MOVO).read_bytes()).topology)
+    sample = synthesize(topology, seed=1015, knobs=SynthKnobs(crossings=2))
+    found = match_sample(topology, sample)
+    truth = true_segments(found.graph, sample.segments, [s.id for s in sample.truth.segments])
+    shortest = min_leaf_length(topology)
+    visible = {s.id for s in sample.truth.segments if s.visible_fraction * s.length_m >= shortest}
+    verdict = judge(topology, found, truth, visible=visible)
+    assert verdict.right_or_flagged and not verdict.confidently_wrong
+    assert len(found.graph.tree.crossings) == 2
