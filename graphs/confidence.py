@@ -283,10 +283,19 @@ def doubt_unexplained(
     Why: ``sure`` says "this is that segment"; a segment whose own image is longer or shorter
     than noise and tolerance allow is either built wrong or seen as something else (two
     cables paired wrongly at a crossing, a hidden leaf merged into it), and the margin of a
-    correspondence that does not fit there does not tell which.
+    correspondence that does not fit there does not tell which. One that was sure by its
+    margin names no exchanges (every alternative is beyond the noise); one already not sure
+    keeps its own.
     """
     doubted = set(unexplained(blocks, noise, weight, scale=scale))
-    return tuple(replace(c, sure=False) if c.segment in doubted else c for c in confidence)
+    # a segment sure by its margin keeps no exchanges: no alternative is within the noise,
+    # its own image just does not fit it
+    return tuple(
+        replace(c, sure=False, exchanges_with=() if c.sure else c.exchanges_with)
+        if c.segment in doubted
+        else c
+        for c in confidence
+    )
 
 
 def far_beyond_noise(

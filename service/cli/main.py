@@ -350,8 +350,10 @@ def _print_match(report: Any) -> None:
     for item in report.assignment:
         observed = item.observed if isinstance(item.observed, str) else " + ".join(item.observed)
         doubt = ""
-        if item.sure is False:
-            doubt = f"  not sure: or {', '.join(item.exchanges_with or [])}"
+        if item.sure is False and item.exchanges_with:
+            doubt = f"  not sure: or {', '.join(item.exchanges_with)}"
+        elif item.sure is False:  # no alternative within the noise: its length does not fit
+            doubt = "  not sure: its length does not fit"
         print(f"  {item.segment:>12} -> {observed}{' (reversed)' if item.reversed else ''}{doubt}")
     if report.unmatched_segments:
         print(f"  not seen: {', '.join(report.unmatched_segments)}")

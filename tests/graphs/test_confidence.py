@@ -43,6 +43,9 @@ def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_other
             continue
         first = others[0]  # ranked by cost: the min-marginal
         assert c.margin == pytest.approx(first.cost - result.best.cost, abs=1e-12)
+        if not c.sure and not c.exchanges_with:
+            assert result.verdict == "mismatch"  # its own block does not fit: none named
+            continue
         theirs = {a.segment: a for a in first.assignment}
         changed = {s for s, a in best.items() if theirs.get(s) != a} - {c.segment}
         ties = [m for m in others if abs(m.cost - first.cost) < 1e-12]
