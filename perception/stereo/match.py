@@ -403,10 +403,10 @@ def judge(
     }
     confidence = {c.segment: c for c in found.result.confidence}
     named_by: dict[str, list[str]] = {}  # a segment -> the segments not sure of, naming it
-    for c in found.result.confidence:
-        if not c.sure:
-            for other in c.exchanges_with:
-                named_by.setdefault(other, []).append(c.segment)
+    for doubted in found.result.confidence:
+        if not doubted.sure:
+            for other in doubted.exchanges_with:
+                named_by.setdefault(other, []).append(doubted.segment)
     wrong, unflagged, confidently_wrong, doubtful = [], [], [], []
     for seg_id in sorted(judged):
         c = confidence.get(seg_id)

@@ -130,4 +130,4 @@ def _table_plane(
         keep = np.abs(residual) <= max(TABLE_SIGMAS * sigma, 1e-6)
         if keep.sum() < _MIN_TABLE_PIXELS:
             return None
-    return coef, max(sigma, 1e-3)
+    return np.asarray(coef, dtype=np.float64), max(sigma, 1e-3)
