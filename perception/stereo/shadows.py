@@ -14,6 +14,8 @@ widens the mask, runs a leaf's tip on past its end and can join two cables into 
   of the plane fit's scatter. A camera sees a plane as disparity affine in the pixel
   coordinates, fitted to the pixels well away from the mask. A dark grey cable looks like a
   shadow of a grey table by its colour, but its body stands a diameter above the table.
+  Where the table's disparity scatters by more than :data:`MAX_TABLE_SIGMA`, a thin wire is
+  within the scatter too, and nothing is taken for shadow.
 
 The silhouette's edge band of a cable is at the table's disparity too (the disparity there is
 the table's, or a blend), so a dark cable's outermost pixel may go; the mask is closed again
@@ -35,7 +37,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DARKEST", "LIGHTEST", "MAX_CHROMA", "TABLE_SIGMAS", "table_shadows"]
+__all__ = ["DARKEST", "LIGHTEST", "MAX_CHROMA", "MAX_TABLE_SIGMA", "TABLE_SIGMAS", "table_shadows"]
 
 #: Largest L1 distance of a shadow pixel's chromaticity from the background's (sum of three
 #: shares; a coloured cable on a grey table differs by 0.2 or more, sensor noise by 0.01).
@@ -46,6 +48,11 @@ DARKEST: Final[float] = 0.35
 LIGHTEST: Final[float] = 0.95
 #: Within this many standard deviations of the table plane's disparity, a pixel is on it.
 TABLE_SIGMAS: Final[float] = 3.0
+#: The most scatter (px) of the table's disparity about its plane at which the depth can tell
+#: a thin wire from the table: a 2 mm wire at 1.4 m stands 0.5–0.7 px of disparity above it
+#: (Loom's synthesizer: 0.25 px of noise measured 0.25 here; with 1 px of noise the rule took
+#: wires for shadow and movo fell from 75 to 50 % right).
+MAX_TABLE_SIGMA: Final[float] = 0.35
 #: Points of table (at least) for the plane fit, one per _GRID × _GRID block, taken at least
 #: _AWAY_PX from the mask.
 _MIN_TABLE_PIXELS: Final = 200
@@ -82,6 +89,8 @@ def table_shadows(
     if fit is None or rows.size == 0:
         return out
     coef, sigma = fit
+    if sigma > MAX_TABLE_SIGMA:
+        return out  # the depth cannot tell a thin wire from the table: nothing is shadow
     predicted = coef[0] * cols + coef[1] * rows + coef[2]
     with np.errstate(invalid="ignore"):  # NaN disparity: not on the table
         on_table = np.abs(disparity[rows, cols] - predicted) <= TABLE_SIGMAS * sigma

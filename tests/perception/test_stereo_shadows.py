@@ -48,3 +48,12 @@ def test_without_a_table_in_view_nothing_is_taken_for_shadow() -> None:
     raw = background_mask(sample.image, sample.background)
     no_table = np.full(sample.disparity.shape, np.nan, np.float32)
     assert not table_shadows(raw, sample.image, sample.background, no_table).any()
+
+
+def test_where_the_depth_scatters_too_much_to_tell_a_wire_from_the_table_nothing_is_shadow() -> (
+    None
+):
+    knobs = SynthKnobs(shadows=0.5, disparity_noise_px=1.0)
+    sample = synthesize(TOPOLOGY, seed=1005, knobs=knobs)
+    raw = background_mask(sample.image, sample.background)
+    assert not table_shadows(raw, sample.image, sample.background, sample.disparity).any()
