@@ -44,7 +44,7 @@ gives way to a partial view that explains the observation.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 from graphs._match_programme import Problem, Solution
@@ -259,15 +259,12 @@ def unexplained(
 
     Blocks with a design length of ``null`` are not judged. ``scale`` as in :func:`verdict`.
     """
-    out: list[str] = []
-    for block in blocks:
-        if any(s.length is None for s in block.design):
-            continue
-        sigma = noise.sigma([o.id for o in block.observed], scale)
-        allowed = 3.0 * (sigma + sum(noise.tolerance(s) for s in block.design))
-        if block.length > weight * allowed:  # block.length: its weighted length error
-            out.extend(s.id for s in block.design)
-    return tuple(out)
+    return tuple(
+        s.id
+        for block, sigma, tolerance in _judged(blocks, noise, scale)
+        if block.length > weight * 3.0 * (sigma + tolerance)  # block.length: weighted error
+        for s in block.design
+    )
 
 
 def doubt_unexplained(
@@ -326,11 +323,19 @@ def far_beyond_noise(
     >>> far_beyond_noise([merged], NoiseModel(), 1.0, factor=20.0)  # not above 0.14 m
     False
     """
+    return any(
+        block.length > weight * factor * (noise.k * sigma + tolerance)
+        for block, sigma, tolerance in _judged(blocks, noise, scale)
+    )
+
+
+def _judged(
+    blocks: Iterable[Block], noise: NoiseModel, scale: float | None
+) -> Iterator[tuple[Block, float, float]]:
+    """Each block with a design length, with σ_block and Σ t_i (a ``null`` length is not
+    judged)."""
     for block in blocks:
         if any(s.length is None for s in block.design):
             continue
         sigma = noise.sigma([o.id for o in block.observed], scale)
-        allowed = noise.k * sigma + sum(noise.tolerance(s) for s in block.design)
-        if block.length > weight * factor * allowed:
-            return True
-    return False
+        yield block, sigma, sum(noise.tolerance(s) for s in block.design)
