@@ -31,7 +31,8 @@ A whole match is ``ok`` (every segment sure, every block's length error within
 (some segment not sure) or ``mismatch`` (some block's length error beyond that: the harness
 seen is not the design, e.g. a branch built at a wrong length). The segments of a block beyond
 that bound are never sure, whatever their margin (:func:`doubt_unexplained`): their image does
-not fit them, so which segment it is cannot be vouched for.
+not fit them, so which segment it is cannot be vouched for; nor are the segments that meet such
+a block at a node, which name its segments among their exchanges.
 
 The same bounds choose the view (:func:`graphs.optimal.match` with ``partial=None``): a block's
 length error is *far* beyond the noise model above :data:`FAR_BEYOND` · (k · σ_block + Σ t_i),
@@ -61,6 +62,7 @@ __all__ = [
     "explains",
     "far_beyond_noise",
     "segment_confidence",
+    "segments_at",
     "unexplained",
     "verdict",
 ]
@@ -272,27 +274,53 @@ def doubt_unexplained(
     blocks: Iterable[Block],
     noise: NoiseModel,
     weight: float,
+    topology: Topology,
     *,
     scale: float | None = None,
 ) -> tuple[SegmentConfidence, ...]:
-    """``confidence`` with every segment of an :func:`unexplained` block made not sure.
+    """``confidence`` with every segment of an :func:`unexplained` block, and its neighbours,
+    made not sure.
 
     Why: ``sure`` says "this is that segment"; a segment whose own image is longer or shorter
     than noise and tolerance allow is either built wrong or seen as something else (two
     cables paired wrongly at a crossing, a hidden leaf merged into it), and the margin of a
     correspondence that does not fit there does not tell which. One that was sure by its
     margin names no exchanges (every alternative is beyond the noise); one already not sure
-    keeps its own.
+    keeps its own. A design segment that meets such a block at a node (a *neighbour*) is not
+    vouched for either: where perception joined or split the harness wrongly at that node, the
+    stretch the block's image has too much or too little of is the neighbour's, and a
+    neighbour's image may fit it by chance. It names the block's segments it meets (after its
+    own exchanges where it was not sure already).
     """
     doubted = set(unexplained(blocks, noise, weight, scale=scale))
-    # a segment sure by its margin keeps no exchanges: no alternative is within the noise,
-    # its own image just does not fit it
-    return tuple(
-        replace(c, sure=False, exchanges_with=() if c.sure else c.exchanges_with)
-        if c.segment in doubted
-        else c
-        for c in confidence
-    )
+    suspects: dict[str, set[str]] = {}  # a neighbour -> the doubted segments it meets
+    for seg_id in doubted:
+        segment = topology.segment(seg_id)
+        for node in (segment.parent, segment.child):
+            for other in segments_at(topology, node):
+                if other not in doubted:
+                    suspects.setdefault(other, set()).add(seg_id)
+
+    def doubt(c: SegmentConfidence) -> SegmentConfidence:
+        if c.segment in doubted:
+            # sure by its margin: no alternative is within the noise, its image just does
+            # not fit it
+            return replace(c, sure=False, exchanges_with=() if c.sure else c.exchanges_with)
+        met = suspects.get(c.segment)
+        if not met:
+            return c
+        # one sure by its margin had no alternative within the noise: it names the block
+        own = () if c.sure else c.exchanges_with
+        named = own + tuple(s for s in sorted(met) if s not in own)
+        return replace(c, sure=False, exchanges_with=named)
+
+    return tuple(doubt(c) for c in confidence)
+
+
+def segments_at(topology: Topology, node: str) -> tuple[str, ...]:
+    """The design segments that meet at ``node`` (its parent's, then its children's)."""
+    parent = topology.parent_segment.get(node)
+    return ((parent,) if parent is not None else ()) + tuple(topology.children.get(node, ()))
 
 
 def far_beyond_noise(

@@ -316,7 +316,9 @@ def _match(
             noise,
             lambda solution: _to_match(problem, solution).assignment,
         )
-        confidence = doubt_unexplained(confidence, ranked[0].blocks, noise, weights.length)
+        confidence = doubt_unexplained(
+            confidence, ranked[0].blocks, noise, weights.length, topology
+        )
         judged = verdict(confidence, ranked[0].blocks, noise, weights.length)
     confident = time.perf_counter()
     return MatchResult(

@@ -6,7 +6,7 @@ import random
 
 import pytest
 
-from graphs.confidence import NoiseModel, SegmentConfidence
+from graphs.confidence import NoiseModel, SegmentConfidence, segments_at
 from graphs.examples import observe, paper_harness
 from graphs.observed import build_observed
 from graphs.optimal import match
@@ -28,7 +28,10 @@ def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_other
     rng = random.Random(seed)
     topo = build_topology(paper_harness()) if seed % 2 == 0 else _tree(rng, 9)
     seen = observe(topo, rng=rng, noise=0.08)
-    result = match(topo, seen.graph, k=400)  # every correspondence of these small spaces, ranked
+    # every correspondence of these small spaces, ranked; σ wide enough that every block fits
+    # (the segments at a block that does not fit are doubted whatever their margins: below)
+    result = match(topo, seen.graph, k=400, noise=NoiseModel(length_sigma_m=0.02))
+    assert result.verdict != "mismatch"
     best = {a.segment: a for a in result.best.assignment}
     for c in result.confidence:
         others = [
@@ -37,15 +40,10 @@ def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_other
             if {a.segment: a for a in m.assignment}.get(c.segment) != best[c.segment]
         ]
         if not others:
-            assert c.margin is None and c.exchanges_with == ()
-            # sure, unless its own block does not fit (tested below)
-            assert c.sure or result.verdict == "mismatch"
+            assert c.margin is None and c.exchanges_with == () and c.sure
             continue
         first = others[0]  # ranked by cost: the min-marginal
         assert c.margin == pytest.approx(first.cost - result.best.cost, abs=1e-12)
-        if not c.sure and not c.exchanges_with:
-            assert result.verdict == "mismatch"  # its own block does not fit: none named
-            continue
         theirs = {a.segment: a for a in first.assignment}
         changed = {s for s, a in best.items() if theirs.get(s) != a} - {c.segment}
         ties = [m for m in others if abs(m.cost - first.cost) < 1e-12]
@@ -192,8 +190,18 @@ def test_a_segment_whose_own_block_is_beyond_the_noise_is_never_sure() -> None:
     by_segment = {c.segment: c for c in result.confidence}
     assert result.verdict == "mismatch"
     assert not by_segment["s4"].sure
-    # segments whose blocks fit stay sure where their margins say so
-    assert [s for s, c in by_segment.items() if not c.sure] == ["s4"]
+    # The segments that meet s4 at a node are not vouched for either: were the misfit a
+    # stretch perception gave s4 that is theirs (two cables paired wrongly where they meet),
+    # their images could fit them by chance. Each names s4.
+    s4 = topo.segment("s4")
+    meeting = set(segments_at(topo, s4.parent) + segments_at(topo, s4.child)) - {"s4"}
+    assert meeting  # s4 is a leaf: its siblings and its parent's segment
+    for seg_id in meeting:
+        assert not by_segment[seg_id].sure
+        assert "s4" in by_segment[seg_id].exchanges_with
+    # segments whose blocks fit and that do not meet s4 stay sure where their margins say so
+    assert {s for s, c in by_segment.items() if not c.sure} == {"s4"} | meeting
+    assert len(by_segment) > len(meeting) + 1
 
 
 def test_a_segment_that_may_be_the_one_left_unseen_names_it() -> None:
