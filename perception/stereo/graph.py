@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.image.io import InvalidImage, binarize
-from perception.image.masks import background_mask, clean_mask
+from perception.image.masks import background_mask, clean_mask, require_foreground
 from perception.stereo.crossings import meeting_point
 from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
@@ -192,11 +192,18 @@ def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.
             "the sample has neither a mask nor a background image to subtract",
             field="background",
         )
-    fg = background_mask(sample.image, sample.background, threshold=threshold)
-    shadow = table_shadows(fg, sample.image, sample.background, sample.disparity)
-    if not shadow.any():
-        return fg
-    return clean_mask(fg & ~shadow)
+    # cleaned once, after the shadows are out (the clean-up is a third of the subtraction's
+    # time): holes and specks are judged on what is left of the cable
+    raw = background_mask(
+        sample.image,
+        sample.background,
+        threshold=threshold,
+        max_hole_area=0,
+        min_area=0,
+        allow_empty=True,
+    )
+    shadow = table_shadows(raw, sample.image, sample.background, sample.disparity)
+    return require_foreground(clean_mask(raw & ~shadow), allow_empty=False, field="image")
 
 
 def stereo_graph(

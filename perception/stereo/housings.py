@@ -86,7 +86,7 @@ class Housing:
 
 
 def cross_widths(
-    path: NDArray[np.intp], fg: NDArray[np.bool_], *, reach: float
+    path: NDArray[np.intp], fg: NDArray[np.bool_], *, reach: float, start: int = 0
 ) -> NDArray[np.float64]:
     """The mask's width perpendicular to an ordered pixel path, at each of its pixels.
 
@@ -98,18 +98,22 @@ def cross_widths(
         The mask.
     reach : float
         Farthest look on each side (px): a width is at most ``2 · reach + 1``.
+    start : int, optional
+        Measure from this pixel on (the tangents still come from the whole path).
 
     Returns
     -------
-    (N,) ndarray of float64
+    (N - start,) ndarray of float64
         Pixels: the inside run through each path pixel along its normal (tangent smoothed at
         σ = 2 px, as the 3D points are), counted in 0.5 px steps.
     """
     n = len(path)
     if n < 2:
-        return np.zeros(n)
+        return np.zeros(max(n - start, 0))
     xy = path.astype(np.float64)
-    tangent = np.gradient(gaussian_filter1d(xy, 2.0, axis=0, mode="nearest"), axis=0)
+    tangent = np.gradient(gaussian_filter1d(xy, 2.0, axis=0, mode="nearest"), axis=0)[start:]
+    xy = xy[start:]
+    n = len(xy)
     norm = np.hypot(tangent[:, 0], tangent[:, 1])
     norm[norm == 0] = 1.0
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / norm[:, None]
@@ -149,8 +153,11 @@ def find_housing(path: NDArray[np.intp], fg: NDArray[np.bool_], width_px: float)
     n = len(path)
     if n < 8:
         return None
-    widths = cross_widths(path, fg, reach=4.0 * width_px)
-    cable = float(np.median(widths[n // 4 : max(n // 4 + 1, 3 * n // 4)]))
+    # the cable's width is taken on the middle half, and a housing starts past the middle:
+    # the first quarter is never looked at
+    q = n // 4
+    widths = np.r_[np.zeros(q), cross_widths(path, fg, reach=4.0 * width_px, start=q)]
+    cable = float(np.median(widths[q : max(q + 1, 3 * n // 4)]))
     wide = widths > WIDER * cable
     s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T.astype(np.float64)))]
     last = np.flatnonzero(wide)
