@@ -134,6 +134,72 @@ class PathTree:
         self.merged.add(self.nodes[a])
         del self.nodes[b]
 
+    def slide(self, k: int, node: int, count: int) -> None:
+        """Move ``node`` ``count`` pixels back along segment ``k``, which it ends.
+
+        The node's other segments are extended along the pixels it leaves, so they still
+        meet there; where ``k`` has no pixel left, its other end becomes the node (the two
+        merge). The new position is listed in :attr:`merged`, as a contraction's is.
+
+        Parameters
+        ----------
+        k : int
+            A segment ending at ``node`` (not at both ends).
+        node : int
+        count : int
+            Pixels to move, ≥ 1.
+        """
+        a, b, path = self.segs[k]
+        if a == b or node not in (a, b) or count < 1:
+            raise ValueError(f"cannot slide node {node} along segment {k}")
+        rc = path if b == node else path[::-1]  # from the other end to the node
+        other = a if b == node else b
+        stop = max(len(rc) - 1 - count, 0)
+        lead = rc[stop:]  # from the new position to the node's pixel
+        if stop == 0:
+            del self.segs[k]
+            target = other
+        else:
+            self.segs[k] = (
+                (other, node, rc[: stop + 1]) if b == node else (node, other, rc[: stop + 1][::-1])
+            )
+            target = node
+        for key, (x, y, q) in list(self.segs.items()):
+            if key == k:
+                continue
+            if x == node:
+                q, x = _without_detours(np.concatenate([lead, q[1:]]), head=len(lead)), target
+            if y == node:
+                q, y = _without_detours(np.concatenate([q, lead[::-1][1:]]), tail=len(lead)), target
+            self.segs[key] = (x, y, q)
+        if target != node:
+            del self.nodes[node]
+        self.nodes[target] = (int(lead[0][0]), int(lead[0][1]))
+        self.merged.add(self.nodes[target])
+
+    def reroute_end(self, k: int, node: int, pixels: NDArray[np.intp], keep_from: int) -> None:
+        """Replace the start of segment ``k`` at ``node`` by ``pixels``.
+
+        Parameters
+        ----------
+        k : int
+            A segment ending at ``node`` (not at both ends).
+        node : int
+        pixels : (M, 2) ndarray of intp
+            The new way out of ``node``: from its pixel to the segment's pixel ``keep_from``
+            (counted from ``node``'s end), both included.
+        keep_from : int
+            The first pixel of the old path, from ``node``'s end, that is kept.
+        """
+        a, b, path = self.segs[k]
+        if a == b or node not in (a, b) or not 0 <= keep_from < len(path):
+            raise ValueError(f"cannot reroute segment {k} at node {node}")
+        out = path if a == node else path[::-1]
+        if tuple(pixels[0]) != self.nodes[node] or tuple(pixels[-1]) != tuple(out[keep_from]):
+            raise ValueError("the new pixels must run from the node to the kept path")
+        out = np.concatenate([pixels, out[keep_from + 1 :]])
+        self.segs[k] = (a, b, out if a == node else out[::-1])
+
     def drop_spurs(self, length: LengthOf, limit: float) -> None:
         """Remove leaf segments shorter than ``limit`` at branch nodes, shortest first.
 

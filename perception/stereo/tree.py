@@ -55,6 +55,7 @@ from scipy.spatial import cKDTree
 from perception.dlo.crossing import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
 from perception.image.thinning import thin
 from perception.stereo.crossings import Confirm, Crossing, resolve_crossings
+from perception.stereo.partings import part_shallow_junctions
 from perception.stereo.pathtree import LengthOf, PathTree
 from schemas.errors import LoomError
 
@@ -110,6 +111,9 @@ class TreeOptions:
     crossing_loop : float
         Skeleton loops shorter than this many widths around are no crossing (rings around
         pinholes, staircases of the thinning): the MST cuts them.
+    shallow_partings : bool
+        Slide branch nodes back to where branches that part at a shallow angle meet, and
+        merge the two halves of a node split so (:mod:`perception.stereo.partings`).
     """
 
     gap: float = 3.0
@@ -121,6 +125,7 @@ class TreeOptions:
     crossing_ratio: float = CROSSING_RATIO
     crossing_reach: float = CROSSING_REACH
     crossing_loop: float = 4.0
+    shallow_partings: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -396,6 +401,9 @@ def skeleton_tree(
 
     work.merge_junctions(length, merge_limit)
     work.drop_spurs(length, opts.spur * width)
+    if opts.shallow_partings and part_shallow_junctions(work, dist):
+        # a node slid back along a short segment may now be within a merge of the next one
+        work.merge_junctions(length, merge_limit)
     # thinning stops about a radius short of where the mask meets the border
     border = opts.border_px + int(np.ceil(width / 2))
     out_nodes, out_segments = _frozen(work, (h, w), border)

@@ -38,6 +38,8 @@ __all__ = [
 STEP_M: Final = 0.0025
 #: Smallest angle between two branches leaving a node (radians).
 BRANCH_ANGLE: Final = math.radians(40.0)
+#: The angles a shallow branch (``shallow_branches``) leaves at from a branch placed before it.
+SHALLOW_ANGLE: Final = (math.radians(24.0), math.radians(35.0))
 
 
 class SynthesisError(LoomError):
@@ -112,6 +114,9 @@ class SynthKnobs:
     shadows: float = 0.0
     #: Share of the silhouette's edge band (±2 px) with invalid disparity, in blobs.
     edge_dropout: float = 0.0
+    #: Share of a junction's branches (after its trunk) that leave 24–35° from one placed
+    #: before them, as thin branches taped into a bundle part from it.
+    shallow_branches: float = 0.0
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> SynthesisError:
@@ -134,6 +139,7 @@ class SynthKnobs:
             "connectors",
             "shadows",
             "edge_dropout",
+            "shallow_branches",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
@@ -147,7 +153,7 @@ class SynthKnobs:
             raise bad("mono_colour", "must be true or false")
         if self.length_deviation_rel > 0.1:
             raise bad("length_deviation_rel", "must be at most 0.1")
-        for name in ("connectors", "edge_dropout"):
+        for name in ("connectors", "edge_dropout", "shallow_branches"):
             if getattr(self, name) > 1:
                 raise bad(name, "must be at most 1")
         if self.shadows >= 0.9:
@@ -206,6 +212,7 @@ _TABLE_DEFAULTS: Final = {
     "connectors": 0.0,
     "shadows": 0.0,
     "edge_dropout": 0.0,
+    "shallow_branches": 0.0,
 }
 
 
@@ -303,7 +310,10 @@ def _build(spec: HarnessTopology, tree: Topology, knobs: SynthKnobs) -> Design:
     max_degree = max(len(x) for x in incident)
     # Branches at a node keep ≥ 40° apart, less only where a node has more than 8.
     angle = min(BRANCH_ANGLE, 0.9 * 2 * math.pi / max_degree)
-    exempt = (clearance + 2 * r_max) / math.sin(angle / 2) + 2 * STEP_M
+    # near a node cables are exempt from the clearance as far as two branches at the
+    # smallest angle take to part by it
+    closest = min(angle, SHALLOW_ANGLE[0]) if knobs.shallow_branches > 0 else angle
+    exempt = (clearance + 2 * r_max) / math.sin(closest / 2) + 2 * STEP_M
     return Design(
         spec=spec,
         name=spec.name,

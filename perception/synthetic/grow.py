@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.synthetic.design import STEP_M, Design, SynthKnobs
+from perception.synthetic.design import SHALLOW_ANGLE, STEP_M, Design, SynthKnobs
 from perception.synthetic.station import Camera, Plane
 
 __all__ = ["Crossing", "Layout", "Region", "frame_region", "grow_layout"]
@@ -276,14 +276,18 @@ class _Grower:
         # runs on through the junction (within ±20° at an inliner, ±35° at a branch).
         window = math.radians(20.0 if len(d.incident[node]) == 2 else 35.0)
         grown = []
+        share = self.knobs.shallow_branches
         for i, k in enumerate(sorted(todo, key=lambda k: -d.depth[k])):
             a, b = d.ends[k]
             other = int(b if a == node else a)
             result: tuple[NDArray[np.float64], float] | None = None
             tried: list[float] = []
+            # a branch of this junction placed already (not the cable arriving)
+            siblings = used[1:] if used and arrival is not None and node != root else used
+            shallow = siblings if share > 0 and siblings and self.rng.random() < share else None
             for _ in range(6):
                 heading = self._heading(
-                    node, k, origin, used, tried, arrival if i == 0 else None, window
+                    node, k, origin, used, tried, arrival if i == 0 else None, window, shallow
                 )
                 if heading is None:
                     break
@@ -308,6 +312,7 @@ class _Grower:
         tried: list[float],
         prefer: float | None,
         window: float,
+        shallow: list[float] | None = None,
     ) -> float | None:
         """A direction to leave node ``start`` by along segment ``k``, or None if none is free.
 
@@ -317,7 +322,9 @@ class _Grower:
         probability ∝ the room along the ray beyond the
         junction (from 3G/4 as far as the segment's subtree reaches, 0.35 m at most), so
         branches spread into free space; with no room anywhere, the roomiest. ``prefer`` (an
-        trunk, or the start leaf) keeps within ``window`` of it when it can.
+        trunk, or the start leaf) keeps within ``window`` of it when it can. ``shallow`` (the
+        junction's branches placed so far) makes it leave 24–35° from one of them, and at
+        least 24° from every other branch, when it can.
         """
         d = self.design
         length, r = float(d.lengths[k]), float(d.radii[k])
@@ -328,8 +335,19 @@ class _Grower:
         ) * (2 * math.pi / 72)
         cos, sin = np.cos(angles)[:, None], np.sin(angles)[:, None]
         ok = np.ones(len(angles), bool)
+        low, high = SHALLOW_ANGLE
+        spread = d.branch_angle if shallow is None else low
         for other in used:
-            ok &= _angle_between(angles, other) >= d.branch_angle
+            ok &= _angle_between(angles, other) >= spread
+        if shallow is not None:
+            beside = np.zeros(len(angles), bool)
+            for other in shallow:
+                beside |= _angle_between(angles, other) <= high
+            if (ok & beside).any():
+                ok &= beside
+            else:  # nowhere beside a branch: as any other branch
+                for other in used:
+                    ok &= _angle_between(angles, other) >= d.branch_angle
         for other in tried:
             ok &= _angle_between(angles, other) >= math.radians(7.0)
         # Hard: a straight run (as long as G or the segment) keeps every clearance rule.

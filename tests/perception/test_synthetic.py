@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
@@ -296,6 +297,8 @@ def _scene(topology: HarnessTopology, seed: int, knobs: SynthKnobs) -> Scene:
         ({"shadows": 0.95}, "knobs.shadows"),
         ({"edge_dropout": -0.1}, "knobs.edge_dropout"),
         ({"edge_dropout": float("nan")}, "knobs.edge_dropout"),
+        ({"shallow_branches": 1.5}, "knobs.shallow_branches"),
+        ({"shallow_branches": -0.5}, "knobs.shallow_branches"),
     ],
 )
 def test_bad_table_knobs_name_their_field(knobs: dict, field: str) -> None:
@@ -449,3 +452,41 @@ def test_edge_dropout_invalidates_disparity_at_the_silhouette_edge() -> None:
     assert 0.2 < new[band].mean() + was[band].mean() < 0.5  # about 30 % of the edge band
     reach = cv2.dilate(band.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
     assert not (new & ~reach).any()  # blobs of ≤ 4 px on the band: nowhere else
+
+
+def _branch_angles(sample: StereoSample) -> list[float]:
+    """The smallest angle (degrees) between two cables at each branch node, as drawn."""
+    topology = build_topology(paper_harness())
+    label = {t.id: t.label for t in sample.truth.segments}
+    angles = []
+    for node in sample.truth.nodes:
+        ids = [s.id for s in topology.segments if node.id in (s.parent, s.child)]
+        if len(ids) < 3 or node.pixel is None:
+            continue
+        u, v = node.pixel
+        headings = []
+        for seg_id in ids:
+            rows, cols = np.nonzero(sample.segments == label[seg_id])
+            ring = np.hypot(cols - u, rows - v)
+            near = (ring >= 30) & (ring <= 45)  # beyond the node, before any bend
+            headings.append(
+                math.atan2(float(np.mean(rows[near] - v)), float(np.mean(cols[near] - u)))
+            )
+        angles.append(
+            min(
+                math.degrees(abs((a - b + math.pi) % (2 * math.pi) - math.pi))
+                for i, a in enumerate(headings)
+                for b in headings[i + 1 :]
+            )
+        )
+    return angles
+
+
+def test_shallow_branches_leave_their_node_beside_another() -> None:
+    plain = [_branch_angles(synthesize(paper_harness(), seed=s, knobs=SMALL)) for s in (1, 2)]
+    assert min(min(a) for a in plain) > 45  # branches spread into free space, ≥ 40° apart
+    knobs = replace(SMALL, shallow_branches=1.0)
+    shallow = [_branch_angles(synthesize(paper_harness(), seed=s, knobs=knobs)) for s in (1, 2)]
+    found = [a for angles in shallow for a in angles]
+    assert len(found) == 8  # the paper harness's four branch nodes, twice
+    assert sum(20 <= a <= 38 for a in found) >= 6
