@@ -456,7 +456,6 @@ def _observed_spec(
             features["housing_m"] = round(housing_m, 5)
         polylines[sid] = pts
         pixels[sid] = seg.pixels
-        step = max(1, len(pts) // 64)
         segments.append(
             {
                 "id": sid,
@@ -464,7 +463,6 @@ def _observed_spec(
                 "to": f"on{seg.b}",
                 "length": round(length, 5),
                 "length_std": round(noise.std(length, ends[i]), 5),
-                "polyline": np.round(pts[::step], 5).tolist(),
                 "diameter": width_m,
                 "truncated": seg.truncated,
                 "features": features,
@@ -474,7 +472,16 @@ def _observed_spec(
     spec = ObservedGraphSpec.model_validate(
         {"units": "m", "frame": "camera", "nodes": nodes, "segments": segments}
     )
-    return spec, polylines, pixels
+    # the polylines are attached after validation (finite by construction): checking some
+    # 2,000 points one by one took a tenth of movo's perception time
+    drawn = [s.model_copy(update={"polyline": _polyline(polylines[s.id])}) for s in spec.segments]
+    return spec.model_copy(update={"segments": drawn}), polylines, pixels
+
+
+def _polyline(pts: NDArray[np.float64]) -> list[list[float]]:
+    """At most about 64 of a path's 3D points, rounded to 10 µm, as the wire document's."""
+    step = max(1, len(pts) // 64)
+    return [[float(v) for v in p] for p in np.round(pts[::step], 5)]
 
 
 def _housed(
