@@ -689,16 +689,16 @@ def _walk(
     node_set = set(nodes)
     seen_edges: set[tuple[int, int]] = set()
     segments: list[tuple[int, int, list[int]]] = []
+    ptr, nbr = indptr.tolist(), indices.tolist()  # plain lists: the walk visits every pixel
     for start in nodes:
-        for nxt in indices[indptr[start] : indptr[start + 1]]:
-            nxt = int(nxt)
+        for nxt in nbr[ptr[start] : ptr[start + 1]]:
             if (start, nxt) in seen_edges:
                 continue
             path = [start, nxt]
             prev, cur = start, nxt
             while cur not in node_set:
-                a, b = indices[indptr[cur] : indptr[cur + 1]]
-                prev, cur = cur, int(b if a == prev else a)
+                a, b = nbr[ptr[cur]], nbr[ptr[cur] + 1]
+                prev, cur = cur, b if a == prev else a
                 path.append(cur)
             seen_edges.add((path[-1], path[-2]))
             seen_edges.add((start, nxt))
