@@ -32,13 +32,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d
 
 from perception.stereo.crossings import Confirm, Crossing
-from perception.stereo.tree import SkeletonTree, polyline_length
+from perception.stereo.tree import SkeletonTree, mask_distance, polyline_length
 from schemas.sample import StereoCalibration
 
 __all__ = [
@@ -192,12 +191,11 @@ class TreeDepth:
         calib: StereoCalibration,
         *,
         smooth_px: float,
+        dist: NDArray[np.float32] | None = None,
     ) -> None:
         self.calib = calib
         self.smooth_px = smooth_px
-        self.dist = np.asarray(
-            cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32
-        )
+        self.dist = mask_distance(fg) if dist is None else dist
         valid = fg & np.isfinite(disparity) & (disparity > 0)
         self._disp = np.where(valid, disparity, np.nan).astype(np.float32)
         self._half = max(1, round(tree.width_px / 4))

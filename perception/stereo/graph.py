@@ -60,6 +60,7 @@ from perception.stereo.tree import (
     TreeSegment,
     drop_leaf,
     fit_leaves,
+    mask_distance,
     merge_to_branches,
     polyline_length,
     skeleton_tree,
@@ -282,12 +283,16 @@ def stereo_graph(
             "no pixel of the harness has a valid disparity (all 0 or NaN)", field="disparity"
         )
     clock = time.perf_counter()
+    dist = mask_distance(fg)
     tree = skeleton_tree(
-        fg, options=opts.tree, confirm_crossing=lifted_crossing(disparity, fg, calib.fx)
+        fg,
+        options=opts.tree,
+        confirm_crossing=lifted_crossing(disparity, fg, calib.fx),
+        dist=dist,
     )
     timings["skeleton"] = _lap(clock)
     clock = time.perf_counter()
-    depth = TreeDepth(tree, fg, disparity, calib, smooth_px=opts.smooth_px)
+    depth = TreeDepth(tree, fg, disparity, calib, smooth_px=opts.smooth_px, dist=dist)
     warnings: list[str] = []
     if tree.dropped_pieces:
         warnings.append(

@@ -67,6 +67,7 @@ __all__ = [
     "TreeSegment",
     "drop_leaf",
     "fit_leaves",
+    "mask_distance",
     "merge_to_branches",
     "pixel_length",
     "polyline_length",
@@ -310,6 +311,7 @@ def skeleton_tree(
     options: TreeOptions | None = None,
     length_of: LengthOf | None = None,
     confirm_crossing: Confirm | None = None,
+    dist: NDArray[np.float32] | None = None,
 ) -> SkeletonTree:
     """The skeleton tree of a harness mask (see the module notes).
 
@@ -326,6 +328,8 @@ def skeleton_tree(
         What else must bear a crossing out (the depth,
         :func:`perception.stereo.depth.lifted_crossing`); see
         :func:`perception.stereo.crossings.resolve_crossings`.
+    dist : (H, W) ndarray of float32, optional
+        The mask's distance transform (:func:`mask_distance`), where the caller has it.
 
     Returns
     -------
@@ -353,9 +357,8 @@ def skeleton_tree(
     pixels = np.argwhere(thin(fg[r0 : rows[-1] + 1, c0 : cols[-1] + 1])) + offset
     if len(pixels) < 2:
         raise NoSkeleton("the mask has no skeleton: nothing cable-like was seen", field="mask")
-    import cv2  # local: the distance transform only
-
-    dist = np.asarray(cv2.distanceTransform(fg.astype(np.uint8), cv2.DIST_L2, 5), dtype=np.float32)
+    if dist is None:
+        dist = mask_distance(fg)
     width = float(2.0 * np.median(dist[pixels[:, 0], pixels[:, 1]]))
     width = max(width, 1.0)
 
@@ -674,6 +677,13 @@ def _resolved(
     if not crossings:
         return None
     return work, crossings, work.cut_cycles()
+
+
+def mask_distance(mask: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """Each pixel's Euclidean distance to the background (OpenCV's 5×5 mask), in pixels."""
+    import cv2  # local: the distance transform only
+
+    return np.asarray(cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5), np.float32)
 
 
 def _walk(
