@@ -31,6 +31,10 @@ on a cycle of the skeleton is asked whether cables pass straight through it, as
    that would split the harness in two (two cables that only meet at the junction cannot both
    be the one harness) is not made.
 
+A **T** (a leaf's tip lying on another cable) has three ends, two of them passing straight; with
+the depth only, where the tip stands above the cable under it, its tip is cut back into a leaf
+end and the cable runs on through (:func:`resolve_crossings`).
+
 Whatever cycle is left — a pinhole, a small ring, a junction whose ends do not pair into
 straight pass-throughs — is cut open afterwards as before (:meth:`PathTree.cut_cycles`), and its
 cut ends are loose ends. Each resolved crossing is reported (:class:`Crossing`) with the stretch
@@ -65,7 +69,9 @@ from perception.stereo.pathtree import PathTree
 __all__ = ["Confirm", "Crossing", "CrossingPass", "meeting_point", "resolve_crossings"]
 
 #: ``confirm(centre, runs, widths) -> bool`` of :func:`resolve_crossings`.
-Confirm = Callable[[NDArray[np.float64], Sequence[NDArray[np.intp]], Sequence[float]], bool]
+#: The depth's say on a junction (its centre, its arms' runs, their widths): ``True`` it bears a
+#: crossing out, ``False`` it does not, ``None`` it cannot tell.
+Confirm = Callable[[NDArray[np.float64], Sequence[NDArray[np.intp]], Sequence[float]], bool | None]
 
 #: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
 #: back as far as this one: 4 widths at most beyond the blob).
@@ -108,11 +114,16 @@ class Crossing:
         The cables through it (two for an X).
     turn_deg : float
         The sharpest turn any of them makes through it (0 = all straight on).
+    tips : tuple of (K, 2) ndarray of intp
+        Cables that end on top of the others here (a T: a leaf's tip lying on a cable), each
+        as up to a cable width of its path from where it was cut, ordered away from the
+        crossing; every pass lies below them.
     """
 
     centre: tuple[int, int]
     passes: tuple[CrossingPass, ...]
     turn_deg: float
+    tips: tuple[NDArray[np.intp], ...] = ()
 
 
 def resolve_crossings(
@@ -143,12 +154,16 @@ def resolve_crossings(
     confirm : callable, optional
         ``confirm(centre, runs, widths)``: whether what else is known (the depth: one cable
         lies on the other) bears the crossing out, given its centre ``(row, col)``, the pixel
-        runs of its arms just outside it and their widths (px). The junctions it confirms are
-        resolved first (straightest first among them), then the others: a harness's own
-        branch point on a cycle that a crossing closes passes the mask's test as well as the
-        crossing does, and once the crossing is resolved it is on no cycle any more. The depth
-        does not veto: a thin cable under a thick one lifts it by less than the depth's noise.
-        ``None`` (the default, a mask alone): the straightest first.
+        runs of its arms just outside it and their widths (px); ``None`` where it cannot
+        tell. The junctions it confirms, or cannot judge, are resolved first (straightest
+        first among them), then the others: a harness's own branch point on a cycle that a
+        crossing closes passes the mask's test as well as the crossing does, and once the
+        crossing is resolved it is on no cycle any more. The depth does not veto an X: a thin
+        cable under a thick one lifts it by less than the depth's noise. It does decide a T
+        (an odd number of ends, one of which stops on top of the cables passing through):
+        only one it confirms is resolved, since by the mask alone a T is a branch point whose
+        trunk runs straight on. ``None`` (the default, a mask alone): the straightest first,
+        and no T.
 
     Returns
     -------
@@ -164,20 +179,25 @@ def resolve_crossings(
         on_cycle = work.cycle_segments()
         if not on_cycle:
             break
+        tips = confirm is not None
         plans = [
             plan
             for group, inner in _candidates(work, on_cycle, reach * width)
-            if (plan := _plan(work, group, inner, dist, width, max_turn, max_ratio)) is not None
+            if (plan := _plan(work, group, inner, dist, width, max_turn, max_ratio, tips))
+            is not None
             and plan.key not in refused
         ]
         if confirm is None:
             plans.sort(key=lambda p: p.turn)
         else:  # the junctions the depth bears out first, then the straightest
-            borne = {
-                p.key: confirm(np.asarray(p.crossing.centre, dtype=np.float64), p.runs, p.widths)
-                for p in plans
-            }
-            plans.sort(key=lambda p: (not borne[p.key], p.turn))
+            borne = {p.key: _borne(p, confirm) for p in plans}
+            # a T only where the depth bears it out: by the mask alone it is a branch point
+            # whose trunk runs straight on; where the depth cannot tell, an X goes first as
+            # where it bears it out
+            plans = [p for p in plans if borne[p.key] is True or not p.tips]
+            # every X before any T: a branch point of the harness on the cycle an X closes
+            # is no T once the X is resolved (its arms near a cable lifted over another)
+            plans.sort(key=lambda p: (bool(p.tips), borne[p.key] is False, p.turn))
         for plan in plans:
             rewired = _apply(work, plan)
             if rewired is not None:
@@ -207,6 +227,7 @@ class _Plan:
     crossing: Crossing
     runs: tuple[NDArray[np.intp], ...]  # each arm's pixels just outside the junction
     widths: tuple[float, ...]  # and its width (px)
+    tips: tuple[int, ...] = ()  # the ends (indices into ``ends``) that stop on top here
 
     @property
     def key(self) -> tuple[frozenset[int], frozenset[int]]:
@@ -270,8 +291,15 @@ def _plan(
     width: float,
     max_turn: float,
     max_ratio: float,
+    tips: bool = False,
 ) -> _Plan | None:
-    """The rewiring of one junction, or ``None`` where its ends do not pass straight."""
+    """The rewiring of one junction, or ``None`` where its ends do not pass straight.
+
+    With ``tips``, a junction of three ends is planned too: two pass straight through, and
+    the third stops there (a T; only the depth can tell it from a branch point, see
+    :func:`resolve_crossings`). A group of more ends is never a T: an X beside a branch point
+    leaves out one of its own arms as well as the branch.
+    """
     members = set(group)
     ends = tuple(
         (k, side)
@@ -280,7 +308,8 @@ def _plan(
         for side, node in ((0, a), (1, b))
         if node in members
     )
-    if len(ends) < 4 or len(ends) % 2 or len(ends) > 8:
+    odd = len(ends) % 2 == 1
+    if len(ends) > 8 or (odd and (not tips or len(ends) != 3)) or (not odd and len(ends) < 4):
         return None
     core = [np.asarray([work.nodes[m] for m in group], dtype=np.float64)]
     core += [work.segs[k][2].astype(np.float64) for k in inner]
@@ -307,14 +336,14 @@ def _plan(
             chosen, directions, max_turn, widths, max_ratio, slack_px=WIDTH_SLACK_PX
         )
 
-    if not straight(keys):
+    options = [
+        found
+        for tip in (range(len(ends)) if odd else (None,))
+        if (found := _pairing(keys, arms, directions, tip, straight)) is not None
+    ]
+    if not options:
         return None
-    features = [EndFeature(e, e.pixel, directions[e], _NO_COLOUR, _NO_COLOUR) for e in keys]
-    terms = cost_matrix(features)
-    chosen, alone = greedy_pairs(terms[1] + terms[2])
-    pairs = tuple((i, j) for i, j, _ in chosen)
-    if alone or not all(straight([keys[i], keys[j]]) for i, j in pairs):
-        return None
+    pairs, _, tip = min(options, key=lambda found: found[1])  # the straightest
     if any(ends[i][0] == ends[j][0] for i, j in pairs):
         return None  # both ends of one path: a ring, not a cable through
     centre = meeting_point([np.concatenate([arms[i].far, arms[j].far]) for i, j in pairs])
@@ -340,6 +369,22 @@ def _plan(
         line = _line(arms[i].out[cut[i]], arms[j].out[cut[j]])
         sides = tuple(arms[e].out[cut[e] + 1 : cut[e] + 1 + max(2, round(width))] for e in (i, j))
         passes.append(CrossingPass(line, (sides[0], sides[1])))
+    tip_runs = []
+    if tip is not None:  # cut back to where it has left the band of every cable below
+        band = max(
+            0.5
+            * 0.5
+            * (arms[x].width + arms[y].width)
+            / max(abs(_cross(arms[tip].direction, axes[m])), _MIN_SIN)
+            for m, (x, y) in enumerate(pairs)
+        )
+        r_cut = max(r0, min(band, r0 + 4 * width) + 0.5 * arms[tip].width)
+        d = np.linalg.norm(arms[tip].out - centre, axis=1)
+        beyond = np.flatnonzero(d >= r_cut)
+        if beyond.size == 0:
+            return None
+        cut[tip] = int(beyond[0])
+        tip_runs.append(arms[tip].out[cut[tip] : cut[tip] + max(2, round(width))])
     for k in {k for k, _ in ends}:  # a path with both ends here: the cuts may not meet
         both = [cut[e] for e, (key, _) in enumerate(ends) if key == k]
         if sum(both) > len(work.segs[k][2]) - 2 - (len(both) - 1):
@@ -351,6 +396,7 @@ def _plan(
         (round(float(centre[0])), round(float(centre[1]))),
         tuple(passes),
         round(math.degrees(math.acos(1.0 - 2.0 * min(max(turn, 0.0), 1.0))), 1),
+        tuple(tip_runs),
     )
     return _Plan(
         group,
@@ -362,7 +408,47 @@ def _plan(
         crossing,
         tuple(a.far for a in arms),
         tuple(a.width for a in arms),
+        () if tip is None else (tip,),
     )
+
+
+def _borne(plan: _Plan, confirm: Confirm) -> bool | None:
+    """The depth's say on ``plan``: for an X, its centre lifted above its arms; for a T, the
+    tip's run just outside the junction lifted above the arms passing under it."""
+    if not plan.tips:
+        return confirm(np.asarray(plan.crossing.centre, dtype=np.float64), plan.runs, plan.widths)
+    (tip,) = plan.tips
+    run = plan.runs[tip]
+    under = [e for e in range(len(plan.runs)) if e != tip]
+    return confirm(
+        run[len(run) // 2].astype(np.float64),
+        [plan.runs[e] for e in under],
+        [plan.widths[e] for e in under],
+    )
+
+
+def _pairing(
+    keys: list[PathEnd],
+    arms: list[_Arm],
+    directions: dict[PathEnd, tuple[float, float]],
+    tip: int | None,
+    straight: Callable[[list[PathEnd]], bool],
+) -> tuple[tuple[tuple[int, int], ...], float, int | None] | None:
+    """The End Pairs of the ends but ``tip`` if each passes straight: (pairs, worst turn, tip)."""
+    rest = [i for i in range(len(keys)) if i != tip]
+    if not straight([keys[i] for i in rest]):
+        return None
+    features = [
+        EndFeature(keys[i], keys[i].pixel, directions[keys[i]], _NO_COLOUR, _NO_COLOUR)
+        for i in rest
+    ]
+    terms = cost_matrix(features)
+    chosen, alone = greedy_pairs(terms[1] + terms[2])
+    pairs = tuple((rest[i], rest[j]) for i, j, _ in chosen)
+    if alone or not all(straight([keys[i], keys[j]]) for i, j in pairs):
+        return None
+    turn = max(1.0 + float(np.dot(arms[i].direction, arms[j].direction)) for i, j in pairs) / 2
+    return pairs, turn, tip
 
 
 def _arm(

@@ -228,16 +228,24 @@ class TreeDepth:
         of the window medians along a cable width just beyond the cut): the cables on both
         sides, bridged across. The nearest is on top. The others' pixels across the crossing
         (their ends excepted: those are the sides' first pixels) get no disparity of their
-        own, so :meth:`disparity_along` bridges them.
+        own, so :meth:`disparity_along` bridges them. Where a cable ends on top (a T,
+        ``crossing.tips``), every pass is below it, and the answer is ``len(passes)``: the
+        first tip.
         """
-        bridged = []
-        for way in crossing.passes:
-            sides = [self._window_median(side) for side in way.sides if len(side)]
-            medians = [float(np.median(v[np.isfinite(v)])) for v in sides if np.isfinite(v).any()]
-            bridged.append(float(np.mean(medians)) if medians else -np.inf)
-        if not np.isfinite(max(bridged)):
-            return None
-        upper = int(np.argmax(bridged))
+        if crossing.tips:
+            upper = len(crossing.passes)
+            self._window_median(np.zeros((0, 2), np.intp))  # (the window medians' map made)
+        else:
+            bridged = []
+            for way in crossing.passes:
+                sides = [self._window_median(side) for side in way.sides if len(side)]
+                medians = [
+                    float(np.median(v[np.isfinite(v)])) for v in sides if np.isfinite(v).any()
+                ]
+                bridged.append(float(np.mean(medians)) if medians else -np.inf)
+            if not np.isfinite(max(bridged)):
+                return None
+            upper = int(np.argmax(bridged))
         assert self._median is not None  # made by the window medians above
         for k, way in enumerate(crossing.passes):
             if k != upper and len(way.pixels) > 2:
@@ -535,8 +543,8 @@ def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: f
     diameter in disparity there, ``d · width / fx`` (a diameter of ``width`` px at depth Z is
     ``width · Z / fx`` metres, and disparity changes by ``d² / (fx · B)`` per metre; the
     lower cable may be the thinner one). Where the disparity is invalid at half the centre's
-    pixels or more, or along every arm, the depth cannot tell, and the junction passes (the
-    mask's test stands alone).
+    pixels or more, or along every arm, the depth cannot tell: ``None`` (for an X the mask's
+    test then stands alone; a T is not resolved).
 
     Parameters
     ----------
@@ -551,7 +559,7 @@ def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: f
 
     def confirm(
         centre: NDArray[np.float64], runs: Sequence[NDArray[np.intp]], widths: Sequence[float]
-    ) -> bool:
+    ) -> bool | None:
         radius = max(1.0, 0.5 * max(widths))
         r0, c0 = float(centre[0]), float(centre[1])
         top, bottom = max(0, int(r0 - radius)), min(h, int(r0 + radius) + 1)
@@ -561,13 +569,13 @@ def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: f
         at_centre = disparity[top:bottom, left:right][disc]
         valid = np.isfinite(at_centre)
         if 2 * int(valid.sum()) < at_centre.size:
-            return True  # a crossing often hides its own disparity: nothing to tell by
+            return None  # a crossing often hides its own disparity: nothing to tell by
         at_centre = at_centre[valid]
         arms = np.concatenate([np.asarray(run, dtype=np.intp).reshape(-1, 2) for run in runs])
         along = disparity[arms[:, 0], arms[:, 1]]
         along = along[np.isfinite(along)]
         if at_centre.size == 0 or along.size == 0:
-            return True
+            return None
         d_centre = float(np.median(at_centre))
         lift = d_centre - float(np.median(along))
         return lift >= LIFT_SHARE * d_centre * min(widths) / fx

@@ -400,6 +400,8 @@ def _seen_crossings(
         for way in crossing.passes:
             r, c = way.pixels[len(way.pixels) // 4]
             owners.append(where.get((int(r), int(c))))
+        for tip in crossing.tips:  # a cable ending on top: the pixel where it was cut
+            owners.append(where.get((int(tip[0][0]), int(tip[0][1]))))
         up = owners[top] if top is not None else None
         below = tuple(o for k, o in enumerate(owners) if k != top and o is not None)
         out.append(SeenCrossing(crossing.centre, up, below))

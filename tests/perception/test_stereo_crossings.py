@@ -216,9 +216,10 @@ def test_the_depth_bears_out_a_cable_lying_on_another_and_not_a_flat_junction() 
     flat = lifted_crossing(*_lift_scene(0.0), FX)
     assert lifted(centre, _arms(), [9.0] * 4)
     assert not flat(centre, _arms(), [9.0] * 4)
-    # where the crossing hides its own disparity, the depth cannot tell: it does not object
+    # where the crossing hides its own disparity, the depth cannot tell (an X is then judged
+    # by the mask alone, a T not resolved)
     hidden = lifted_crossing(*_lift_scene(0.0, hole=True), FX)
-    assert hidden(centre, _arms(), [9.0] * 4)
+    assert hidden(centre, _arms(), [9.0] * 4) is None
 
 
 def test_with_the_movo_harness_the_crossing_the_depth_bears_out_is_resolved_first(
@@ -243,3 +244,52 @@ def test_with_the_movo_harness_the_crossing_the_depth_bears_out_is_resolved_firs
     verdict = judge(topology, found, truth, visible=visible)
     assert verdict.right_or_flagged and not verdict.confidently_wrong
     assert len(found.graph.tree.crossings) == 2
+
+
+# --- a T: a leaf's tip lying on another cable ---------------------------------------------------
+
+# The lower cable runs left to right; a branch leaves it at (100, 200), loops up and over, and
+# its tip comes down onto the lower cable at x = 250: the mask closes a loop there.
+T_LOWER = [(40, 200), (380, 200)]
+T_BRANCH = [(100, 200), (100, 80), (250, 80), (250, 200)]
+
+
+def _t_sample(lift_m: float) -> StereoSample:
+    """The T on a plane 1 m away; the branch's last 6 cm climb ``lift_m`` onto the cable."""
+    mask = _mask(T_LOWER, width=9) | _mask(T_BRANCH, width=7)
+    disp = np.full((H, W), FX * B / 1.0, np.float32)
+    yy, xx = np.mgrid[0:H, 0:W]
+    tip = mask & (np.abs(xx - 250) <= 5) & (yy >= 140) & (yy <= 200)
+    depth = 1.0 - lift_m * np.clip((yy[tip] - 140) / 40.0, 0.0, 1.0)
+    disp[tip] = FX * B / depth
+    image = np.where(mask[..., None], 40, 200).astype(np.uint8).repeat(3, axis=2)
+    return StereoSample(image=image, disparity=disp, calibration=CAL, mask=mask)
+
+
+def test_a_leaf_tip_lying_on_a_cable_ends_there_and_the_cable_runs_on_under_it() -> None:
+    graph = stereo_graph(_t_sample(0.009))  # the tip lies on the 9 mm cable
+    tree = graph.tree
+    degrees = tree.degree()
+    # one branch node, where the branch truly leaves; no false node and no loop cut
+    assert [tree.nodes[k] for k, d in degrees.items() if d == 3] == [(200, 100)]
+    assert not tree.loose_ends
+    (crossing,) = tree.crossings
+    assert len(crossing.passes) == 1 and len(crossing.tips) == 1
+    # the lower cable is one segment from the branch node to its right end, its length
+    # measured on the table, not over the tip lying on it
+    lower = _ending_near(tree, T_LOWER[-1])
+    drawn = _drawn([(100, 200), T_LOWER[-1]]) + 4.5  # cv2's round cap at the end
+    assert graph.spec.segments[lower].length == pytest.approx(drawn / FX, abs=0.0015)
+    (seen,) = graph.crossings
+    branch = graph.spec.segments[_ending_near(tree, (250, 189))].id
+    assert seen.upper == branch and seen.lower == (graph.spec.segments[lower].id,)
+
+
+def test_a_junction_the_depth_sees_flat_is_no_t() -> None:
+    # the same mask with the tip at the table's height: by the mask alone it is a branch
+    # point whose trunk runs straight on, and the loop is cut as any other
+    tree = stereo_graph(_t_sample(0.0)).tree
+    assert not tree.crossings
+    assert sorted(d for d in tree.degree().values() if d >= 3) == [3, 3]
+    # without any depth (the mask alone) no T is made either
+    assert not skeleton_tree(_t_sample(0.009).mask).crossings
