@@ -57,6 +57,7 @@ ROWS: list[tuple[str, dict]] = [
     ("shadows 0.5", {"shadows": 0.5}),
     ("edge dropout 30 %", {"edge_dropout": 0.3}),
     ("shallow branches 50 %", {"shallow_branches": 0.5}),
+    ("tees 1", {"tees": 1}),
 ]
 
 

@@ -195,9 +195,11 @@ def resolve_crossings(
             # whose trunk runs straight on; where the depth cannot tell, an X goes first as
             # where it bears it out
             plans = [p for p in plans if borne[p.key] is True or not p.tips]
-            # every X before any T: a branch point of the harness on the cycle an X closes
-            # is no T once the X is resolved (its arms near a cable lifted over another)
-            plans.sort(key=lambda p: (bool(p.tips), borne[p.key] is False, p.turn))
+            # among those the depth bears out (or cannot judge) every X before any T: a branch
+            # point of the harness on the cycle an X closes is no T once the X is resolved
+            # (its arms near a cable lifted over another); the X's it does not bear out last
+            # (a harness's own node on the cycle a T closes passes the mask's test)
+            plans.sort(key=lambda p: (borne[p.key] is False, bool(p.tips), p.turn))
         for plan in plans:
             rewired = _apply(work, plan)
             if rewired is not None:

@@ -17,7 +17,7 @@ stretch: its tip is pulled back by what the climb adds, so its 3D length stays t
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Final
 
 import numpy as np
@@ -67,7 +67,99 @@ def add_crossings(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> 
         if crossed is None:
             return None
         layout = crossed
+    for _ in range(knobs.tees):
+        teed = _one_tee(scene, layout, knobs, rng)
+        if teed is None:
+            return None
+        layout = teed
     return replace(scene, layout=layout)
+
+
+def _one_tee(
+    scene: Scene, layout: Layout, knobs: SynthKnobs, rng: np.random.Generator
+) -> Layout | None:
+    """The layout with one more leaf turned so that its tip lies on another cable (a T).
+
+    The tip lands within a third of the lower cable's radius of its centreline, at ≥ 40° to it
+    and ≥ 4 cm from its ends; the leaf's last ``max(3 cm, 8 lower radii)`` climb onto it (a
+    raised cosine up to its diameter, held over the last lower radius), and no other part of
+    the leaf comes within the clearance of any cable.
+    """
+    d = scene.design
+    involved = {c.upper for c in layout.crossings} | {c.lower for c in layout.crossings}
+    leaves = [
+        k
+        for k in range(len(d.segment_ids))
+        if k not in involved and min(len(d.incident[int(n)]) for n in d.ends[k]) == 1
+    ]
+    turns = rng.uniform(0, 2 * math.pi) + np.arange(4 * _TURNS * 15) * (
+        2 * math.pi / (4 * _TURNS * 15)
+    )
+    tips = np.stack([np.cos(turns), np.sin(turns)], axis=1)  # unit, turned
+    for k in rng.permutation(leaves).tolist():
+        for shape in _SHAPES:
+            leaf = _turned_path(scene, layout, int(k), shape)
+            end = leaf.rel[-1]
+            # the tip of the leaf turned by each angle
+            at = leaf.origin + tips @ np.array([[end[0], end[1]], [-end[1], end[0]]])
+            for j in range(len(layout.paths)):
+                if j == k or j in involved:
+                    continue
+                teed = _tee_onto(scene, layout, int(k), leaf, j, turns, at, knobs)
+                if teed is not None:
+                    return teed
+    return None
+
+
+def _tee_onto(
+    scene: Scene,
+    layout: Layout,
+    k: int,
+    leaf: _Leaf,
+    j: int,
+    turns: NDArray[np.float64],
+    at: NDArray[np.float64],
+    knobs: SynthKnobs,
+) -> Layout | None:
+    """Leaf ``k`` turned so that its tip lies on cable ``j``, if some turn does that cleanly."""
+    d = scene.design
+    p = layout.paths[j]
+    r_lower = float(d.radii[j])
+    gaps = np.min(np.linalg.norm(at[:, None, :] - p[None, :, :], axis=2), axis=1)
+    for i in np.flatnonzero(gaps <= r_lower / 3.0):
+        q = leaf.rel @ _rotation(float(turns[i])).T + leaf.origin
+        if not _placeable(scene, layout, k, leaf.inner, q, knobs):
+            continue
+        s_q = _arc(q)
+        close = _close_pairs(scene, layout, k, leaf.inner, q, s_q)
+        if [c[0] for c in close] != [j]:
+            continue  # near another cable too, or (by the clearance) not near this one
+        rows = np.flatnonzero(close[0][1].any(axis=1))
+        if rows[-1] != len(q) - 1 or rows[-1] - rows[0] + 1 != len(rows):
+            continue  # near the lower cable elsewhere than where it comes down onto it
+        m = int(np.argmin(np.linalg.norm(p - q[-1], axis=1)))
+        s_j = close[0][2]
+        if min(s_j[m], s_j[-1] - s_j[m]) < _FROM_LOWER_ENDS_M:
+            continue
+        lower_lift = layout.lifts.get(j)
+        if lower_lift is not None and float(lower_lift[max(m - 1, 0) : m + 2].max()) > 0:
+            continue
+        u = q[-1] - q[max(len(q) - 5, 0)]
+        v = p[min(m + 1, len(p) - 1)] - p[max(m - 1, 0)]
+        cos = abs(float(u @ v)) / (float(np.linalg.norm(u) * np.linalg.norm(v)) or 1.0)
+        if math.acos(min(1.0, cos)) < _MIN_CROSS_ANGLE:
+            continue
+        ramp = max(0.03, 8.0 * r_lower)
+        if s_q[-1] - r_lower - ramp < 0.5 * d.exempt:
+            continue  # the climb would start inside the leaf's own junction
+        off = (s_q[-1] - r_lower) - s_q  # how far before the plateau
+        top = 2.0 * r_lower
+        lift = np.where(
+            off <= 0, top, np.where(off < ramp, 0.5 * top * (1 + np.cos(math.pi * off / ramp)), 0)
+        )
+        crossing = Crossing(upper=k, lower=j, point=p[m].copy(), lift=top)
+        return _laid(layout, leaf, k, q, lift, float(s_q[-1]), [crossing])
+    return None
 
 
 def _one_crossing(
@@ -108,49 +200,12 @@ def _turned(
     heading (a cable laid the other way round), or pulled straight (reaching furthest).
     """
     d = scene.design
-    a, b = (int(x) for x in d.ends[k])
-    tip, inner = (a, b) if len(d.incident[a]) == 1 else (b, a)
-    path = layout.paths[k]
-    reverse = bool(np.linalg.norm(path[0] - layout.nodes[inner]) > 1e-9)
-    own = path[::-1] if reverse else path  # from the inner node to the tip
-    c, s = math.cos(turn), math.sin(turn)
-    rot = np.array([[c, -s], [s, c]])
-    rel = own - own[0]
-    head = rel[min(len(rel) - 1, 4)]
-    head = head / np.linalg.norm(head)
-    if shape == "mirrored":
-        rel = 2.0 * np.outer(rel @ head, head) - rel
-    elif shape == "straight":
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rel, axis=0), axis=1))])
-        rel = np.outer(arc, head)
-    q = rel @ rot.T + own[0]
-    r = float(d.radii[k])
-    camera, plane = scene.camera, scene.plane
-    if not camera.in_frame(camera.project(plane.to_camera(q, r)), float(knobs.margin_px)).all():
+    turned = _turned_path(scene, layout, k, shape)
+    q = turned.rel @ _rotation(turn).T + turned.origin
+    if not _placeable(scene, layout, k, turned.inner, q, knobs):
         return None
-    if not _keeps_branch_angle(d, layout, k, inner, q):
-        return None
-    steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
-    s_q = np.concatenate([[0.0], np.cumsum(steps)])
-    # The other cables' points, and how far along the harness each is from each point of q.
-    others = [j for j in range(len(layout.paths)) if j != k]
-    close_pairs = []
-    for j in others:
-        p = layout.paths[j]
-        if len(p) < 2:
-            continue
-        steps_j = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        s_j = np.concatenate([[0.0], np.cumsum(steps_j)])
-        fj, tj = _path_ends(d, layout, j)
-        along = np.minimum(
-            s_q[:, None] + d.geodesic[inner, fj] + s_j[None, :],
-            s_q[:, None] + d.geodesic[inner, tj] + s_j[-1] - s_j[None, :],
-        )
-        gap = r + float(d.radii[j]) + d.clearance
-        diff = q[:, None, :] - p[None, :, :]
-        near = (np.einsum("ijk,ijk->ij", diff, diff) < gap * gap) & (along >= d.exempt)
-        if near.any():
-            close_pairs.append((j, near, s_j))
+    s_q = _arc(q)
+    close_pairs = _close_pairs(scene, layout, k, turned.inner, q, s_q)
     wanted = knobs.crossings - len(layout.crossings)
     if not close_pairs or len(close_pairs) > wanted:
         return None
@@ -181,13 +236,107 @@ def _turned(
         )
         lift = np.maximum(lift, bump_lift)
         crossings.append(Crossing(upper=k, lower=j, point=point, lift=lift_top))
-    q, lift = _keep_length(q, lift, float(s_q[-1]))
+    return _laid(layout, turned, k, q, lift, float(s_q[-1]), crossings)
+
+
+@dataclass(frozen=True, slots=True)
+class _Leaf:
+    """A leaf's path relative to its inner node, ready to be turned about it."""
+
+    tip: int
+    inner: int
+    reverse: bool  # the layout's path runs from the tip to the inner node
+    origin: NDArray[np.float64]  # the inner node
+    rel: NDArray[np.float64]  # the path from it to the tip, less the origin
+
+
+def _turned_path(scene: Scene, layout: Layout, k: int, shape: str) -> _Leaf:
+    """Leaf ``k``'s path in ``shape`` (:data:`_SHAPES`): as laid out, its bends mirrored about
+    its first heading (a cable laid the other way round), or pulled straight."""
+    d = scene.design
+    a, b = (int(x) for x in d.ends[k])
+    tip, inner = (a, b) if len(d.incident[a]) == 1 else (b, a)
+    path = layout.paths[k]
+    reverse = bool(np.linalg.norm(path[0] - layout.nodes[inner]) > 1e-9)
+    own = path[::-1] if reverse else path  # from the inner node to the tip
+    rel = own - own[0]
+    head = rel[min(len(rel) - 1, 4)]
+    head = head / np.linalg.norm(head)
+    if shape == "mirrored":
+        rel = 2.0 * np.outer(rel @ head, head) - rel
+    elif shape == "straight":
+        rel = np.outer(_arc(rel), head)
+    return _Leaf(tip, inner, reverse, own[0].copy(), rel)
+
+
+def _rotation(turn: float) -> NDArray[np.float64]:
+    c, s = math.cos(turn), math.sin(turn)
+    return np.array([[c, -s], [s, c]])
+
+
+def _arc(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+
+
+def _placeable(
+    scene: Scene, layout: Layout, k: int, inner: int, q: NDArray[np.float64], knobs: SynthKnobs
+) -> bool:
+    """Whether the turned leaf ``q`` stays in the frame and keeps the branch angle."""
+    r = float(scene.design.radii[k])
+    camera, plane = scene.camera, scene.plane
+    if not camera.in_frame(camera.project(plane.to_camera(q, r)), float(knobs.margin_px)).all():
+        return False
+    return _keeps_branch_angle(scene.design, layout, k, inner, q)
+
+
+def _close_pairs(
+    scene: Scene,
+    layout: Layout,
+    k: int,
+    inner: int,
+    q: NDArray[np.float64],
+    s_q: NDArray[np.float64],
+) -> list[tuple[int, NDArray[np.bool_], NDArray[np.float64]]]:
+    """The other cables the turned leaf ``q`` comes within their clearance of (away from the
+    junctions), each with the points that do and its arc lengths."""
+    d = scene.design
+    r = float(d.radii[k])
+    close_pairs = []
+    for j in range(len(layout.paths)):
+        p = layout.paths[j]
+        if j == k or len(p) < 2:
+            continue
+        s_j = _arc(p)
+        fj, tj = _path_ends(d, layout, j)
+        along = np.minimum(
+            s_q[:, None] + d.geodesic[inner, fj] + s_j[None, :],
+            s_q[:, None] + d.geodesic[inner, tj] + s_j[-1] - s_j[None, :],
+        )
+        gap = r + float(d.radii[j]) + d.clearance
+        diff = q[:, None, :] - p[None, :, :]
+        near = (np.einsum("ijk,ijk->ij", diff, diff) < gap * gap) & (along >= d.exempt)
+        if near.any():
+            close_pairs.append((j, near, s_j))
+    return close_pairs
+
+
+def _laid(
+    layout: Layout,
+    leaf: _Leaf,
+    k: int,
+    q: NDArray[np.float64],
+    lift: NDArray[np.float64],
+    length: float,
+    crossings: list[Crossing],
+) -> Layout:
+    """The layout with leaf ``k`` laid along ``q`` with ``lift``, its 3D length kept."""
+    q, lift = _keep_length(q, lift, length)
     paths = list(layout.paths)
     lifts = dict(layout.lifts)
-    paths[k] = q[::-1].copy() if reverse else q
-    lifts[k] = lift[::-1].copy() if reverse else lift
+    paths[k] = q[::-1].copy() if leaf.reverse else q
+    lifts[k] = lift[::-1].copy() if leaf.reverse else lift
     nodes = layout.nodes.copy()
-    nodes[tip] = q[-1]
+    nodes[leaf.tip] = q[-1]
     return Layout(paths, nodes, lifts, [*layout.crossings, *crossings])
 
 
@@ -295,4 +444,5 @@ def _keep_length(
     frac = (length - s3[last - 1]) / (s3[last] - s3[last - 1])
     end = q[last - 1] + frac * (q[last] - q[last - 1])
     out = np.concatenate([q[:last], end[None, :]])
-    return out, np.concatenate([lift[:last], [0.0]])
+    raised = lift[last - 1] + frac * (lift[last] - lift[last - 1])  # a T's tip stays up
+    return out, np.concatenate([lift[:last], [raised]])

@@ -108,6 +108,8 @@ class SynthKnobs:
     mono_colour: bool = False
     #: Places (0–3) where a leaf lies across another cable, lifted by the lower one's diameter.
     crossings: int = 0
+    #: Places (0–3) where a leaf's tip lies on another cable (a T), lifted by its diameter.
+    tees: int = 0
     #: Share of the leaves that end in a connector housing (part of the leaf's length).
     connectors: float = 0.0
     #: Darkness of the shadows the harness casts on the table (image only; 0 = none).
@@ -158,8 +160,10 @@ class SynthKnobs:
                 raise bad(name, "must be at most 1")
         if self.shadows >= 0.9:
             raise bad("shadows", "must be below 0.9")
-        if not (isinstance(self.crossings, int) and 0 <= self.crossings <= 3):
-            raise bad("crossings", "must be an integer within 0..3")
+        for name in ("crossings", "tees"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 3):
+                raise bad(name, "must be an integer within 0..3")
         if self.max_tilt_deg >= 60:
             raise bad("max_tilt_deg", "must be below 60")
         for name in ("fx", "baseline_m", "default_diameter_m", "min_bend_radius_m"):
@@ -209,6 +213,7 @@ _TABLE_DEFAULTS: Final = {
     "length_deviation_rel": 0.0,
     "mono_colour": False,
     "crossings": 0,
+    "tees": 0,
     "connectors": 0.0,
     "shadows": 0.0,
     "edge_dropout": 0.0,

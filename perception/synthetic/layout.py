@@ -54,7 +54,7 @@ def lay_out(design: Design, knobs: SynthKnobs, rng: np.random.Generator) -> Scen
     camera = Camera.from_knobs(knobs)
     plane, layout = _fit_layout(design, camera, knobs, rng)
     scene = Scene(design, camera, plane, layout)
-    if knobs.crossings:
+    if knobs.crossings or knobs.tees:
         scene = _cross(scene, knobs, rng)
     return _shift_partially(scene, knobs, rng) if knobs.partial else scene
 
@@ -69,8 +69,9 @@ def _cross(scene: Scene, knobs: SynthKnobs, rng: np.random.Generator) -> Scene:
         scene = Scene(scene.design, scene.camera, plane, layout)
     raise SynthesisError(
         f"no layout of design {scene.design.name!r} with {knobs.crossings} clean crossing(s) "
-        "found in 12 layouts (a leaf long enough to lie across another cable is needed)",
-        field="knobs.crossings",
+        f"and {knobs.tees} T(s) found in 12 layouts (a leaf long enough to lie across "
+        "another cable is needed)",
+        field="knobs.tees" if knobs.tees and not knobs.crossings else "knobs.crossings",
     )
 
 

@@ -298,6 +298,8 @@ def _scene(topology: HarnessTopology, seed: int, knobs: SynthKnobs) -> Scene:
         ({"edge_dropout": -0.1}, "knobs.edge_dropout"),
         ({"edge_dropout": float("nan")}, "knobs.edge_dropout"),
         ({"shallow_branches": 1.5}, "knobs.shallow_branches"),
+        ({"tees": 4}, "knobs.tees"),
+        ({"tees": True}, "knobs.tees"),
         ({"shallow_branches": -0.5}, "knobs.shallow_branches"),
     ],
 )
@@ -490,3 +492,27 @@ def test_shallow_branches_leave_their_node_beside_another() -> None:
     found = [a for angles in shallow for a in angles]
     assert len(found) == 8  # the paper harness's four branch nodes, twice
     assert sum(20 <= a <= 38 for a in found) >= 6
+
+
+def test_a_tee_lays_a_leaf_tip_on_another_cable_lifted_by_its_diameter() -> None:
+    from perception.synthetic.layout import lay_out as lay
+
+    topology = build_topology(paper_harness())
+    knobs = replace(SMALL, tees=1)
+    design = design_of(topology, knobs)
+    scene = lay(design, knobs, np.random.default_rng(3))
+    (tee,) = scene.layout.crossings
+    k, j = tee.upper, tee.lower
+    assert min(len(design.incident[int(n)]) for n in design.ends[k]) == 1  # a leaf
+    path, lower = scene.layout.paths[k], scene.layout.paths[j]
+    lift = scene.layout.lifts[k]
+    tip = 0 if np.linalg.norm(path[0] - tee.point) < np.linalg.norm(path[-1] - tee.point) else -1
+    # its tip lies on the lower cable's centreline (within a third of its radius, less the
+    # few mm the climb takes back), raised by the lower cable's diameter
+    assert np.min(np.linalg.norm(lower - path[tip], axis=1)) < 0.005
+    assert lift[tip] == pytest.approx(2 * design.radii[j])
+    # and the cable keeps its built 3D length
+    steps = np.hypot(np.linalg.norm(np.diff(path, axis=0), axis=1), np.diff(lift))
+    assert steps.sum() == pytest.approx(design.lengths[k], rel=1e-6)
+    sample = synthesize(paper_harness(), seed=3, knobs=knobs)
+    assert sample.truth.knobs["tees"] == 1
