@@ -86,12 +86,7 @@ def _one_tee(
     the leaf comes within the clearance of any cable.
     """
     d = scene.design
-    involved = {c.upper for c in layout.crossings} | {c.lower for c in layout.crossings}
-    leaves = [
-        k
-        for k in range(len(d.segment_ids))
-        if k not in involved and min(len(d.incident[int(n)]) for n in d.ends[k]) == 1
-    ]
+    involved, leaves = _free_leaves(d, layout)
     turns = rng.uniform(0, 2 * math.pi) + np.arange(4 * _TURNS * 15) * (
         2 * math.pi / (4 * _TURNS * 15)
     )
@@ -109,6 +104,17 @@ def _one_tee(
                 if teed is not None:
                     return teed
     return None
+
+
+def _free_leaves(d: Design, layout: Layout) -> tuple[set[int], list[int]]:
+    """The segments in a crossing already, and the leaf segments that are in none."""
+    involved = {c.upper for c in layout.crossings} | {c.lower for c in layout.crossings}
+    leaves = [
+        k
+        for k in range(len(d.segment_ids))
+        if k not in involved and min(len(d.incident[int(n)]) for n in d.ends[k]) == 1
+    ]
+    return involved, leaves
 
 
 def _tee_onto(
@@ -170,12 +176,7 @@ def _one_crossing(
     The leaf may lie across as many cables as crossings are still wanted, each a crossing.
     """
     d = scene.design
-    involved = {c.upper for c in layout.crossings} | {c.lower for c in layout.crossings}
-    leaves = [
-        k
-        for k in range(len(d.segment_ids))
-        if k not in involved and min(len(d.incident[int(n)]) for n in d.ends[k]) == 1
-    ]
+    _, leaves = _free_leaves(d, layout)
     for k in rng.permutation(leaves).tolist():
         first = rng.uniform(0, 2 * math.pi)
         for turn in first + np.arange(_TURNS) * (2 * math.pi / _TURNS):
