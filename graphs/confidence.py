@@ -290,7 +290,8 @@ def doubt_unexplained(
     vouched for either: where perception joined or split the harness wrongly at that node, the
     stretch the block's image has too much or too little of is the neighbour's, and a
     neighbour's image may fit it by chance. It names the block's segments it meets (after its
-    own exchanges where it was not sure already).
+    own exchanges where it was not sure already). A neighbour the match leaves unseen is named
+    by the block's segments it meets: the stretch their image has too much may be it.
     """
     doubted = set(unexplained(blocks, noise, weight, scale=scale))
     suspects: dict[str, set[str]] = {}  # a neighbour -> the doubted segments it meets
@@ -301,11 +302,16 @@ def doubt_unexplained(
                 if other not in doubted:
                     suspects.setdefault(other, set()).add(seg_id)
 
+    seen = {c.segment for c in confidence}
+    unseen = {x for x in suspects if x not in seen}  # a hidden neighbour may be the misfit
+
     def doubt(c: SegmentConfidence) -> SegmentConfidence:
         if c.segment in doubted:
             # sure by its margin: no alternative is within the noise, its image just does
-            # not fit it
-            return replace(c, sure=False, exchanges_with=() if c.sure else c.exchanges_with)
+            # not fit it; it names the neighbours the match leaves unseen
+            own = () if c.sure else c.exchanges_with
+            hidden = sorted(x for x in unseen if c.segment in suspects[x] and x not in own)
+            return replace(c, sure=False, exchanges_with=own + tuple(hidden))
         met = suspects.get(c.segment)
         if not met:
             return c

@@ -225,3 +225,27 @@ def test_a_segment_that_may_be_the_one_left_unseen_names_it() -> None:
     (seen,) = {"s1", "s2"} - {hidden}
     assert not by_segment[seen].sure
     assert by_segment[seen].exchanges_with == (hidden,)
+
+
+def test_a_segment_that_does_not_fit_names_the_neighbour_left_unseen() -> None:
+    # The star seen with one leaf of 150 mm: neither leaf's length (100, 200 mm) within the
+    # noise. Whichever it is matched to does not fit, and the misfit may be the other leaf,
+    # left unseen: it is named, so "unseen" is not claimed surely.
+    topo = _star((0.3, 0.100, 0.200))
+    spec = ObservedGraphSpec.model_validate(
+        {
+            "units": "m",
+            "nodes": [{"id": n} for n in "mxy"],
+            "segments": [
+                {"id": "e0", "from": "m", "to": "x", "length": 0.3},
+                {"id": "e1", "from": "m", "to": "y", "length": 0.15},
+            ],
+        }
+    )
+    result = match(topo, build_observed(spec), k=1, partial=True)
+    assert result.verdict == "mismatch"
+    (hidden,) = result.unmatched_segments
+    by_segment = {c.segment: c for c in result.confidence}
+    (seen,) = {"s1", "s2"} - {hidden}
+    assert not by_segment[seen].sure
+    assert hidden in by_segment[seen].exchanges_with
