@@ -228,10 +228,11 @@ def test_a_segment_that_may_be_the_one_left_unseen_names_it() -> None:
 
 
 def test_a_segment_that_does_not_fit_names_the_neighbour_left_unseen() -> None:
-    # The star seen with one leaf of 150 mm: neither leaf's length (100, 200 mm) within the
-    # noise. Whichever it is matched to does not fit, and the misfit may be the other leaf,
-    # left unseen: it is named, so "unseen" is not claimed surely.
-    topo = _star((0.3, 0.100, 0.200))
+    # The star seen with one leaf of 150 mm: neither leaf's length (100, 300 mm) within the
+    # noise, and the 100 mm one far nearer (sure by its margin). It does not fit, and the
+    # misfit may be the other leaf, left unseen: it is named, so "unseen" is not claimed
+    # surely.
+    topo = _star((0.3, 0.100, 0.300))
     spec = ObservedGraphSpec.model_validate(
         {
             "units": "m",
@@ -244,8 +245,7 @@ def test_a_segment_that_does_not_fit_names_the_neighbour_left_unseen() -> None:
     )
     result = match(topo, build_observed(spec), k=1, partial=True)
     assert result.verdict == "mismatch"
-    (hidden,) = result.unmatched_segments
+    assert result.unmatched_segments == ("s2",)
     by_segment = {c.segment: c for c in result.confidence}
-    (seen,) = {"s1", "s2"} - {hidden}
-    assert not by_segment[seen].sure
-    assert hidden in by_segment[seen].exchanges_with
+    assert not by_segment["s1"].sure
+    assert by_segment["s1"].exchanges_with == ("s2",)
