@@ -416,11 +416,13 @@ def _plan(
 
 def _borne(plan: _Plan, confirm: Confirm) -> bool | None:
     """The depth's say on ``plan``: for an X, its centre lifted above its arms; for a T, the
-    tip's run just outside the junction lifted above the arms passing under it."""
+    tip where it leaves the band of the cable under it (``Crossing.tips``: a cable lying onto
+    another climbs over a few centimetres, so nearer is higher) lifted above the arms passing
+    under it."""
     if not plan.tips:
         return confirm(np.asarray(plan.crossing.centre, dtype=np.float64), plan.runs, plan.widths)
     (tip,) = plan.tips
-    run = plan.runs[tip]
+    (run,) = plan.crossing.tips
     under = [e for e in range(len(plan.runs)) if e != tip]
     return confirm(
         run[len(run) // 2].astype(np.float64),
