@@ -28,8 +28,8 @@ bench: setup
 	$(VENV)/bin/python bench/service.py
 	$(VENV)/bin/python bench/guards.py
 
-## Rebuild the shipped cable segmenter from the dev split (docs/SEGMENTER.md; about 50 minutes on 2 cores)
+## Rebuild the shipped cable segmenter from the dev split (docs/SEGMENTER.md; about 65 minutes on 2 cores, nothing else running)
 LOOM_DATA ?= ../shared/data
 segmenter: setup
 	$(VENV)/bin/loom segmenter train --datasets $(LOOM_DATA)/cvf-dlo --init scratch \
-		--width 24 --epochs 24 --seed 0 --threads 1 -o perception/image/models/cable_segmenter.onnx
+		--width 24 --epochs 40 --seed 0 --threads 1 -o perception/image/models/cable_segmenter.onnx

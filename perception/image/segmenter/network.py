@@ -4,12 +4,13 @@ Why this shape: the mask must cost at most ~30 ms for a 640×360 image on two co
 trained on those same cores. Full-resolution convolutions are what make segmentation networks
 slow, so the network leaves full resolution at once (a stride-2 stem), works at 1/2 to 1/16 with
 depthwise-separable blocks (a 3×3 per channel, then a 1×1 across channels: about a ninth of a
-full 3×3's multiply-adds), gathers context at 1/16 with dilated blocks (a cable is told from a
-printed line by what lies around it), and returns to 1/2 through a U-Net decoder whose skip
-connections keep thin cables' edges. The logit comes out at 1/2 and is upsampled bilinearly
-outside the network (``OnnxMaskModel`` resizes an output smaller than its input with OpenCV,
-several times faster than onnxruntime's Resize of the full-resolution map; training does the
-same with torch's bilinear, which samples the same pixel centres).
+full 3×3's multiply-adds), gathers context at 1/16 with dilated blocks and the whole
+picture's mean (a cable is told from a printed line by what lies around it), and returns to 1/2
+through a U-Net decoder whose skip connections keep thin cables' edges. The logit comes out at
+1/2 and is upsampled bilinearly outside the network (``OnnxMaskModel`` resizes an output smaller
+than its input with OpenCV, several times faster than onnxruntime's Resize of the
+full-resolution map; training does the same with torch's bilinear, which samples the same pixel
+centres).
 
 torch is a training-only dependency (``pip install -e '.[train]'``); inference runs the exported
 ONNX file with onnxruntime (:mod:`perception.image.model`).
@@ -93,6 +94,9 @@ class CableNet(nn.Module):
             _Separable(c4, c4, dilation=2),
             _Separable(c4, c4, dilation=4),
         )
+        # the whole picture's mean at 1/16, added back to every place: what kind of scene
+        # this is (a rail, grout, a printed page) reaches every pixel's decision
+        self.context = nn.Sequential(nn.Conv2d(c4, c4, 1), nn.ReLU(inplace=True))
         self.up3 = _Up(c4, c3, c3)
         self.up2 = _Up(c3, c2, c2)
         self.up1 = _Up(c2, c1, c1)
@@ -103,5 +107,6 @@ class CableNet(nn.Module):
         s2 = self.down2(s1)
         s3 = self.down3(s2)
         y = self.down4(s3)
+        y = y + self.context(y.mean(dim=(2, 3), keepdim=True))
         y = self.up1(self.up2(self.up3(y, s3), s2), s1)
         return self.head(y)  # at 1/2: the caller upsamples (cv2 at inference, torch in training)
