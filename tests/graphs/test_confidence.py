@@ -104,15 +104,20 @@ def _star(
 def _seen(
     lengths: tuple[float, ...], stds: tuple[float | None, ...] = (), units: str = "m"
 ) -> ObservedGraphSpec:
-    """The star as observed: segment ``e{i}`` measures ``lengths[i]``, with ``stds[i]``."""
+    """The star as observed (as many of its segments as ``lengths`` has): segment ``e{i}``
+    measures ``lengths[i]``, with ``stds[i]``."""
     segments = []
-    for i, (end, length) in enumerate(zip("xyz", lengths, strict=True)):
+    for i, (end, length) in enumerate(zip("xyz", lengths, strict=False)):
         segment: dict[str, object] = {"id": f"e{i}", "from": "m", "to": end, "length": length}
         if i < len(stds) and stds[i] is not None:
             segment["length_std"] = stds[i]
         segments.append(segment)
     return ObservedGraphSpec.model_validate(
-        {"units": units, "nodes": [{"id": n} for n in "mxyz"], "segments": segments}
+        {
+            "units": units,
+            "nodes": [{"id": n} for n in "mxyz"[: len(lengths) + 1]],
+            "segments": segments,
+        }
     )
 
 
@@ -209,17 +214,7 @@ def test_a_segment_that_may_be_the_one_left_unseen_names_it() -> None:
     # The alternative that makes it s2 leaves s1 unseen; s1's exchanges name s2, which only
     # the alternative matches.
     topo = _star((0.3, 0.100, 0.101))
-    spec = ObservedGraphSpec.model_validate(
-        {
-            "units": "m",
-            "nodes": [{"id": n} for n in "mxy"],
-            "segments": [
-                {"id": "e0", "from": "m", "to": "x", "length": 0.3},
-                {"id": "e1", "from": "m", "to": "y", "length": 0.1},
-            ],
-        }
-    )
-    result = match(topo, build_observed(spec), k=1, partial=True)
+    result = match(topo, build_observed(_seen((0.3, 0.1))), k=1, partial=True)
     (hidden,) = result.unmatched_segments
     by_segment = {c.segment: c for c in result.confidence}
     (seen,) = {"s1", "s2"} - {hidden}
@@ -233,17 +228,7 @@ def test_a_segment_that_does_not_fit_names_the_neighbour_left_unseen() -> None:
     # misfit may be the other leaf, left unseen: it is named, so "unseen" is not claimed
     # surely.
     topo = _star((0.3, 0.100, 0.300))
-    spec = ObservedGraphSpec.model_validate(
-        {
-            "units": "m",
-            "nodes": [{"id": n} for n in "mxy"],
-            "segments": [
-                {"id": "e0", "from": "m", "to": "x", "length": 0.3},
-                {"id": "e1", "from": "m", "to": "y", "length": 0.15},
-            ],
-        }
-    )
-    result = match(topo, build_observed(spec), k=1, partial=True)
+    result = match(topo, build_observed(_seen((0.3, 0.15))), k=1, partial=True)
     assert result.verdict == "mismatch"
     assert result.unmatched_segments == ("s2",)
     by_segment = {c.segment: c for c in result.confidence}
