@@ -211,15 +211,20 @@ class TreeDepth:
     def _window_median(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
         """The median valid disparity in each pixel's window (NaN where none), computed once
         per pixel: later paths (pruned, joined, extended) reuse the same pixels."""
-        if self._median is None:
-            self._median = np.full(self._disp.shape, np.nan, dtype=np.float64)
-            self._known = np.zeros(self._disp.shape, dtype=bool)
+        medians = self._start_medians()
         todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
         if len(todo):
             todo = np.unique(todo, axis=0)
-            self._median[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
+            medians[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
             self._known[todo[:, 0], todo[:, 1]] = True
-        return self._median[rc[:, 0], rc[:, 1]]
+        return medians[rc[:, 0], rc[:, 1]]
+
+    def _start_medians(self) -> NDArray[np.float64]:
+        """The map of window medians (made, empty, the first time it is asked for)."""
+        if self._median is None:
+            self._median = np.full(self._disp.shape, np.nan, dtype=np.float64)
+            self._known = np.zeros(self._disp.shape, dtype=bool)
+        return self._median
 
     def _hide_lower(self, crossing: Crossing) -> int | None:
         """Which pass of ``crossing`` is on top; the others' ways across it made invalid.
@@ -234,7 +239,7 @@ class TreeDepth:
         """
         if crossing.tips:
             upper = len(crossing.passes)
-            self._window_median(np.zeros((0, 2), np.intp))  # (the window medians' map made)
+            self._start_medians()
         else:
             bridged = []
             for way in crossing.passes:
