@@ -68,6 +68,12 @@ class Problem:
         self.forbid: frozenset[SegmentMatch] = frozenset()
         self._unforbidden: dict[Key, Entry] | None = None  # the memo without ``forbid``
         self._toward: dict[str, str] = {}  # design node -> its segment toward ``forbid``
+        self._forbidden_seen: frozenset[str] = frozenset()  # first observed ids of ``forbid``
+        self._below: dict[str, frozenset[str]] | None = None  # see :meth:`below`
+        self._under: dict[int, frozenset[str]] = {}  # id(chain) -> its segments and below
+        #: best_path's answers without ``forbid`` or ``exclude`` at ``_memo_scale``
+        self._paths: dict[tuple[int, str, str], tuple[Chain, tuple[float, ChildChoice | None]]]
+        self._paths = {}
         self._memo: dict[Key, Entry] = {}
         self._memo_scale: float | None = None
         #: align_chain's answers, kept across scales' memos and forbidding solves: the same
@@ -146,13 +152,17 @@ class Problem:
     def entry(self, g: str, t: str, via: Segment | None, scale: float) -> Entry:
         """Min cost of g's observed sub-tree with g ↦ t, arriving at t through ``via``."""
         if self._memo_scale != scale:
-            self._memo, self._memo_scale = {}, scale
+            self._memo, self._memo_scale, self._paths = {}, scale, {}
         key = (g, t, None if via is None else via.id)
         hit = self._memo.get(key)
         if hit is None:
-            if self._unforbidden is not None and via is not None and self._toward[t] == via.id:
-                # The forbidden segment is behind ``via``: this sub-tree cannot make the
-                # forbidden pairing, so its unconstrained entry holds.
+            if self._unforbidden is not None and (
+                (via is not None and self._toward[t] == via.id)
+                or self._forbidden_seen.isdisjoint(self.below(g))
+            ):
+                # The forbidden segment is behind ``via``, or the observed segments it is
+                # forbidden to take are not below g: this sub-tree cannot make the forbidden
+                # pairing, so its unconstrained entry holds.
                 hit = self._unforbidden.get(key)
             if hit is None:
                 hit = self._embed(g, t, via, scale)
@@ -169,15 +179,30 @@ class Problem:
         """
         (segment,) = {p.segment for p in pairings}
         if self._memo_scale != scale:
-            self._memo, self._memo_scale = {}, scale
+            self._memo, self._memo_scale, self._paths = {}, scale, {}
         saved = self._memo, self.forbid
         self._toward = self.design.toward(segment)
+        self._forbidden_seen = frozenset(p.observed[0] for p in pairings)
         self._unforbidden, self._memo, self.forbid = self._memo, {}, pairings
         try:
             return self.best_root(scale, exclude=frozenset())
         finally:
             self._memo, self.forbid = saved
-            self._unforbidden, self._toward = None, {}
+            self._unforbidden, self._toward, self._forbidden_seen = None, {}, frozenset()
+
+    def below(self, g: str) -> frozenset[str]:
+        """The observed segments of g's sub-tree (the chains away from the root)."""
+        if self._below is None:
+            below: dict[str, frozenset[str]] = {}
+            for node in reversed(self.order):
+                ids: set[str] = set()
+                for chain, far in self.children(node):
+                    under = below[far] | {edge.id for edge, _ in chain}
+                    self._under[id(chain)] = under
+                    ids |= under
+                below[node] = frozenset(ids)
+            self._below = below
+        return self._below[g]
 
     def solve(self, *, scale: float) -> Solution | None:
         """The best correspondence at this scale."""
@@ -248,7 +273,36 @@ class Problem:
         scale: float,
         exclude: frozenset[str] = frozenset(),
     ) -> tuple[float, ChildChoice | None]:
-        """Cheapest image of one observed chain entering design branch ``first`` at t."""
+        """Cheapest image of one observed chain entering design branch ``first`` at t.
+
+        Memoised without ``exclude``; a forbidding solve reuses the unconstrained answer
+        where neither the chain nor its far sub-tree holds an observed segment the forbidden
+        pairings name.
+        """
+        if exclude:
+            return self._best_path(chain, far, t, first, scale, exclude)
+        if self._memo_scale != scale:
+            self._memo, self._memo_scale, self._paths = {}, scale, {}
+        key = (id(chain), t, first.id)
+        if self.forbid:
+            self.below(far)  # fills ``_under``
+            if not self._forbidden_seen.isdisjoint(self._under[id(chain)]):
+                return self._best_path(chain, far, t, first, scale, exclude)
+        hit = self._paths.get(key)
+        if hit is None or hit[0] is not chain:
+            hit = self._paths[key] = (chain, self._best_path(chain, far, t, first, scale, exclude))
+        return hit[1]
+
+    def _best_path(
+        self,
+        chain: Chain,
+        far: str,
+        t: str,
+        first: Segment,
+        scale: float,
+        exclude: frozenset[str],
+    ) -> tuple[float, ChildChoice | None]:
+        """:meth:`best_path` computed."""
         obs = self.observed
         truncated = obs.truncated_leaf(far, chain)
         far_degree = obs.graph.degree(far)

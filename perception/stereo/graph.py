@@ -488,7 +488,8 @@ def _observed_spec(
 def _polyline(pts: NDArray[np.float64]) -> list[list[float]]:
     """At most about 64 of a path's 3D points, rounded to 10 µm, as the wire document's."""
     step = max(1, len(pts) // 64)
-    return [[float(v) for v in p] for p in np.round(pts[::step], 5)]
+    rounded: list[list[float]] = np.round(pts[::step], 5).tolist()
+    return rounded
 
 
 def _housed(
