@@ -70,7 +70,8 @@ __all__ = ["Confirm", "Crossing", "CrossingPass", "meeting_point", "resolve_cros
 
 #: ``confirm(centre, runs, widths) -> bool`` of :func:`resolve_crossings`.
 #: The depth's say on a junction (its centre, its arms' runs, their widths): ``True`` it bears a
-#: crossing out, ``False`` it does not, ``None`` it cannot tell.
+#: crossing out, ``False`` it does not, ``None`` it cannot tell. For a T the centre is a path,
+#: (K, 2): the tip's climb.
 Confirm = Callable[[NDArray[np.float64], Sequence[NDArray[np.intp]], Sequence[float]], bool | None]
 
 #: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
@@ -116,8 +117,8 @@ class Crossing:
         The sharpest turn any of them makes through it (0 = all straight on).
     tips : tuple of (K, 2) ndarray of intp
         Cables that end on top of the others here (a T: a leaf's tip lying on a cable), each
-        as up to a cable width of its path from where it was cut, ordered away from the
-        crossing; every pass lies below them.
+        as up to two cable widths of its path from where it was cut (its climb down from the
+        cable), ordered away from the crossing; every pass lies below them.
     """
 
     centre: tuple[int, int]
@@ -230,6 +231,8 @@ class _Plan:
     runs: tuple[NDArray[np.intp], ...]  # each arm's pixels just outside the junction
     widths: tuple[float, ...]  # and its width (px)
     tips: tuple[int, ...] = ()  # the ends (indices into ``ends``) that stop on top here
+    #: a tip's own cable past its climb (3–6 widths beyond the cut): its height on the table
+    beyond: NDArray[np.intp] | None = None
 
     @property
     def key(self) -> tuple[frozenset[int], frozenset[int]]:
@@ -372,6 +375,7 @@ def _plan(
         sides = tuple(arms[e].out[cut[e] + 1 : cut[e] + 1 + max(2, round(width))] for e in (i, j))
         passes.append(CrossingPass(line, (sides[0], sides[1])))
     tip_runs = []
+    beyond = None
     if tip is not None:  # cut back to where it has left the band of every cable below
         band = max(
             0.5
@@ -386,7 +390,8 @@ def _plan(
         if beyond.size == 0:
             return None
         cut[tip] = int(beyond[0])
-        tip_runs.append(arms[tip].out[cut[tip] : cut[tip] + max(2, round(width))])
+        tip_runs.append(arms[tip].out[cut[tip] : cut[tip] + max(2, round(2 * width))])
+        beyond = arms[tip].out[cut[tip] + round(3 * width) : cut[tip] + round(6 * width)]
     for k in {k for k, _ in ends}:  # a path with both ends here: the cuts may not meet
         both = [cut[e] for e, (key, _) in enumerate(ends) if key == k]
         if sum(both) > len(work.segs[k][2]) - 2 - (len(both) - 1):
@@ -411,24 +416,30 @@ def _plan(
         tuple(a.far for a in arms),
         tuple(a.width for a in arms),
         () if tip is None else (tip,),
+        beyond,
     )
 
 
 def _borne(plan: _Plan, confirm: Confirm) -> bool | None:
     """The depth's say on ``plan``: for an X, its centre lifted above its arms; for a T, the
-    tip where it leaves the band of the cable under it (``Crossing.tips``: a cable lying onto
-    another climbs over a few centimetres, so nearer is higher) lifted above the arms passing
-    under it."""
+    tip's climb from where it leaves the band of the cable under it (``Crossing.tips``)
+    lifted above the same cable further on (``_Plan.beyond``), by a share of the diameter of
+    the cable under it.
+
+    Why the tip's own cable and not the cable under it: a cable lying onto another climbs
+    over a few centimetres, so its climb is nearer than its own run on the table, while a
+    branch of the harness lies on the table from its node on; the cable under it may be
+    thicker or thinner than the tip's, which would shift the comparison by the difference of
+    their diameters. The climb is read along its length (the disparity often drops out where
+    the tip's silhouette meets the cable)."""
     if not plan.tips:
         return confirm(np.asarray(plan.crossing.centre, dtype=np.float64), plan.runs, plan.widths)
     (tip,) = plan.tips
     (run,) = plan.crossing.tips
+    if plan.beyond is None or len(plan.beyond) < 3:
+        return None  # too short a cable to tell its climb from its run
     under = [e for e in range(len(plan.runs)) if e != tip]
-    return confirm(
-        run[len(run) // 2].astype(np.float64),
-        [plan.runs[e] for e in under],
-        [plan.widths[e] for e in under],
-    )
+    return confirm(run.astype(np.float64), [plan.beyond], [plan.widths[e] for e in under])
 
 
 def _pairing(

@@ -537,7 +537,12 @@ def _nan_median_windows(
     return out
 
 
-def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: float) -> Confirm:
+def lifted_crossing(
+    disparity: NDArray[np.float32],
+    fg: NDArray[np.bool_],
+    fx: float,
+    table: NDArray[np.float64] | None = None,
+) -> Confirm:
     """The depth's say on a crossing (:func:`perception.stereo.crossings.resolve_crossings`).
 
     Where one cable lies across another, the upper one is lifted by the lower one's diameter,
@@ -547,9 +552,12 @@ def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: f
     along its arms (the runs just outside it) by :data:`LIFT_SHARE` of the thinnest arm's
     diameter in disparity there, ``d · width / fx`` (a diameter of ``width`` px at depth Z is
     ``width · Z / fx`` metres, and disparity changes by ``d² / (fx · B)`` per metre; the
-    lower cable may be the thinner one). Where the disparity is invalid at half the centre's
-    pixels or more, or along every arm, the depth cannot tell: ``None`` (for an X the mask's
-    test then stands alone; a T is not resolved).
+    lower cable may be the thinner one). A T (a cable ending on top of another) is asked with
+    the path of its tip's climb instead of a centre, and its own cable further on as the run:
+    the climb's core (a quarter of the thinnest width about the path) must stand above it by
+    that share of the diameter of the cable under it. Where the disparity is
+    invalid at half of those pixels or more, or along every arm, the depth cannot tell:
+    ``None`` (for an X the mask's test then stands alone; a T is not resolved).
 
     Parameters
     ----------
@@ -559,30 +567,52 @@ def lifted_crossing(disparity: NDArray[np.float32], fg: NDArray[np.bool_], fx: f
         The harness mask.
     fx : float
         Focal length (px).
+    table : (3,) ndarray of float64, optional
+        The table plane's disparity ``a · col + b · row + c`` as ``(a, b, c)``
+        (:func:`perception.stereo.shadows.table_plane`). Given, heights are compared above
+        the table: on a tilted table the disparity changes by pixels over a few centimetres,
+        and a T's tip lies on one side of the cable under it, so the raw disparity would
+        compare it with the cable's far side, higher or lower by the table's slope.
     """
     h, w = fg.shape
+
+    def relief(rows: NDArray[np.intp], cols: NDArray[np.intp]) -> NDArray[np.float64]:
+        values = disparity[rows, cols].astype(np.float64)
+        if table is None:
+            return values
+        return values - (table[0] * cols + table[1] * rows + table[2])
 
     def confirm(
         centre: NDArray[np.float64], runs: Sequence[NDArray[np.intp]], widths: Sequence[float]
     ) -> bool | None:
-        radius = max(1.0, 0.5 * max(widths))
-        r0, c0 = float(centre[0]), float(centre[1])
-        top, bottom = max(0, int(r0 - radius)), min(h, int(r0 + radius) + 1)
-        left, right = max(0, int(c0 - radius)), min(w, int(c0 + radius) + 1)
+        points = np.asarray(centre, dtype=np.float64).reshape(-1, 2)
+        # an X's centre: the disc of half its widest arm; a T's climb: the core of its path
+        radius = max(1.0, 0.5 * max(widths) if len(points) == 1 else 0.25 * min(widths))
+        top, bottom = (
+            max(0, int(points[:, 0].min() - radius)),
+            min(h, int(points[:, 0].max() + radius) + 1),
+        )
+        left, right = (
+            max(0, int(points[:, 1].min() - radius)),
+            min(w, int(points[:, 1].max() + radius) + 1),
+        )
         yy, xx = np.mgrid[top:bottom, left:right]
-        disc = ((yy - r0) ** 2 + (xx - c0) ** 2 <= radius**2) & fg[top:bottom, left:right]
-        at_centre = disparity[top:bottom, left:right][disc]
-        valid = np.isfinite(at_centre)
-        if 2 * int(valid.sum()) < at_centre.size:
+        near = np.zeros(yy.shape, dtype=bool)
+        for r0, c0 in points:
+            near |= (yy - r0) ** 2 + (xx - c0) ** 2 <= radius**2
+        near &= fg[top:bottom, left:right]
+        rows, cols = yy[near], xx[near]
+        raw = disparity[rows, cols]
+        valid = np.isfinite(raw)
+        if 2 * int(valid.sum()) < raw.size:
             return None  # a crossing often hides its own disparity: nothing to tell by
-        at_centre = at_centre[valid]
         arms = np.concatenate([np.asarray(run, dtype=np.intp).reshape(-1, 2) for run in runs])
-        along = disparity[arms[:, 0], arms[:, 1]]
+        along = relief(arms[:, 0], arms[:, 1])
         along = along[np.isfinite(along)]
-        if at_centre.size == 0 or along.size == 0:
+        if not valid.any() or along.size == 0:
             return None
-        d_centre = float(np.median(at_centre))
-        lift = d_centre - float(np.median(along))
+        d_centre = float(np.median(raw[valid]))
+        lift = float(np.median(relief(rows[valid], cols[valid]))) - float(np.median(along))
         return lift >= LIFT_SHARE * d_centre * min(widths) / fx
 
     return confirm

@@ -53,7 +53,7 @@ from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
 from perception.stereo.sample import StereoSample
-from perception.stereo.shadows import table_shadows
+from perception.stereo.shadows import table_plane, table_shadows
 from perception.stereo.tree import (
     SkeletonTree,
     TreeOptions,
@@ -284,10 +284,13 @@ def stereo_graph(
         )
     clock = time.perf_counter()
     dist = mask_distance(fg)
+    table = table_plane(fg, disparity)
     tree = skeleton_tree(
         fg,
         options=opts.tree,
-        confirm_crossing=lifted_crossing(disparity, fg, calib.fx),
+        confirm_crossing=lifted_crossing(
+            disparity, fg, calib.fx, table=None if table is None else table[0]
+        ),
         dist=dist,
     )
     timings["skeleton"] = _lap(clock)

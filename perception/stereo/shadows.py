@@ -37,7 +37,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DARKEST", "LIGHTEST", "MAX_CHROMA", "MAX_TABLE_SIGMA", "TABLE_SIGMAS", "table_shadows"]
+__all__ = [
+    "DARKEST",
+    "LIGHTEST",
+    "MAX_CHROMA",
+    "MAX_TABLE_SIGMA",
+    "TABLE_SIGMAS",
+    "table_plane",
+    "table_shadows",
+]
 
 #: Largest L1 distance of a shadow pixel's chromaticity from the background's (sum of three
 #: shares; a coloured cable on a grey table differs by 0.2 or more, sensor noise by 0.01).
@@ -85,7 +93,7 @@ def table_shadows(
     """
     out = np.zeros(mask.shape, dtype=bool)
     rows, cols = np.nonzero(mask)
-    fit = _table_plane(mask, disparity)
+    fit = table_plane(mask, disparity)
     if fit is None or rows.size == 0:
         return out
     coef, sigma = fit
@@ -105,11 +113,15 @@ def table_shadows(
     return out
 
 
-def _table_plane(
+def table_plane(
     mask: NDArray[np.bool_], disparity: NDArray[np.float32]
 ) -> tuple[NDArray[np.float64], float] | None:
     """The table's disparity ``a · col + b · row + c`` as ``(a, b, c)`` and its scatter
-    (a robust σ, px), or ``None`` where too little table is seen."""
+    (a robust σ, px), or ``None`` where too little table is seen.
+
+    Fitted to the pixels well away from ``mask`` (what lies on the table), twice, the second
+    time without what lies off the first plane.
+    """
     # the table on a grid of _GRID px blocks: a block holding any mask pixel, and its
     # neighbours out to _AWAY_PX, are not table (the fit needs a few thousand points)
     h, w = mask.shape

@@ -254,14 +254,18 @@ T_LOWER = [(40, 200), (380, 200)]
 T_BRANCH = [(100, 200), (100, 80), (250, 80), (250, 200)]
 
 
-def _t_sample(lift_m: float) -> StereoSample:
-    """The T on a plane 1 m away; the branch's last 6 cm climb ``lift_m`` onto the cable."""
+def _t_sample(lift_m: float, tilt: float = 0.0) -> StereoSample:
+    """The T on a plane 1 m away; the branch's last 6 cm climb ``lift_m`` onto the cable.
+
+    ``tilt``: px of disparity per row added everywhere (a table tilted toward the camera).
+    """
     mask = _mask(T_LOWER, width=9) | _mask(T_BRANCH, width=7)
     disp = np.full((H, W), FX * B / 1.0, np.float32)
     yy, xx = np.mgrid[0:H, 0:W]
     tip = mask & (np.abs(xx - 250) <= 5) & (yy >= 140) & (yy <= 200)
     depth = 1.0 - lift_m * np.clip((yy[tip] - 140) / 40.0, 0.0, 1.0)
     disp[tip] = FX * B / depth
+    disp += np.float32(tilt) * (yy - 200).astype(np.float32)
     image = np.where(mask[..., None], 40, 200).astype(np.uint8).repeat(3, axis=2)
     return StereoSample(image=image, disparity=disp, calibration=CAL, mask=mask)
 
@@ -293,3 +297,17 @@ def test_a_junction_the_depth_sees_flat_is_no_t() -> None:
     assert sorted(d for d in tree.degree().values() if d >= 3) == [3, 3]
     # without any depth (the mask alone) no T is made either
     assert not skeleton_tree(_t_sample(0.009).mask).crossings
+
+
+@pytest.mark.parametrize("tilt", [0.03, -0.03])
+def test_a_t_on_a_tilted_table_is_judged_by_its_height_above_the_table(tilt: float) -> None:
+    # A table tilted by 0.03 px of disparity per row changes the disparity by about 0.8 px
+    # over the 27 px between a tip's climb and its own cable further on, and by 0.3–0.6 px
+    # between the climb and the cable under it: as much as the share of a diameter that
+    # tells a T from a branch point. Heights above the fitted table plane tell them apart.
+    lifted = stereo_graph(_t_sample(0.009, tilt)).tree
+    (crossing,) = lifted.crossings
+    assert len(crossing.tips) == 1
+    flat = stereo_graph(_t_sample(0.0, tilt)).tree
+    assert not flat.crossings
+    assert sorted(d for d in flat.degree().values() if d >= 3) == [3, 3]
