@@ -375,7 +375,7 @@ def _plan(
         sides = tuple(arms[e].out[cut[e] + 1 : cut[e] + 1 + max(2, round(width))] for e in (i, j))
         passes.append(CrossingPass(line, (sides[0], sides[1])))
     tip_runs = []
-    beyond = None
+    further: NDArray[np.intp] | None = None  # the tip's own cable past its climb
     if tip is not None:  # cut back to where it has left the band of every cable below
         band = max(
             0.5
@@ -391,7 +391,7 @@ def _plan(
             return None
         cut[tip] = int(beyond[0])
         tip_runs.append(arms[tip].out[cut[tip] : cut[tip] + max(2, round(2 * width))])
-        beyond = arms[tip].out[cut[tip] + round(3 * width) : cut[tip] + round(6 * width)]
+        further = arms[tip].out[cut[tip] + round(3 * width) : cut[tip] + round(6 * width)]
     for k in {k for k, _ in ends}:  # a path with both ends here: the cuts may not meet
         both = [cut[e] for e, (key, _) in enumerate(ends) if key == k]
         if sum(both) > len(work.segs[k][2]) - 2 - (len(both) - 1):
@@ -416,7 +416,7 @@ def _plan(
         tuple(a.far for a in arms),
         tuple(a.width for a in arms),
         () if tip is None else (tip,),
-        beyond,
+        further,
     )
 
 
