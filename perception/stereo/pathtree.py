@@ -213,10 +213,18 @@ class PathTree:
         limit : float
             In the units of ``length``.
         """
+        known: dict[int, tuple[NDArray[np.intp], float]] = {}  # key -> (its pixels, length)
+
+        def length_of(k: int, p: NDArray[np.intp]) -> float:
+            hit = known.get(k)
+            if hit is None or hit[0] is not p:  # measured again only where a path changed
+                hit = known[k] = (p, length(p))
+            return hit[1]
+
         while True:
             deg = self.degrees()
             spurs = [
-                (length(p), k)
+                (length_of(k, p), k)
                 for k, (a, b, p) in self.segs.items()
                 if (deg[a] == 1) != (deg[b] == 1) and max(deg[a], deg[b]) >= 3
             ]
@@ -519,6 +527,8 @@ def _without_detours(path: NDArray[np.intp], *, head: int = 0, tail: int = 0) ->
     pixel twice, rightly.
     """
     keys = path[:, 0].astype(np.int64) * 1_000_003 + path[:, 1]
+    if np.unique(keys).size == keys.size:
+        return path  # no pixel visited twice: nothing to cut (most paths)
     out: list[int] = []
     seen: dict[int, int] = {}
     first_tail = len(path) - tail

@@ -299,9 +299,12 @@ def polyline_length(points: NDArray[np.float64], *, step: int = 8) -> float:
     float
         In the points' units; 0 for fewer than two points.
     """
-    if len(points) < 2:
+    n = len(points)
+    if n < 2:
         return 0.0
-    idx = np.unique(np.r_[np.arange(0, len(points), step), len(points) - 1])
+    idx = np.arange(0, n, step)
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
     return float(np.linalg.norm(np.diff(points[idx], axis=0), axis=1).sum())
 
 
