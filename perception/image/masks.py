@@ -423,20 +423,18 @@ def _small_components(
     """Pixels of components of ``fg`` with at most ``max_area`` pixels.
 
     With ``keep_border=False`` components touching the image border are never "small" (they
-    are the outer background, not holes).
+    are the outer background, not holes). The areas are counted over ``fg``'s labels
+    (OpenCV's labelling with statistics takes several times as long as without).
     """
-    _, found, stats, _ = cv2.connectedComponentsWithStats(
-        fg.astype(np.uint8), connectivity=connectivity
-    )
+    count, found = cv2.connectedComponents(fg.astype(np.uint8), connectivity=connectivity)
+    if count <= 1:
+        return np.zeros(fg.shape, dtype=bool)
     labels = np.asarray(found, dtype=np.int32)  # OpenCV's labels (typed as any Mat)
-    small = stats[:, cv2.CC_STAT_AREA] <= max_area
+    small = np.bincount(labels[fg], minlength=count) <= max_area
     small[0] = False  # label 0 is the complement of fg
     if not keep_border:
-        h, w = fg.shape
-        x, y = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
-        x2 = x + stats[:, cv2.CC_STAT_WIDTH]
-        y2 = y + stats[:, cv2.CC_STAT_HEIGHT]
-        small &= (x > 0) & (y > 0) & (x2 < w) & (y2 < h)
+        small[labels[0]] = small[labels[-1]] = False
+        small[labels[:, 0]] = small[labels[:, -1]] = False
     if not small.any():
         return np.zeros(fg.shape, dtype=bool)
     return np.asarray(small[labels])
