@@ -53,7 +53,7 @@ from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
 from perception.stereo.sample import StereoSample
-from perception.stereo.shadows import table_plane, table_shadows
+from perception.stereo.shadows import TablePlane, table_plane, table_shadows
 from perception.stereo.tree import (
     SkeletonTree,
     TreeOptions,
@@ -186,8 +186,14 @@ def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.
     InvalidImage
         The sample has neither a mask nor a background.
     """
+    return _mask_and_table(sample, threshold)[0]
+
+
+def _mask_and_table(sample: StereoSample, threshold: float) -> tuple[NDArray[np.bool_], TablePlane]:
+    """:func:`sample_mask`, and the table plane its shadows were judged on (``None`` where
+    none was fitted: a given mask, or too little table seen)."""
     if sample.mask is not None:
-        return clean_mask(binarize(sample.mask, field="mask"))
+        return clean_mask(binarize(sample.mask, field="mask")), None
     if sample.background is None:
         raise InvalidImage(
             "the sample has neither a mask nor a background image to subtract",
@@ -203,8 +209,10 @@ def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.
         min_area=0,
         allow_empty=True,
     )
-    shadow = table_shadows(raw, sample.image, sample.background, sample.disparity)
-    return require_foreground(clean_mask(raw & ~shadow), allow_empty=False, field="image")
+    table = table_plane(raw, sample.disparity)
+    shadow = table_shadows(raw, sample.image, sample.background, sample.disparity, table=table)
+    fg = require_foreground(clean_mask(raw & ~shadow), allow_empty=False, field="image")
+    return fg, table
 
 
 def stereo_graph(
@@ -267,7 +275,7 @@ def stereo_graph(
     opts = options or StereoOptions()
     clock = time.perf_counter()
     timings: dict[str, float] = {}
-    fg = sample_mask(sample, threshold=opts.background_threshold) if mask is None else mask
+    fg, table = _mask_and_table(sample, opts.background_threshold) if mask is None else (mask, None)
     timings["mask"] = _lap(clock)
     disparity = sample.disparity
     calib = sample.calibration
@@ -284,7 +292,8 @@ def stereo_graph(
         )
     clock = time.perf_counter()
     dist = mask_distance(fg)
-    table = table_plane(fg, disparity)
+    if table is None:  # a given mask: the plane is fitted here (crossings are judged above it)
+        table = table_plane(fg, disparity)
     tree = skeleton_tree(
         fg,
         options=opts.tree,

@@ -31,7 +31,7 @@ References
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Final, Literal
 
 import cv2
 import numpy as np
@@ -43,6 +43,7 @@ __all__ = [
     "MAX_CHROMA",
     "MAX_TABLE_SIGMA",
     "TABLE_SIGMAS",
+    "TablePlane",
     "table_plane",
     "table_shadows",
 ]
@@ -64,8 +65,13 @@ MAX_TABLE_SIGMA: Final[float] = 0.35
 #: Points of table (at least) for the plane fit, one per _GRID × _GRID block, taken at least
 #: _AWAY_PX from the mask.
 _MIN_TABLE_PIXELS: Final = 200
+
 _GRID: Final = 8
 _AWAY_PX: Final = 15
+
+#: The table's disparity ``a · col + b · row + c`` as ``(a, b, c)`` and its scatter (px), or
+#: ``None`` where too little table is seen (:func:`table_plane`).
+TablePlane = tuple[NDArray[np.float64], float] | None
 
 
 def table_shadows(
@@ -73,6 +79,8 @@ def table_shadows(
     image: NDArray[np.uint8],
     background: NDArray[np.uint8],
     disparity: NDArray[np.float32],
+    *,
+    table: TablePlane | Literal["fit"] = "fit",
 ) -> NDArray[np.bool_]:
     """The pixels of ``mask`` that are the table in shadow (module notes).
 
@@ -84,6 +92,9 @@ def table_shadows(
         The picture and the empty table (BGR).
     disparity : (H, W) ndarray of float32
         Pixels; NaN where invalid.
+    table : TablePlane or "fit", optional
+        :func:`table_plane` of ``mask`` and ``disparity`` where the caller has it already;
+        ``"fit"`` (default) fits it here.
 
     Returns
     -------
@@ -93,7 +104,7 @@ def table_shadows(
     """
     out = np.zeros(mask.shape, dtype=bool)
     rows, cols = np.nonzero(mask)
-    fit = table_plane(mask, disparity)
+    fit = table_plane(mask, disparity) if isinstance(table, str) else table
     if fit is None or rows.size == 0:
         return out
     coef, sigma = fit
@@ -113,9 +124,7 @@ def table_shadows(
     return out
 
 
-def table_plane(
-    mask: NDArray[np.bool_], disparity: NDArray[np.float32]
-) -> tuple[NDArray[np.float64], float] | None:
+def table_plane(mask: NDArray[np.bool_], disparity: NDArray[np.float32]) -> TablePlane:
     """The table's disparity ``a · col + b · row + c`` as ``(a, b, c)`` and its scatter
     (a robust σ, px), or ``None`` where too little table is seen.
 
