@@ -214,7 +214,9 @@ class TreeDepth:
         medians = self._start_medians()
         todo = rc[~self._known[rc[:, 0], rc[:, 1]]]
         if len(todo):
-            todo = np.unique(todo, axis=0)
+            width = medians.shape[1]
+            flat = np.unique(todo[:, 0] * width + todo[:, 1])  # each pixel once, row-major
+            todo = np.stack([flat // width, flat % width], axis=1)
             medians[todo[:, 0], todo[:, 1]] = _nan_median_windows(self._disp, todo, self._half)
             self._known[todo[:, 0], todo[:, 1]] = True
         return medians[rc[:, 0], rc[:, 1]]
@@ -262,6 +264,8 @@ class TreeDepth:
     def _nodes(self, tree: SkeletonTree) -> dict[tuple[int, int], float]:
         """Each node's disparity: its window, else the nearest valid along its segments."""
         values: dict[tuple[int, int], list[float]] = {}
+        if tree.segments:  # every window at once: one sort, not one per segment
+            self._window_median(np.concatenate([seg.pixels for seg in tree.segments]))
         for seg in tree.segments:
             d = self._window_median(seg.pixels)
             for end, seq in ((tuple(seg.pixels[0]), d), (tuple(seg.pixels[-1]), d[::-1])):
