@@ -357,13 +357,16 @@ def farthest_point_length(points: NDArray[np.float64], *, samples: int = 10) -> 
     if n < 2:
         return 0.0
     chosen = [0, n - 1]
-    dist = np.minimum(
-        np.linalg.norm(points - points[0], axis=1), np.linalg.norm(points - points[-1], axis=1)
-    )
+
+    def squared(i: int) -> NDArray[np.float64]:  # the farthest by squared distance: no roots
+        d = points - points[i]
+        return np.einsum("ij,ij->i", d, d)
+
+    dist = np.minimum(squared(0), squared(n - 1))
     while len(chosen) < min(samples, n):
         i = int(np.argmax(dist))
         chosen.append(i)
-        dist = np.minimum(dist, np.linalg.norm(points - points[i], axis=1))
+        dist = np.minimum(dist, squared(i))
     ordered = points[np.sort(chosen)]
     return float(np.linalg.norm(np.diff(ordered, axis=0), axis=1).sum())
 
