@@ -279,30 +279,25 @@ class Problem:
         where neither the chain nor its far sub-tree holds an observed segment the forbidden
         pairings name.
         """
-        if exclude:
-            return self._best_path(chain, far, t, first, scale, exclude)
-        if self._memo_scale != scale:
-            self._memo, self._memo_scale, self._paths = {}, scale, {}
-        key = (id(chain), t, first.id)
-        if self.forbid:
+        key: tuple[int, str, str] | None = None  # where the answer is memoised
+        if not exclude:
+            if self._memo_scale != scale:
+                self._memo, self._memo_scale, self._paths = {}, scale, {}
             self.below(far)  # fills ``_under``
-            if not self._forbidden_seen.isdisjoint(self._under[id(chain)]):
-                return self._best_path(chain, far, t, first, scale, exclude)
-        hit = self._paths.get(key)
-        if hit is None or hit[0] is not chain:
-            hit = self._paths[key] = (chain, self._best_path(chain, far, t, first, scale, exclude))
-        return hit[1]
+            if not (self.forbid and not self._forbidden_seen.isdisjoint(self._under[id(chain)])):
+                key = (id(chain), t, first.id)
+                hit = self._paths.get(key)
+                if hit is not None and hit[0] is chain:
+                    return hit[1]
+        best = self._cheapest_path(chain, far, t, first, scale, exclude)
+        if key is not None:
+            self._paths[key] = (chain, best)
+        return best
 
-    def _best_path(
-        self,
-        chain: Chain,
-        far: str,
-        t: str,
-        first: Segment,
-        scale: float,
-        exclude: frozenset[str],
+    def _cheapest_path(
+        self, chain: Chain, far: str, t: str, first: Segment, scale: float, exclude: frozenset[str]
     ) -> tuple[float, ChildChoice | None]:
-        """:meth:`best_path` computed."""
+        """:meth:`best_path`, computed."""
         obs = self.observed
         truncated = obs.truncated_leaf(far, chain)
         far_degree = obs.graph.degree(far)
