@@ -9,7 +9,7 @@ import pytest
 from graphs.confidence import NoiseModel, SegmentConfidence, segments_at
 from graphs.examples import observe, paper_harness
 from graphs.observed import build_observed
-from graphs.optimal import match
+from graphs.optimal import Match, SegmentMatch, match
 from graphs.topology import Topology, build_topology
 from schemas.graph import ObservedGraphSpec
 from schemas.topology import HarnessTopology
@@ -21,16 +21,30 @@ def _tree(rng: random.Random, n: int):
     return build_topology(design(edges, [rng.uniform(0.05, 0.6) for _ in edges]))
 
 
+@pytest.mark.parametrize("partial", [False, True])
 @pytest.mark.parametrize("seed", range(6))
 def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_otherwise(
-    seed: int,
+    seed: int, partial: bool
 ) -> None:
     rng = random.Random(seed)
     topo = build_topology(paper_harness()) if seed % 2 == 0 else _tree(rng, 9)
-    seen = observe(topo, rng=rng, noise=0.08)
+    # a partial view: one leaf segment out of sight (the forbidding solves reuse the
+    # unconstrained answers of every sub-tree that cannot make the forbidden pairing, in
+    # both views: the margins must be those of the full ranking all the same)
+    leaves = sorted(
+        s.id for s in topo.segments if topo.degree(s.parent) == 1 or topo.degree(s.child) == 1
+    )
+    keep = {s.id for s in topo.segments} - {leaves[seed % len(leaves)]} if partial else None
+    seen = observe(topo, rng=rng, noise=0.08, keep=keep)
     # every correspondence of these small spaces, ranked; σ wide enough that every block fits
     # (the segments at a block that does not fit are doubted whatever their margins: below)
-    result = match(topo, seen.graph, k=400, noise=NoiseModel(length_sigma_m=0.02))
+    result = match(
+        topo,
+        seen.graph,
+        k=400,
+        partial=True if partial else None,
+        noise=NoiseModel(length_sigma_m=0.02),
+    )
     assert result.verdict != "mismatch"
     best = {a.segment: a for a in result.best.assignment}
     for c in result.confidence:
@@ -44,20 +58,20 @@ def test_each_margin_is_the_cheapest_ranked_correspondence_that_assigns_it_other
             continue
         first = others[0]  # ranked by cost: the min-marginal
         assert c.margin == pytest.approx(first.cost - result.best.cost, abs=1e-12)
-        theirs = {a.segment: a for a in first.assignment}
-        changed = {s for s, a in best.items() if theirs.get(s) != a} - {c.segment}
         ties = [m for m in others if abs(m.cost - first.cost) < 1e-12]
-        # What the cheapest alternative exchanges is named (any one of equally cheap ones);
-        # a segment that is not sure names the partners of further alternatives too.
+        # What the cheapest alternative exchanges is named (any one of equally cheap ones),
+        # with what it sees that the best left unseen (a partial view); a segment that is not
+        # sure names the partners of further alternatives too.
         named = set(c.exchanges_with)
-        assert any(
-            {s for s, a in best.items() if {x.segment: x for x in m.assignment}.get(s) != a}
-            - {c.segment}
-            <= named
-            for m in ties
-        )
+        assert any(_changed(best, m) - {c.segment} <= named for m in ties)
         if c.sure:
-            assert named == changed or len(ties) > 1
+            assert named == _changed(best, first) - {c.segment} or len(ties) > 1
+
+
+def _changed(best: dict[str, SegmentMatch], other: Match) -> set[str]:
+    """The segments ``other`` assigns otherwise than ``best``, or sees where it does not."""
+    theirs = {a.segment: a for a in other.assignment}
+    return {s for s, a in best.items() if theirs.get(s) != a} | (set(theirs) - set(best))
 
 
 def test_a_swap_within_the_noise_is_not_sure_and_the_verdict_says_doubtful() -> None:
