@@ -204,6 +204,14 @@ class Problem:
             self._below = below
         return self._below[g]
 
+    def under(self, chain: Chain, far: str) -> frozenset[str]:
+        """The observed segments of ``chain`` (one of g's children) and of ``far``'s sub-tree.
+
+        Asked only by a forbidding solve: the sets are made on first use, as :meth:`below`'s.
+        """
+        self.below(far)
+        return self._under[id(chain)]
+
     def solve(self, *, scale: float) -> Solution | None:
         """The best correspondence at this scale."""
         return self.best_root(scale, exclude=frozenset())
@@ -283,8 +291,7 @@ class Problem:
         if not exclude:
             if self._memo_scale != scale:
                 self._memo, self._memo_scale, self._paths = {}, scale, {}
-            self.below(far)  # fills ``_under``
-            if not (self.forbid and not self._forbidden_seen.isdisjoint(self._under[id(chain)])):
+            if not (self.forbid and not self._forbidden_seen.isdisjoint(self.under(chain, far))):
                 key = (id(chain), t, first.id)
                 hit = self._paths.get(key)
                 if hit is not None and hit[0] is chain:

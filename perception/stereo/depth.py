@@ -580,11 +580,13 @@ def lifted_crossing(
     """
     h, w = fg.shape
 
-    def relief(rows: NDArray[np.intp], cols: NDArray[np.intp]) -> NDArray[np.float64]:
-        values = disparity[rows, cols].astype(np.float64)
+    def relief(
+        values: NDArray[np.floating], rows: NDArray[np.intp], cols: NDArray[np.intp]
+    ) -> NDArray[np.float64]:
+        out = values.astype(np.float64)
         if table is None:
-            return values
-        return values - (table[0] * cols + table[1] * rows + table[2])
+            return out
+        return out - (table[0] * cols + table[1] * rows + table[2])
 
     def confirm(
         centre: NDArray[np.float64], runs: Sequence[NDArray[np.intp]], widths: Sequence[float]
@@ -611,12 +613,13 @@ def lifted_crossing(
         if 2 * int(valid.sum()) < raw.size:
             return None  # a crossing often hides its own disparity: nothing to tell by
         arms = np.concatenate([np.asarray(run, dtype=np.intp).reshape(-1, 2) for run in runs])
-        along = relief(arms[:, 0], arms[:, 1])
+        along = relief(disparity[arms[:, 0], arms[:, 1]], arms[:, 0], arms[:, 1])
         along = along[np.isfinite(along)]
         if not valid.any() or along.size == 0:
             return None
         d_centre = float(np.median(raw[valid]))
-        lift = float(np.median(relief(rows[valid], cols[valid]))) - float(np.median(along))
+        lift = float(np.median(relief(raw[valid], rows[valid], cols[valid])))
+        lift -= float(np.median(along))
         return lift >= LIFT_SHARE * d_centre * min(widths) / fx
 
     return confirm
