@@ -21,6 +21,12 @@ Along a skeleton tree (:class:`TreeDepth`) two rules make that robust:
   (the largest disparity) is on top, and keeps what the map says along its way across; every
   other cable's way across is treated as invalid, so it is bridged from both sides like a gap
   and does not climb over the upper cable.
+* **Where something is glued to a cable** (a clip, a label, a tape flag: the mask much wider
+  than the path's own cable, away from the path's ends) the skeleton runs over the component's
+  top and bends towards its middle. The cable runs under it, on its own course: over such a
+  stretch and a margin of the component's size on either side (:func:`glued_stretches`) the
+  disparity is bridged like a gap and the course by a cubic curve that joins the cable's
+  course on either side.
 
 References
 ----------
@@ -41,11 +47,13 @@ from perception.stereo.tree import SkeletonTree, mask_distance, polyline_length
 from schemas.sample import StereoCalibration
 
 __all__ = [
+    "GLUED_SHARE",
     "LIFT_SHARE",
     "TreeDepth",
     "backproject",
     "clean_disparity",
     "disparity_to_depth",
+    "glued_stretches",
     "lifted_crossing",
 ]
 
@@ -55,6 +63,70 @@ __all__ = [
 #: own branch point, on a skeleton loop only because a crossing elsewhere closes one, −0.5
 #: to +0.1 px).
 LIFT_SHARE = 0.2
+
+#: A path is wider than its own cable where the mask's inscribed radius exceeds this many times
+#: its median along the path (and by at least 1.5 px). Two cables crossing at right angles make
+#: about 1.4 times; a component glued beside a cable at least twice (its own width added).
+GLUED_SHARE = 1.6
+
+
+def glued_stretches(radius: NDArray[np.float32]) -> list[tuple[int, int]]:
+    """Index ranges ``[a, b]`` of a path where something wider than its cable lies on it.
+
+    Parameters
+    ----------
+    radius : (N,) ndarray
+        The mask's inscribed radius (px) at each pixel of an ordered path.
+
+    Returns
+    -------
+    list of (int, int)
+        Inclusive ranges, ascending, never touching the path's first or last pixel: a wide
+        place at an end is a junction, a tip or a housing, each measured on its own. Each range
+        is the wide place and, on either side, twice its largest radius: the component reaches
+        about its own size along the cable, and its top spreads further through the window
+        medians and the smoothing. Overlapping ranges are joined.
+    """
+    n = len(radius)
+    if n < 5:
+        return []
+    base = float(np.median(radius))
+    wide = np.r_[False, radius > max(GLUED_SHARE * base, base + 1.5), False]
+    edges = np.flatnonzero(np.diff(wide.astype(np.int8)))
+    out: list[tuple[int, int]] = []
+    for first, stop in zip(edges[::2], edges[1::2], strict=True):
+        last = int(stop) - 1
+        if first == 0 or last == n - 1:
+            continue
+        margin = int(np.ceil(2.0 * float(radius[first : last + 1].max())))
+        a, b = max(1, int(first) - margin), min(n - 2, last + margin)
+        if out and a <= out[-1][1] + 1:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
+def _bridge_course(xy: NDArray[np.float64], a: int, b: int, span: int) -> None:
+    """Replace ``xy[a..b]`` in place by the cubic Hermite curve from ``xy[a - 1]`` to
+    ``xy[b + 1]`` whose end tangents are the path's own outside: a cable bends smoothly, so
+    under a short component it keeps the course it comes in and goes out on (a straight chord
+    would cut a bend's corner). Each tangent is the one-sided second-order difference over
+    ``span`` and ``2·span`` pixels, exact on a parabola (a plain secant over the span is turned
+    by half the bend it spans)."""
+    n = len(xy)
+    p0, p1 = xy[a - 1].copy(), xy[b + 1].copy()
+    t0 = 3.0 * p0 - 4.0 * xy[max(0, a - 1 - span)] + xy[max(0, a - 1 - 2 * span)]
+    t1 = 4.0 * xy[min(n - 1, b + 1 + span)] - xy[min(n - 1, b + 1 + 2 * span)] - 3.0 * p1
+    chord = float(np.hypot(*(p1 - p0)))
+    for t in (t0, t1):
+        norm = float(np.hypot(*t))
+        if norm > 0:
+            t *= chord / norm
+    u = np.linspace(0.0, 1.0, b - a + 3)[1:-1, None]
+    u2, u3 = u * u, u * u * u
+    xy[a : b + 1] = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * t0
+    xy[a : b + 1] += (3 * u2 - 2 * u3) * p1 + (u3 - u2) * t1
 
 
 def clean_disparity(disparity: ArrayLike) -> NDArray[np.float32]:
@@ -277,6 +349,9 @@ class TreeDepth:
     def disparity_along(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
         """Bridged, smoothed disparity of an ordered path (ends pinned to the nodes').
 
+        Bridged over invalid pixels, the lower passes of crossings and the stretches under
+        something glued to the cable (:func:`glued_stretches`).
+
         Parameters
         ----------
         rc : (N, 2) ndarray of intp
@@ -288,6 +363,11 @@ class TreeDepth:
             Pixels, all finite.
         """
         d = self._window_median(rc)
+        glued = glued_stretches(self.dist[rc[:, 0], rc[:, 1]])
+        if glued:  # what the map sees there is the component's top, not the cable
+            d = d.copy()
+            for first, last in glued:
+                d[first : last + 1] = np.nan
         ends = [self._node_disp.get(tuple(rc[0])), self._node_disp.get(tuple(rc[-1]))]
         finite = np.isfinite(d)
         if not finite.any():  # a segment wholly invalid: between its nodes, else the harness
@@ -306,6 +386,9 @@ class TreeDepth:
     def points(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
         """3D points of an ordered path, smoothed (pixels at σ = 2 px, disparity as above).
 
+        Under something glued to the cable (:func:`glued_stretches`) the course is bridged by
+        a cubic curve tangent to the cable's course on either side.
+
         Parameters
         ----------
         rc : (N, 2) ndarray of intp
@@ -322,6 +405,12 @@ class TreeDepth:
             return cached
         d = self.disparity_along(rc)
         xy = rc.astype(np.float64)
+        radius = self.dist[rc[:, 0], rc[:, 1]]
+        glued = glued_stretches(radius)
+        if glued:  # the skeleton bends onto the component; the cable keeps its course
+            span = max(3, round(2.0 * float(np.median(radius))))
+            for a, b in glued:
+                _bridge_course(xy, a, b, span)
         if len(xy) >= 3:
             inner = gaussian_filter1d(xy, 2.0, axis=0, mode="nearest")
             xy = np.vstack([xy[:1], inner[1:-1], xy[-1:]])
