@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from graphs._match_groups import GROUP_MIN, ClassBlock, assign_by_class
@@ -389,7 +390,10 @@ class Problem:
 
 
 def assign(options: Sequence[Sequence[tuple[float, ChildChoice | None]]]) -> Entry:
-    """Rectangular min-cost assignment of rows (children) to columns (branches)."""
+    """Rectangular min-cost assignment of rows (children) to columns (branches).
+
+    Among assignments of the same cost the one :func:`_break_ties` prefers is taken.
+    """
     if not options:
         return 0.0, ()
     cost_matrix = np.array([[c for c, _ in row] for row in options])
@@ -399,8 +403,74 @@ def assign(options: Sequence[Sequence[tuple[float, ChildChoice | None]]]) -> Ent
     total = float(cost_matrix[rows, cols].sum())
     if total >= BIG:
         return BIG, ()
+    if 1 < len(rows) <= TIE_BREAK_MAX_ROWS:
+        cols = _break_ties(options, cost_matrix, cols)
+        total = float(cost_matrix[rows, cols].sum())
     picked = [options[r][c][1] for r, c in zip(rows, cols, strict=True)]
     return total, tuple(c for c in picked if c is not None)
+
+
+#: Nodes of more children than this keep the assignment the solver gave (the pass is O(n²)).
+TIE_BREAK_MAX_ROWS = 32
+
+#: Two assignments whose costs differ by less than this (metres of cost) are tied.
+TIE_M = 1e-12
+
+
+def _squared(choice: ChildChoice | None) -> float:
+    """Σ of the squared length terms of a child chain's blocks (0 for no choice)."""
+    return 0.0 if choice is None else sum(b.length * b.length for b in choice.blocks)
+
+
+def _break_ties(
+    options: Sequence[Sequence[tuple[float, ChildChoice | None]]],
+    cost: NDArray[np.float64],
+    cols: NDArray[np.intp],
+) -> NDArray[np.intp]:
+    """The optimal assignment ``cols`` moved, at the same cost, to the least Σ of squares.
+
+    Eq. 4's L1 norm ties two children exactly whenever their observed lengths lie on the same
+    side of the two design lengths they could exchange (136.0 and 137.0 mm against 137.9 and
+    138.8 mm cost 3.7 mm either way), and a measurement bias common to every length makes that
+    the usual case for sibling leaves of nearly one length. Between such ties the sum of the
+    chains' squared length terms decides, as the Gaussian likelihood of the lengths would: the
+    observed lengths keep their design order. Pairs of rows are exchanged, and a row moved to a
+    free column, while the cost stays within ``TIE_M`` and the sum of squares falls; the cost
+    itself (Eq. 4) is unchanged.
+    """
+    cols = cols.copy()
+    n_rows, n_cols = cost.shape
+    squares: dict[tuple[int, int], float] = {}
+
+    def sq(r: int, c: int) -> float:
+        key = (r, c)
+        if key not in squares:
+            squares[key] = _squared(options[r][c][1])
+        return squares[key]
+
+    changed = True
+    while changed:
+        changed = False
+        for i in range(n_rows):
+            for j in range(i + 1, n_rows):
+                a, b = int(cols[i]), int(cols[j])
+                if abs(cost[i, b] + cost[j, a] - cost[i, a] - cost[j, b]) > TIE_M:
+                    continue
+                if sq(i, b) + sq(j, a) < sq(i, a) + sq(j, b) - TIE_M * TIE_M:
+                    cols[i], cols[j] = b, a
+                    changed = True
+            if n_cols > n_rows:
+                used = set(cols.tolist())
+                for c in range(n_cols):
+                    a = int(cols[i])
+                    if c in used or abs(cost[i, c] - cost[i, a]) > TIE_M:
+                        continue
+                    if sq(i, c) < sq(i, a) - TIE_M * TIE_M:
+                        used.discard(a)
+                        used.add(c)
+                        cols[i] = c
+                        changed = True
+    return cols
 
 
 def _injective_assignments(counts: Sequence[Sequence[int]], n_cols: int) -> int:
