@@ -8,44 +8,25 @@ import pytest
 from perception.stereo import StereoSample, stereo_graph
 from perception.stereo import depth as depth_module
 from perception.stereo.depth import _bridge_course, backproject, glued_stretches
-from schemas.sample import StereoCalibration
+from tests.perception.table_scene import (
+    CAL,
+    FX,
+    ROW,
+    cable_on_table,
+    on_table_m,
+    table_disparity,
+)
 
-H, W, FX, B = 400, 800, 1400.0, 0.25
-CAL = StereoCalibration(width=W, height=H, fx=FX, fy=FX, cx=W / 2, cy=H / 2, baseline_m=B)
-ROW, C0, C1 = 200, 150, 600  # the cable: row ROW, columns C0..C1 - 1
 CABLE = 10  # its width (px)
 CLIP_COLS = slice(350, 370)  # the clip: 20 px along the cable, beside it
-
-
-def _table_disparity(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """A table tilted about the camera's vertical axis: ~1.0 m away, nearer to the right."""
-    return FX * B / 1.0 + 0.04 * (cols - W / 2) + 0.0 * rows
 
 
 def _cable(*, clip: bool, raise_m: float = 0.012) -> StereoSample:
     """A straight cable on the tilted table; with ``clip``, a block glued to its lower side in
     the middle (as wide as the cable again, beyond it) whose top stands ``raise_m`` nearer."""
-    mask = np.zeros((H, W), np.uint8)
     half = CABLE // 2
-    mask[ROW - half : ROW + half, C0:C1] = 255
-    rr, cc = np.mgrid[0:H, 0:W].astype(np.float64)
-    disparity = _table_disparity(rr, cc).astype(np.float32)
-    if clip:
-        block = (slice(ROW - half - 2, ROW + half + CABLE + 2), CLIP_COLS)
-        mask[block] = 255
-        z = FX * B / disparity[block] - raise_m
-        disparity[block] = (FX * B / z).astype(np.float32)
-    disparity += np.random.default_rng(0).normal(0, 0.05, disparity.shape).astype(np.float32)
-    image = np.zeros((H, W, 3), np.uint8)
-    return StereoSample(image=image, disparity=disparity, calibration=CAL, mask=mask > 0)
-
-
-def _on_table_m() -> float:
-    """The cable's length on the table, end to end along its centreline."""
-    row = np.array([ROW - 0.5, ROW - 0.5])
-    col = np.array([C0 - 0.5, C1 - 0.5])
-    ends = backproject(row, col, _table_disparity(row, col), CAL)
-    return float(np.linalg.norm(ends[1] - ends[0]))
+    block = (slice(ROW - half - 2, ROW + half + CABLE + 2), CLIP_COLS, raise_m)
+    return cable_on_table(CABLE, [block] if clip else [])
 
 
 def _longest(sample: StereoSample) -> float:
@@ -56,7 +37,7 @@ def test_a_cable_under_a_glued_clip_is_measured_along_the_table() -> None:
     sample = _cable(clip=True)
     graph = stereo_graph(sample)
     (seg,) = graph.spec.segments  # the clip's stub is dropped as a clip
-    want = _on_table_m()
+    want = on_table_m()
     assert abs(seg.length - want) < 0.001, (seg.length, want)
     # its course under the clip is on the table, not 12 mm up on the clip's top
     (pts,) = graph.polylines_m.values()
@@ -65,7 +46,7 @@ def test_a_cable_under_a_glued_clip_is_measured_along_the_table() -> None:
     near = np.abs(cols - (CLIP_COLS.start + CLIP_COLS.stop) / 2) < 10
     assert near.any()
     under, rows, cols = pts[near], rows[near], cols[near]
-    table = backproject(rows, cols, _table_disparity(rows, cols), CAL)
+    table = backproject(rows, cols, table_disparity(rows, cols), CAL)
     assert np.abs(under[:, 2] - table[:, 2]).max() < 0.001
 
 
@@ -73,12 +54,12 @@ def test_without_the_rule_the_clip_makes_the_cable_long(monkeypatch: pytest.Monk
     # the control: measured over the clip's top and round its middle, the cable is millimetres
     # too long, so the test above can fail
     monkeypatch.setattr(depth_module, "glued_stretches", lambda radius: [])
-    assert _longest(_cable(clip=True)) - _on_table_m() > 0.002
+    assert _longest(_cable(clip=True)) - on_table_m() > 0.002
 
 
 def test_a_plain_cable_measures_as_it_did() -> None:
     (seg,) = stereo_graph(_cable(clip=False)).spec.segments
-    assert abs(seg.length - _on_table_m()) < 0.001
+    assert abs(seg.length - on_table_m()) < 0.001
 
 
 def test_glued_stretches_are_wide_places_away_from_the_ends() -> None:

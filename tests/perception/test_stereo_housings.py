@@ -12,45 +12,24 @@ from perception.stereo import StereoSample, stereo_graph, true_segments
 from perception.stereo.depth import TreeDepth, backproject
 from perception.stereo.housings import find_housing
 from perception.synthetic import SynthKnobs, synthesize
-from schemas.sample import StereoCalibration
+from tests.perception.table_scene import (
+    C1,
+    CAL,
+    ROW,
+    cable_on_table,
+    on_table_m,
+    table_disparity,
+)
 
-H, W, FX, B = 400, 800, 1400.0, 0.25
-CAL = StereoCalibration(width=W, height=H, fx=FX, fy=FX, cx=W / 2, cy=H / 2, baseline_m=B)
-ROW, C0, C1 = 200, 150, 600  # the cable: row ROW, columns C0..C1 - 1
 CABLE, BLOCK, BLOCK_PX = 10, 22, 40  # widths (px) of the cable and its housing; housing length
-
-
-def _plane_disparity(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """A table tilted about the camera's vertical axis: ~1.0 m away, nearer to the right."""
-    return FX * B / 1.0 + 0.04 * (cols - W / 2) + 0.0 * rows
 
 
 def _cable(*, housing: bool, raise_m: float = 0.010) -> StereoSample:
     """A straight cable on the tilted table; with ``housing``, its right end in a block wider
     (2.2 cable widths) and ``raise_m`` nearer than the cable's top."""
-    mask = np.zeros((H, W), np.uint8)
-    half = CABLE // 2
-    mask[ROW - half : ROW + half, C0:C1] = 255
-    rr, cc = np.mgrid[0:H, 0:W].astype(np.float64)
-    disparity = _plane_disparity(rr, cc).astype(np.float32)
-    if housing:
-        half = BLOCK // 2
-        block = (slice(ROW - half, ROW + half), slice(C1 - BLOCK_PX, C1))
-        mask[block] = 255
-        z = FX * B / disparity[block] - raise_m
-        disparity[block] = (FX * B / z).astype(np.float32)
-    disparity += np.random.default_rng(0).normal(0, 0.05, disparity.shape).astype(np.float32)
-    image = np.zeros((H, W, 3), np.uint8)
-    return StereoSample(image=image, disparity=disparity, calibration=CAL, mask=mask > 0)
-
-
-def _on_table_m() -> float:
-    """The cable's length on the table: from its left end to its right end (the block's face),
-    both at the table's depth along the cable's centreline."""
-    row = np.array([ROW - 0.5, ROW - 0.5])
-    col = np.array([C0 - 0.5, C1 - 0.5])
-    ends = backproject(row, col, _plane_disparity(row, col), CAL)
-    return float(np.linalg.norm(ends[1] - ends[0]))
+    half = BLOCK // 2
+    block = (slice(ROW - half, ROW + half), slice(C1 - BLOCK_PX, C1), raise_m)
+    return cable_on_table(CABLE, [block] if housing else [])
 
 
 def _as_before(sample: StereoSample) -> float:
@@ -70,7 +49,7 @@ def test_a_leaf_into_a_raised_wider_housing_is_measured_along_the_cable() -> Non
     sample = _cable(housing=True)
     graph = stereo_graph(sample)
     (seg,) = graph.spec.segments
-    want = _on_table_m()
+    want = on_table_m()
     assert abs(seg.length - want) < 0.001, (seg.length, want)
     # the housing is reported, about as long as it is (40 px at ~1 m: 29 mm, less the few
     # pixels where the block's corners round the mask's widening)
@@ -84,7 +63,7 @@ def test_the_housings_stretch_is_held_at_the_cables_depth() -> None:
     (pts,) = graph.polylines_m.values()
     far = pts[np.argmax(pts[:, 0])]  # the face end
     row, col = np.array([ROW - 0.5]), np.array([C1 - 0.5])
-    table = backproject(row, col, _plane_disparity(row, col), CAL)[0]
+    table = backproject(row, col, table_disparity(row, col), CAL)[0]
     # on the table's plane, not 10 mm up on the housing's top
     assert abs(far[2] - table[2]) < 0.0015
 
@@ -95,7 +74,7 @@ def test_a_leaf_without_a_housing_measures_as_before() -> None:
     (seg,) = graph.spec.segments
     assert "housing_m" not in seg.features
     assert seg.length == pytest.approx(_as_before(sample), abs=1e-5)
-    assert abs(seg.length - _on_table_m()) < 0.001
+    assert abs(seg.length - on_table_m()) < 0.001
 
 
 def test_a_wide_tip_at_the_tables_level_is_no_housing() -> None:
