@@ -20,7 +20,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from graphs._match_groups import GROUP_MIN, ClassBlock, assign_by_class
@@ -396,7 +395,8 @@ def assign(options: Sequence[Sequence[tuple[float, ChildChoice | None]]]) -> Ent
     """
     if not options:
         return 0.0, ()
-    cost_matrix = np.array([[c for c, _ in row] for row in options])
+    table = [[c for c, _ in row] for row in options]
+    cost_matrix = np.array(table)
     if cost_matrix.shape[1] < cost_matrix.shape[0]:
         return BIG, ()
     rows, cols = linear_sum_assignment(cost_matrix)
@@ -404,8 +404,10 @@ def assign(options: Sequence[Sequence[tuple[float, ChildChoice | None]]]) -> Ent
     if total >= BIG:
         return BIG, ()
     if 1 < len(rows) <= TIE_BREAK_MAX_ROWS:
-        cols = _break_ties(options, cost_matrix, cols)
-        total = float(cost_matrix[rows, cols].sum())
+        moved = _break_ties(options, table, cols.tolist())
+        if moved is not None:
+            cols = np.asarray(moved, dtype=np.intp)
+            total = float(cost_matrix[rows, cols].sum())
     picked = [options[r][c][1] for r, c in zip(rows, cols, strict=True)]
     return total, tuple(c for c in picked if c is not None)
 
@@ -424,10 +426,11 @@ def _squared(choice: ChildChoice | None) -> float:
 
 def _break_ties(
     options: Sequence[Sequence[tuple[float, ChildChoice | None]]],
-    cost: NDArray[np.float64],
-    cols: NDArray[np.intp],
-) -> NDArray[np.intp]:
-    """The optimal assignment ``cols`` moved, at the same cost, to the least Σ of squares.
+    cost: Sequence[Sequence[float]],
+    cols: list[int],
+) -> list[int] | None:
+    """The optimal assignment ``cols`` moved, at the same cost, to the least Σ of squares;
+    ``None`` where no other assignment ties with it (the usual case, found in one scan).
 
     Eq. 4's L1 norm ties two children exactly whenever their observed lengths lie on the same
     side of the two design lengths they could exchange (136.0 and 137.0 mm against 137.9 and
@@ -438,38 +441,42 @@ def _break_ties(
     free column, while the cost stays within ``TIE_M`` and the sum of squares falls; the cost
     itself (Eq. 4) is unchanged.
     """
-    cols = cols.copy()
-    n_rows, n_cols = cost.shape
+    n_rows, n_cols = len(cost), len(cost[0])
+
+    def tied_pair(i: int, j: int) -> bool:
+        a, b = cols[i], cols[j]
+        return abs(cost[i][b] + cost[j][a] - cost[i][a] - cost[j][b]) <= TIE_M
+
+    def tied_free(i: int, c: int) -> bool:
+        return abs(cost[i][c] - cost[i][cols[i]]) <= TIE_M
+
+    free = [c for c in range(n_cols) if c not in set(cols)]
+    if not any(tied_pair(i, j) for i in range(n_rows) for j in range(i + 1, n_rows)) and not any(
+        tied_free(i, c) for i in range(n_rows) for c in free
+    ):
+        return None
+    cols = list(cols)
     squares: dict[tuple[int, int], float] = {}
 
     def sq(r: int, c: int) -> float:
-        key = (r, c)
-        if key not in squares:
-            squares[key] = _squared(options[r][c][1])
-        return squares[key]
+        if (r, c) not in squares:
+            squares[(r, c)] = _squared(options[r][c][1])
+        return squares[(r, c)]
 
     changed = True
     while changed:
         changed = False
         for i in range(n_rows):
             for j in range(i + 1, n_rows):
-                a, b = int(cols[i]), int(cols[j])
-                if abs(cost[i, b] + cost[j, a] - cost[i, a] - cost[j, b]) > TIE_M:
-                    continue
-                if sq(i, b) + sq(j, a) < sq(i, a) + sq(j, b) - TIE_M * TIE_M:
+                a, b = cols[i], cols[j]
+                if tied_pair(i, j) and sq(i, b) + sq(j, a) < sq(i, a) + sq(j, b) - TIE_M * TIE_M:
                     cols[i], cols[j] = b, a
                     changed = True
-            if n_cols > n_rows:
-                used = set(cols.tolist())
-                for c in range(n_cols):
-                    a = int(cols[i])
-                    if c in used or abs(cost[i, c] - cost[i, a]) > TIE_M:
-                        continue
-                    if sq(i, c) < sq(i, a) - TIE_M * TIE_M:
-                        used.discard(a)
-                        used.add(c)
-                        cols[i] = c
-                        changed = True
+            for k, c in enumerate(free):
+                a = cols[i]
+                if tied_free(i, c) and sq(i, c) < sq(i, a) - TIE_M * TIE_M:
+                    cols[i], free[k] = c, a
+                    changed = True
     return cols
 
 
