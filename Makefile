@@ -22,6 +22,7 @@ bench: setup
 	$(VENV)/bin/python bench/uniqueness.py
 	$(VENV)/bin/python bench/matching.py
 	$(VENV)/bin/python bench/stereo.py
+	$(VENV)/bin/python bench/stereo_lengths.py
 	$(VENV)/bin/python bench/real_masks.py
 	$(VENV)/bin/python bench/instances.py
 	$(VENV)/bin/python bench/scene.py
