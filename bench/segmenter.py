@@ -12,6 +12,13 @@ model's masks, on the R101 masks and on the ground truth. The anchors are the is
 and the R101 figures (mask IoU 0.82 EWD, 0.81 BWH; PQ_dlo 65.2 / 57.5 on the whole dev split).
 ``--all`` scores the whole dev split instead (training pictures included: not a measurement of
 how the model does on pictures it never saw).
+
+``--errors`` prints, instead, where the model's mask is wrong, per set, on the held-out pictures
+and on the training ones: the mask IoU at probability thresholds 0.3–0.7 (the file's is 0.5),
+and the shares of the union that are false cable and missed cable within 2 px of the true
+mask's edge ("near": the outline) and further from it ("far": whole structures). A model that
+is no better on its training pictures than on held-out ones is short of capacity, not data;
+errors on the outline are the resolution's, far ones the network's judgement.
 """
 
 from __future__ import annotations
@@ -74,12 +81,74 @@ def held_out_copy(name: str, root: Path, picture_dirs: tuple[str, ...], into: Pa
     return target
 
 
+THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7)
+NEAR_PX = 2.0
+
+
+def mask_errors(data: Path) -> None:
+    """Print IoU by threshold and the near / far error shares per set (``--errors``)."""
+    import cv2
+
+    from perception.image.masks import clean_mask
+    from perception.image.segmenter import load_segmenter
+    from service.cli.segmenter import dev_pairs
+
+    model = load_segmenter()
+    train, held = split_holdout(dev_pairs(data), HOLDOUT)
+    print(
+        f"{'pictures':<9} {'set':<5} "
+        + " ".join(f"{'IoU@' + str(t):>7}" for t in THRESHOLDS)
+        + f"  {'FP near':>7} {'FP far':>6} {'FN near':>7} {'FN far':>6}"
+    )
+    for label, pairs in (("held out", held), ("trained", train)):
+        counts: dict[str, np.ndarray] = {}
+        for pair in pairs:
+            prob = model.probabilities(pair.image)
+            truth = pair.mask > 0
+            row = counts.setdefault(pair.group, np.zeros(len(THRESHOLDS) * 3 + 5))
+            for k, t in enumerate(THRESHOLDS):
+                m = clean_mask(prob >= t)
+                row[3 * k : 3 * k + 3] += [
+                    (m & truth).sum(),
+                    (m & ~truth).sum(),
+                    (~m & truth).sum(),
+                ]
+            m = model(pair.image) > 0  # as the file's threshold gives it
+            outside = cv2.distanceTransform((~truth).astype(np.uint8), cv2.DIST_L2, 3)
+            inside = cv2.distanceTransform(truth.astype(np.uint8), cv2.DIST_L2, 3)
+            false, missed = m & ~truth, ~m & truth
+            row[-5:] += [
+                (m | truth).sum(),
+                (false & (outside <= NEAR_PX)).sum(),
+                (false & (outside > NEAR_PX)).sum(),
+                (missed & (inside <= NEAR_PX)).sum(),
+                (missed & (inside > NEAR_PX)).sum(),
+            ]
+        for group, row in counts.items():
+            ious = [row[3 * k] / row[3 * k : 3 * k + 3].sum() for k in range(len(THRESHOLDS))]
+            union, *shares = row[-5:]
+            print(
+                f"{label:<9} {group:<5} "
+                + " ".join(f"{iou:>7.3f}" for iou in ious)
+                + "  "
+                + " ".join(
+                    f"{v / union:>{w}.3f}" for v, w in zip(shares, (7, 6, 7, 6), strict=True)
+                )
+            )
+
+
 def main() -> None:
     logging.getLogger("perception.evaluation.datasets").setLevel(logging.ERROR)  # the links
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--all", action="store_true", help="the whole dev split (not held out)")
+    parser.add_argument(
+        "--errors", action="store_true", help="where the mask is wrong, held out and trained on"
+    )
     args = parser.parse_args()
     data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data")) / "cvf-dlo"
+    if args.errors:
+        mask_errors(data)
+        return
     scope = "whole dev split (training pictures included)" if args.all else "held-out pictures"
     print(f"Loom cable segmenter, {scope}; threads: onnxruntime default")
     print(
