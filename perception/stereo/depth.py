@@ -7,7 +7,7 @@ Depth is ``z = fx·B/d`` and a pixel ``(row, col)`` back-projects to
 ``((col − cx)·z/fx, (row − cy)·z/fy, z)`` in the OpenCV camera frame (x right, y down, z
 forward): the 3D reconstruction of [Topo23]_ §II-C.
 
-Along a skeleton tree (:class:`TreeDepth`) two rules make that robust:
+Along a skeleton tree (:class:`TreeDepth`) these rules make that robust:
 
 * **Disparity at a skeleton pixel** is the median of the valid disparities of the cable's
   pixels in a window of half a cable width: the skeleton runs along the top of the tube,
