@@ -450,7 +450,8 @@ def _break_ties(
     def tied_free(i: int, c: int) -> bool:
         return abs(cost[i][c] - cost[i][cols[i]]) <= TIE_M
 
-    free = [c for c in range(n_cols) if c not in set(cols)]
+    taken = set(cols)
+    free = [c for c in range(n_cols) if c not in taken]
     if not any(tied_pair(i, j) for i in range(n_rows) for j in range(i + 1, n_rows)) and not any(
         tied_free(i, c) for i in range(n_rows) for c in free
     ):

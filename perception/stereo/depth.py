@@ -346,7 +346,9 @@ class TreeDepth:
                     values.setdefault(end, []).append(float(seq[finite[0]]))
         return {k: float(np.median(v)) for k, v in values.items()}
 
-    def disparity_along(self, rc: NDArray[np.intp]) -> NDArray[np.float64]:
+    def disparity_along(
+        self, rc: NDArray[np.intp], *, glued: list[tuple[int, int]] | None = None
+    ) -> NDArray[np.float64]:
         """Bridged, smoothed disparity of an ordered path (ends pinned to the nodes').
 
         Bridged over invalid pixels, the lower passes of crossings and the stretches under
@@ -356,6 +358,8 @@ class TreeDepth:
         ----------
         rc : (N, 2) ndarray of intp
             An ordered pixel path ``(row, col)`` from node to node.
+        glued : list of (int, int), optional
+            The path's :func:`glued_stretches`, where the caller has them already.
 
         Returns
         -------
@@ -363,7 +367,8 @@ class TreeDepth:
             Pixels, all finite.
         """
         d = self._window_median(rc)
-        glued = glued_stretches(self.dist[rc[:, 0], rc[:, 1]])
+        if glued is None:
+            glued = glued_stretches(self.dist[rc[:, 0], rc[:, 1]])
         if glued:  # what the map sees there is the component's top, not the cable
             d = d.copy()
             for first, last in glued:
@@ -403,10 +408,10 @@ class TreeDepth:
         cached = self._cache.get(key)
         if cached is not None:
             return cached
-        d = self.disparity_along(rc)
-        xy = rc.astype(np.float64)
         radius = self.dist[rc[:, 0], rc[:, 1]]
         glued = glued_stretches(radius)
+        d = self.disparity_along(rc, glued=glued)
+        xy = rc.astype(np.float64)
         if glued:  # the skeleton bends onto the component; the cable keeps its course
             span = max(3, round(2.0 * float(np.median(radius))))
             for a, b in glued:
