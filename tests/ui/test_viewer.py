@@ -15,6 +15,7 @@ from urllib.parse import parse_qs, urlsplit
 import pytest
 import requests
 from selenium.webdriver.common.by import By
+from selenium.webdriver.support import expected_conditions
 from selenium.webdriver.support.ui import WebDriverWait
 
 from graphs.examples import paper_harness
@@ -30,6 +31,14 @@ PAPER = build_topology(paper_harness())
 def _signed_in(driver, live: Live, path: str) -> None:
     """Open ``path`` the way an MES link does: carrying plant-a's key once."""
     driver.get(f"{live.url}{path}{'&' if '?' in path else '?'}key={KEY_A}")
+
+
+def _follow(driver, by: str, value: str) -> None:
+    """Click what navigates and wait until the page it left is gone: reading right after the
+    click could otherwise find the old page's elements, gone stale a moment later."""
+    page = driver.find_element(By.TAG_NAME, "html")
+    driver.find_element(by, value).click()
+    WebDriverWait(driver, 30).until(expected_conditions.staleness_of(page))
 
 
 def _shot(driver, tmp_path: Path, name: str) -> Path:
@@ -53,7 +62,7 @@ def test_a_visit_without_a_key_is_asked_for_one(browser, live: Live, tmp_path: P
     assert browser.find_element(By.TAG_NAME, "h1").text == "API key needed"
     assert not browser.find_elements(By.CSS_SELECTOR, "table.designs")
     browser.find_element(By.NAME, "key").send_keys(KEY_A)
-    browser.find_element(By.CSS_SELECTOR, "form.key-form button").click()
+    _follow(browser, By.CSS_SELECTOR, "form.key-form button")
     assert browser.find_element(By.TAG_NAME, "h1").text == "Designs"
     assert urlsplit(browser.current_url).path == "/ui/"
     cookie = browser.get_cookie(SESSION_COOKIE)
@@ -110,7 +119,7 @@ def other_site(live: Live) -> Iterator[str]:
 
 def test_a_link_from_another_site_opens_the_page(browser, live: Live, other_site: str) -> None:
     browser.get(other_site)
-    browser.find_element(By.ID, "open").click()
+    _follow(browser, By.ID, "open")
     segments = browser.find_elements(By.CSS_SELECTOR, "svg.tree [data-segment]")
     assert len(segments) == len(PAPER.segments)  # not the key page: the Strict cookie came
     assert "key=" not in browser.current_url
