@@ -33,7 +33,11 @@ on a cycle of the skeleton is asked whether cables pass straight through it, as
 
 A **T** (a leaf's tip lying on another cable) has three ends, two of them passing straight; with
 the depth only, where the tip stands above the cable under it, its tip is cut back into a leaf
-end and the cable runs on through (:func:`resolve_crossings`).
+end and the cable runs on through (:func:`resolve_crossings`). A cycle that no junction the
+depth bears out opens is opened by whichever stands highest of the X's the depth does not bear
+out and the T's whose tip stands at least half as high as a T must: every cycle is something
+lying across something, and an arbitrary cut of it would make two false leaves and a false
+branch point.
 
 Whatever cycle is left — a pinhole, a small ring, a junction whose ends do not pair into
 straight pass-throughs — is cut open afterwards as before (:meth:`PathTree.cut_cycles`), and its
@@ -66,13 +70,39 @@ from perception.dlo.pairing import cost_matrix, greedy_pairs
 from perception.dlo.skeleton import PathEnd
 from perception.stereo.pathtree import PathTree
 
-__all__ = ["Confirm", "Crossing", "CrossingPass", "meeting_point", "resolve_crossings"]
+__all__ = [
+    "LEFT_T_SHARE",
+    "LIFT_SHARE",
+    "Confirm",
+    "Crossing",
+    "CrossingPass",
+    "meeting_point",
+    "resolve_crossings",
+]
 
-#: ``confirm(centre, runs, widths) -> bool`` of :func:`resolve_crossings`.
-#: The depth's say on a junction (its centre, its arms' runs, their widths): ``True`` it bears a
-#: crossing out, ``False`` it does not, ``None`` it cannot tell. For a T the centre is a path,
-#: (K, 2): the tip's climb.
-Confirm = Callable[[NDArray[np.float64], Sequence[NDArray[np.intp]], Sequence[float]], bool | None]
+#: ``confirm(centre, runs, widths) -> float | None`` of :func:`resolve_crossings`.
+#: The depth's say on a junction (its centre, its arms' runs, their widths): how far its centre
+#: stands above its arms, as a share of the thinnest arm's diameter; ``None`` where it cannot
+#: tell. For a T the centre is a path, (K, 2): the tip's climb.
+Confirm = Callable[[NDArray[np.float64], Sequence[NDArray[np.intp]], Sequence[float]], float | None]
+
+#: A junction as the paths it joins and their ends there (:attr:`_Plan.key`).
+_Key = tuple[frozenset[int], frozenset[int]]
+
+#: A crossing's centre stands at least this share of one cable diameter nearer than its arms
+#: for the depth to bear it out. One cable lying on another is lifted by the lower one's
+#: diameter there (Loom's synthesizer measured 0.9–1.5 px at 250–350 px of disparity, where a
+#: diameter is 1.5–2.2 px; a harness's own branch point, on a skeleton loop only because a
+#: crossing elsewhere closes one, −0.5 to +0.1 px).
+LIFT_SHARE = 0.2
+#: A cycle still in the skeleton once every junction the depth bears out is resolved is cut
+#: open, and each cut makes two false leaves and a false branch point. There a T whose tip
+#: stands at least this share above its own cable (half what bears a T out) explains the cycle
+#: better than a cut: the harness is a tree, so something lies across something on that cycle.
+#: On Loom's synthesizer a T's tip stood 0.18–0.83 of a diameter high, a harness's own branch
+#: point judged as a T 0.00–0.23 (the higher ones beside an X that, resolved, took them off
+#: their cycle).
+LEFT_T_SHARE = 0.1
 
 #: The shallowest crossing angle the cut-back distance allows for (a shallower one is cut
 #: back as far as this one: 4 widths at most beyond the blob).
@@ -153,18 +183,21 @@ def resolve_crossings(
     max_turn, max_ratio : float
         As in :func:`perception.dlo.crossing.straight_through`.
     confirm : callable, optional
-        ``confirm(centre, runs, widths)``: whether what else is known (the depth: one cable
-        lies on the other) bears the crossing out, given its centre ``(row, col)``, the pixel
-        runs of its arms just outside it and their widths (px); ``None`` where it cannot
-        tell. The junctions it confirms, or cannot judge, are resolved first (straightest
-        first among them), then the others: a harness's own branch point on a cycle that a
-        crossing closes passes the mask's test as well as the crossing does, and once the
-        crossing is resolved it is on no cycle any more. The depth does not veto an X: a thin
-        cable under a thick one lifts it by less than the depth's noise. It does decide a T
-        (an odd number of ends, one of which stops on top of the cables passing through):
-        only one it confirms is resolved, since by the mask alone a T is a branch point whose
-        trunk runs straight on. ``None`` (the default, a mask alone): the straightest first,
-        and no T.
+        ``confirm(centre, runs, widths)``: what else is known (the depth: one cable lies on
+        the other) of the crossing, given its centre ``(row, col)``, the pixel runs of its
+        arms just outside it and their widths (px): the centre's lift above the arms as a
+        share of a diameter, which bears the crossing out from :data:`LIFT_SHARE` on;
+        ``None`` where it cannot tell. The junctions it bears out, or cannot judge, are
+        resolved first (straightest first among them), then the others: a harness's own
+        branch point on a cycle that a crossing closes passes the mask's test as well as the
+        crossing does, and once the crossing is resolved it is on no cycle any more. The
+        depth does not veto an X: a thin cable under a thick one lifts it by less than the
+        depth's noise. It does decide a T (an odd number of ends, one of which stops on top
+        of the cables passing through): only one it bears out is resolved, since by the mask
+        alone a T is a branch point whose trunk runs straight on. For the cycles left after
+        those, the X's it does not bear out and the T's whose tip stands
+        :data:`LEFT_T_SHARE` high, the higher first. ``None`` (the default, a mask alone):
+        the straightest first, and no T.
 
     Returns
     -------
@@ -175,7 +208,7 @@ def resolve_crossings(
         In the order they were resolved.
     """
     crossings: list[Crossing] = []
-    refused: set[tuple[frozenset[int], frozenset[int]]] = set()
+    refused: set[_Key] = set()
     while True:
         on_cycle = work.cycle_segments()
         if not on_cycle:
@@ -190,17 +223,9 @@ def resolve_crossings(
         ]
         if confirm is None:
             plans.sort(key=lambda p: p.turn)
-        else:  # the junctions the depth bears out first, then the straightest
-            borne = {p.key: _borne(p, confirm) for p in plans}
-            # a T only where the depth bears it out: by the mask alone it is a branch point
-            # whose trunk runs straight on; where the depth cannot tell, an X goes first as
-            # where it bears it out
-            plans = [p for p in plans if borne[p.key] is True or not p.tips]
-            # among those the depth bears out (or cannot judge) every X before any T: a branch
-            # point of the harness on the cycle an X closes is no T once the X is resolved
-            # (its arms near a cable lifted over another); the X's it does not bear out last
-            # (a harness's own node on the cycle a T closes passes the mask's test)
-            plans.sort(key=lambda p: (borne[p.key] is False, bool(p.tips), p.turn))
+        else:
+            lift = {p.key: _lift(p, confirm) for p in plans}
+            plans = _in_order(plans, lift)
         for plan in plans:
             rewired = _apply(work, plan)
             if rewired is not None:
@@ -211,6 +236,34 @@ def resolve_crossings(
         else:
             break
     return work, crossings
+
+
+def _in_order(plans: list[_Plan], lift: dict[_Key, float | None]) -> list[_Plan]:
+    """The plans worth trying, in the order they are tried.
+
+    First the junctions the depth bears out, or cannot judge, straightest first and every X
+    before any T: a branch point of the harness on the cycle an X closes is no T once the X
+    is resolved (its arms near a cable lifted over another). A T only where the depth bears
+    it out: by the mask alone it is a branch point whose trunk runs straight on. Then, for
+    the cycles left, the X's the depth does not bear out (a thin cable under a thick one
+    lifts it by less than the depth's noise) and the T's whose tip stands
+    :data:`LEFT_T_SHARE` high, the higher first: a harness's own node on the cycle a T closes
+    passes the mask's test as an X, and stands no higher than the table.
+    """
+
+    def borne(p: _Plan) -> bool:
+        v = lift[p.key]
+        return v is None or v >= LIFT_SHARE
+
+    first = sorted(
+        (p for p in plans if borne(p) and (not p.tips or lift[p.key] is not None)),
+        key=lambda p: (bool(p.tips), p.turn),
+    )
+    left = sorted(
+        (p for p in plans if not borne(p) and (not p.tips or (lift[p.key] or 0.0) >= LEFT_T_SHARE)),
+        key=lambda p: (-(lift[p.key] or 0.0), p.turn),
+    )
+    return first + left
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,7 +288,7 @@ class _Plan:
     beyond: NDArray[np.intp] | None = None
 
     @property
-    def key(self) -> tuple[frozenset[int], frozenset[int]]:
+    def key(self) -> _Key:
         return frozenset(self.group), frozenset(k for k, _ in self.ends)
 
 
@@ -420,11 +473,11 @@ def _plan(
     )
 
 
-def _borne(plan: _Plan, confirm: Confirm) -> bool | None:
-    """The depth's say on ``plan``: for an X, its centre lifted above its arms; for a T, the
-    tip's climb from where it leaves the band of the cable under it (``Crossing.tips``)
-    lifted above the same cable further on (``_Plan.beyond``), by a share of the diameter of
-    the cable under it.
+def _lift(plan: _Plan, confirm: Confirm) -> float | None:
+    """The depth's say on ``plan``: for an X, its centre's lift above its arms; for a T, the
+    lift of the tip's climb from where it leaves the band of the cable under it
+    (``Crossing.tips``) above the same cable further on (``_Plan.beyond``); each as a share of
+    the diameter of the cable under it.
 
     Why the tip's own cable and not the cable under it: a cable lying onto another climbs
     over a few centimetres, so its climb is nearer than its own run on the table, while a

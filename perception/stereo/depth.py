@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d
 
-from perception.stereo.crossings import Confirm, Crossing
+from perception.stereo.crossings import LIFT_SHARE, Confirm, Crossing
 from perception.stereo.tree import SkeletonTree, mask_distance, polyline_length
 from schemas.sample import StereoCalibration
 
@@ -56,13 +56,6 @@ __all__ = [
     "glued_stretches",
     "lifted_crossing",
 ]
-
-#: A crossing's centre stands at least this share of one cable diameter nearer than its arms.
-#: One cable lying on another is lifted by the lower one's diameter there (Loom's synthesizer
-#: measured 0.9–1.5 px at 250–350 px of disparity, where a diameter is 1.5–2.2 px; a harness's
-#: own branch point, on a skeleton loop only because a crossing elsewhere closes one, −0.5
-#: to +0.1 px).
-LIFT_SHARE = 0.2
 
 #: A path is wider than its own cable where the mask's inscribed radius exceeds this many times
 #: its median along the path (and by at least 1.5 px). Two cables crossing at right angles make
@@ -645,15 +638,15 @@ def lifted_crossing(
 
     Where one cable lies across another, the upper one is lifted by the lower one's diameter,
     so the crossing's centre is nearer than the arms around it; at a branch point of the
-    harness every branch lies on the table. A junction is confirmed as a crossing when the
-    median disparity of the mask within half its widest arm of its centre exceeds the median
-    along its arms (the runs just outside it) by :data:`LIFT_SHARE` of the thinnest arm's
-    diameter in disparity there, ``d · width / fx`` (a diameter of ``width`` px at depth Z is
-    ``width · Z / fx`` metres, and disparity changes by ``d² / (fx · B)`` per metre; the
-    lower cable may be the thinner one). A T (a cable ending on top of another) is asked with
-    the path of its tip's climb instead of a centre, and its own cable further on as the run:
-    the climb's core (a quarter of the thinnest width about the path) must stand above it by
-    that share of the diameter of the cable under it. Where the disparity is
+    harness every branch lies on the table. The say is how far the median disparity of the
+    mask within half its widest arm of its centre exceeds the median along its arms (the runs
+    just outside it), as a share of the thinnest arm's diameter in disparity there,
+    ``d · width / fx`` (a diameter of ``width`` px at depth Z is ``width · Z / fx`` metres,
+    and disparity changes by ``d² / (fx · B)`` per metre; the lower cable may be the thinner
+    one); from :data:`LIFT_SHARE` on it bears a crossing out. A T (a cable ending on top of
+    another) is asked with the path of its tip's climb instead of a centre, and its own cable
+    further on as the run: the climb's core (a quarter of the thinnest width about the path)
+    against it, as a share of the diameter of the cable under it. Where the disparity is
     invalid at half of those pixels or more, or along every arm, the depth cannot tell:
     ``None`` (for an X the mask's test then stands alone; a T is not resolved).
 
@@ -714,6 +707,6 @@ def lifted_crossing(
         d_centre = float(np.median(raw[valid]))
         lift = float(np.median(relief(raw[valid], rows[valid], cols[valid])))
         lift -= float(np.median(along))
-        return lift >= LIFT_SHARE * d_centre * min(widths) / fx
+        return lift / (d_centre * min(widths) / fx)
 
     return confirm

@@ -208,14 +208,14 @@ def _arms() -> list[np.ndarray]:
 
 
 def test_the_depth_bears_out_a_cable_lying_on_another_and_not_a_flat_junction() -> None:
-    from perception.stereo.depth import lifted_crossing
+    from perception.stereo.depth import LIFT_SHARE, lifted_crossing
 
     centre = np.array([300.0, 300.0])
     # a diameter (9 px at 300 px of disparity, fx 1400) is 1.9 px of disparity
     lifted = lifted_crossing(*_lift_scene(1.9), FX)
     flat = lifted_crossing(*_lift_scene(0.0), FX)
-    assert lifted(centre, _arms(), [9.0] * 4)
-    assert not flat(centre, _arms(), [9.0] * 4)
+    assert lifted(centre, _arms(), [9.0] * 4) == pytest.approx(1.0, abs=0.05)  # one diameter
+    assert flat(centre, _arms(), [9.0] * 4) < LIFT_SHARE
     # where the crossing hides its own disparity, the depth cannot tell (an X is then judged
     # by the mask alone, a T not resolved)
     hidden = lifted_crossing(*_lift_scene(0.0, hole=True), FX)
@@ -254,12 +254,15 @@ T_LOWER = [(40, 200), (380, 200)]
 T_BRANCH = [(100, 200), (100, 80), (250, 80), (250, 200)]
 
 
-def _t_sample(lift_m: float, tilt: float = 0.0) -> StereoSample:
+def _t_sample(
+    lift_m: float, tilt: float = 0.0, *, more: tuple[list[tuple[int, int]], ...] = ()
+) -> StereoSample:
     """The T on a plane 1 m away; the branch's last 6 cm climb ``lift_m`` onto the cable.
 
-    ``tilt``: px of disparity per row added everywhere (a table tilted toward the camera).
+    ``tilt``: px of disparity per row added everywhere (a table tilted toward the camera);
+    ``more``: further 9 px cables on the table.
     """
-    mask = _mask(T_LOWER, width=9) | _mask(T_BRANCH, width=7)
+    mask = _mask(T_LOWER, *more, width=9) | _mask(T_BRANCH, width=7)
     disp = np.full((H, W), FX * B / 1.0, np.float32)
     yy, xx = np.mgrid[0:H, 0:W]
     tip = mask & (np.abs(xx - 250) <= 5) & (yy >= 140) & (yy <= 200)
@@ -311,3 +314,31 @@ def test_a_t_on_a_tilted_table_is_judged_by_its_height_above_the_table(tilt: flo
     flat = stereo_graph(_t_sample(0.0, tilt)).tree
     assert not flat.crossings
     assert sorted(d for d in flat.degree().values() if d >= 3) == [3, 3]
+
+
+def test_a_t_standing_lower_than_the_bar_opens_a_cycle_nothing_else_opens() -> None:
+    # The tip climbs 1.5 mm: about 0.15 of the lower cable's diameter, under the 0.2 that
+    # bears a T out but over LEFT_T_SHARE. Nothing else opens the loop it closes, and a cut
+    # would make two false leaves and a false node: the T is the better explanation.
+    tree = stereo_graph(_t_sample(0.0015)).tree
+    (crossing,) = tree.crossings
+    assert len(crossing.tips) == 1
+    assert [tree.nodes[k] for k, d in tree.degree().items() if d == 3] == [(200, 100)]
+    assert not tree.loose_ends
+    # a tip that stands lower still is no T: the loop is cut as before
+    low = stereo_graph(_t_sample(0.0005)).tree
+    assert not low.crossings
+    assert sorted(d for d in low.degree().values() if d >= 3) == [3, 3]
+
+
+def test_a_four_way_node_on_a_t_s_loop_stays_a_node() -> None:
+    # A cable leaves the branch node downwards: the node is a 4-way node whose ends pair
+    # straight through, an X by the mask, flat by the depth. The tip stands lower than the
+    # bar too (1.5 mm), but higher than the node: the T opens the loop and the node stays.
+    down = [(100, 200), (100, 330)]
+    graph = stereo_graph(_t_sample(0.0015, more=(down,)))
+    tree = graph.tree
+    (crossing,) = tree.crossings
+    assert len(crossing.tips) == 1
+    assert [tree.nodes[k] for k, d in tree.degree().items() if d >= 3] == [(200, 100)]
+    assert tree.degree()[next(k for k, xy in tree.nodes.items() if xy == (200, 100))] == 4
