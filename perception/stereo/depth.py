@@ -677,7 +677,7 @@ def lifted_crossing(
 
     def confirm(
         centre: NDArray[np.float64], runs: Sequence[NDArray[np.intp]], widths: Sequence[float]
-    ) -> bool | None:
+    ) -> float | None:
         points = np.asarray(centre, dtype=np.float64).reshape(-1, 2)
         # an X's centre: the disc of half its widest arm; a T's climb: the core of its path
         radius = max(1.0, 0.5 * max(widths) if len(points) == 1 else 0.25 * min(widths))
