@@ -200,11 +200,15 @@ def _mask_and_table(sample: StereoSample, threshold: float) -> tuple[NDArray[np.
             field="background",
         )
     # cleaned once, after the shadows are out (the clean-up is a third of the subtraction's
-    # time): holes and specks are judged on what is left of the cable
+    # time): holes and specks are judged on what is left of the cable. No opening: a thin,
+    # faint wire (2 px across, its tip 1 px after the blur) is as thin as the noise lines the
+    # opening is for, and it took the wire's last centimetres with them (movo, seed 1017:
+    # Segment_22 14 mm short); what noise is left are specks, which the clean-up drops.
     raw = background_mask(
         sample.image,
         sample.background,
         threshold=threshold,
+        open_radius=0,
         max_hole_area=0,
         min_area=0,
         allow_empty=True,

@@ -57,3 +57,29 @@ def test_where_the_depth_scatters_too_much_to_tell_a_wire_from_the_table_nothing
     sample = synthesize(TOPOLOGY, seed=1005, knobs=knobs)
     raw = background_mask(sample.image, sample.background)
     assert not table_shadows(raw, sample.image, sample.background, sample.disparity).any()
+
+
+def test_a_thin_faint_wire_keeps_its_tip_in_the_stereo_mask() -> None:
+    # A 2 px grey wire leaving a thick dark cable on a grey table: after the blur its edges are
+    # below the threshold, and an opening would take the whole wire for a noise line.
+    import cv2
+
+    from perception.stereo.sample import StereoSample
+    from schemas.sample import StereoCalibration
+
+    background = np.full((200, 300, 3), 150, np.uint8)
+    image = background.copy()
+    cv2.line(image, (20, 100), (150, 100), (40, 40, 40), 9)
+    cv2.line(image, (150, 100), (280, 60), (60, 60, 60), 2)
+    calibration = StereoCalibration(
+        width=300, height=200, fx=1400.0, fy=1400.0, cx=150.0, cy=100.0, baseline_m=0.25
+    )
+    disparity = np.full((200, 300), 350.0, np.float32)  # the table 1 m away
+    disparity[(image != background).any(axis=2)] = 351.0  # the cables 3 mm above it
+    sample = StereoSample(
+        image=image, disparity=disparity, calibration=calibration, background=background
+    )
+    wire_columns = sample_mask(sample)[:, 155:].any(axis=0).sum()
+    assert wire_columns >= 124  # of the wire's 126 columns
+    opened = background_mask(image, background)  # the image source's default: an opening
+    assert opened[:, 155:].any(axis=0).sum() < 10
