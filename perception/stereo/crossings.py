@@ -251,17 +251,18 @@ def _in_order(plans: list[_Plan], lift: dict[_Key, float | None]) -> list[_Plan]
     passes the mask's test as an X, and stands no higher than the table.
     """
 
-    def borne(p: _Plan) -> bool:
+    def group(p: _Plan) -> int | None:  # 0 first, 1 for the cycles left, None never
         v = lift[p.key]
-        return v is None or v >= LIFT_SHARE
+        if v is None:
+            return None if p.tips else 0
+        if v >= LIFT_SHARE:
+            return 0
+        return 1 if not p.tips or v >= LEFT_T_SHARE else None
 
-    first = sorted(
-        (p for p in plans if borne(p) and (not p.tips or lift[p.key] is not None)),
-        key=lambda p: (bool(p.tips), p.turn),
-    )
+    groups = {p.key: group(p) for p in plans}
+    first = sorted((p for p in plans if groups[p.key] == 0), key=lambda p: (bool(p.tips), p.turn))
     left = sorted(
-        (p for p in plans if not borne(p) and (not p.tips or (lift[p.key] or 0.0) >= LEFT_T_SHARE)),
-        key=lambda p: (-(lift[p.key] or 0.0), p.turn),
+        (p for p in plans if groups[p.key] == 1), key=lambda p: (-(lift[p.key] or 0.0), p.turn)
     )
     return first + left
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -9,8 +10,10 @@ from graphs.examples import paper_harness
 from graphs.topology import build_topology
 from perception.image.masks import background_mask
 from perception.stereo.graph import sample_mask
+from perception.stereo.sample import StereoSample
 from perception.stereo.shadows import table_shadows
 from perception.synthetic import SynthKnobs, synthesize
+from schemas.sample import StereoCalibration
 
 TOPOLOGY = build_topology(paper_harness())
 
@@ -62,11 +65,6 @@ def test_where_the_depth_scatters_too_much_to_tell_a_wire_from_the_table_nothing
 def test_a_thin_faint_wire_keeps_its_tip_in_the_stereo_mask() -> None:
     # A 2 px grey wire leaving a thick dark cable on a grey table: after the blur its edges are
     # below the threshold, and an opening would take the whole wire for a noise line.
-    import cv2
-
-    from perception.stereo.sample import StereoSample
-    from schemas.sample import StereoCalibration
-
     background = np.full((200, 300, 3), 150, np.uint8)
     image = background.copy()
     cv2.line(image, (20, 100), (150, 100), (40, 40, 40), 9)
