@@ -114,6 +114,9 @@ def train_segmenter(
     net = CableNet(config.width)
     if init is not None:
         net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in init.items()})
+    # channels last: torch's CPU kernels for the depthwise convolutions run about 1.8 times as
+    # fast in that layout (a training step at width 24: 0.42 → 0.23 s on one core)
+    net = net.to(memory_format=torch.channels_last)
     steps = max(1, math.ceil(config.epochs * config.crops_per_image * len(pairs) / config.batch))
     optimiser = torch.optim.AdamW(
         net.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
@@ -139,6 +142,7 @@ def train_segmenter(
             for i in chosen
         ]
         x = torch.from_numpy(np.stack([normalise(image) for image, _ in crops]))
+        x = x.contiguous(memory_format=torch.channels_last)
         y = torch.from_numpy(np.stack([mask[None] for _, mask in crops]).astype(np.float32))
         optimiser.zero_grad(set_to_none=True)
         loss = _loss(net(x), y)
@@ -149,7 +153,7 @@ def train_segmenter(
         running = value if math.isnan(running) else 0.98 * running + 0.02 * value
         if progress is not None:
             progress(step + 1, steps, running)
-    state = {k: v.detach().numpy().copy() for k, v in net.state_dict().items()}
+    state = {k: v.detach().contiguous().numpy().copy() for k, v in net.state_dict().items()}
     return TrainedModel(state, config, steps, running)
 
 
