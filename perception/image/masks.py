@@ -368,12 +368,15 @@ def background_mask(
         mask = strong.astype(np.uint8)
     else:
         weak = (squared > low_threshold * low_threshold).astype(np.uint8)
-        _, found = cv2.connectedComponents(weak, connectivity=8)
-        labels = np.asarray(found, dtype=np.int32)
-        kept = np.zeros(labels.max() + 1, dtype=bool)
-        kept[labels[strong]] = True
-        kept[0] = False
-        grown = kept[labels].astype(np.uint8)
+        count, found = cv2.connectedComponents(weak, connectivity=8)
+        if count <= 2:  # one weak piece (the usual: the harness) holds every strong pixel
+            grown = weak if strong.any() else np.zeros_like(weak)
+        else:
+            labels = np.asarray(found, dtype=np.int32)
+            kept = np.zeros(count, dtype=bool)
+            kept[labels[strong]] = True
+            kept[0] = False
+            grown = kept[labels].astype(np.uint8)
         # the weak pixels on the outline are the blur of the cable's edge, not cable
         mask = cv2.erode(grown, _disc(1)) | strong.astype(np.uint8)
     if open_radius > 0:

@@ -46,8 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from perception.image.clean import clean_mask_fast
 from perception.image.io import InvalidImage, binarize
-from perception.image.masks import background_mask, clean_mask, require_foreground
+from perception.image.masks import background_mask, require_foreground
 from perception.stereo.crossings import meeting_point
 from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
@@ -193,17 +194,18 @@ def _mask_and_table(sample: StereoSample, threshold: float) -> tuple[NDArray[np.
     """:func:`sample_mask`, and the table plane its shadows were judged on (``None`` where
     none was fitted: a given mask, or too little table seen)."""
     if sample.mask is not None:
-        return clean_mask(binarize(sample.mask, field="mask")), None
+        return clean_mask_fast(binarize(sample.mask, field="mask")), None
     if sample.background is None:
         raise InvalidImage(
             "the sample has neither a mask nor a background image to subtract",
             field="background",
         )
-    # cleaned once, after the shadows are out (the clean-up is a third of the subtraction's
-    # time): holes and specks are judged on what is left of the cable. No opening: a thin,
-    # faint wire (2 px across, its tip 1 px after the blur) is as thin as the noise lines the
-    # opening is for, and it took the wire's last centimetres with them (movo, seed 1017:
-    # Segment_22 14 mm short); what noise is left are specks, which the clean-up drops.
+    # cleaned once, after the shadows are out, by capped flood fills (clean_mask's pixels, 2
+    # ms against 5 on movo): holes and specks are judged on what is left of the cable. No
+    # opening: a thin, faint wire (2 px across, its tip 1 px after the blur) is as thin as the
+    # noise lines the opening is for, and it took the wire's last centimetres with them (movo,
+    # seed 1017: Segment_22 14 mm short); what noise is left are specks, which the clean-up
+    # drops.
     raw = background_mask(
         sample.image,
         sample.background,
@@ -215,7 +217,7 @@ def _mask_and_table(sample: StereoSample, threshold: float) -> tuple[NDArray[np.
     )
     table = table_plane(raw, sample.disparity)
     shadow = table_shadows(raw, sample.image, sample.background, sample.disparity, table=table)
-    fg = require_foreground(clean_mask(raw & ~shadow), allow_empty=False, field="image")
+    fg = require_foreground(clean_mask_fast(raw & ~shadow), allow_empty=False, field="image")
     return fg, table
 
 
