@@ -115,8 +115,9 @@ def train_segmenter(
     if init is not None:
         net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in init.items()})
     # channels last: torch's CPU kernels for the depthwise convolutions run about 1.8 times as
-    # fast in that layout (a training step at width 24: 0.42 → 0.23 s on one core)
-    net = net.to(memory_format=torch.channels_last)
+    # fast in that layout (a training step at width 24: 0.42 → 0.23 s on one core); torch
+    # documents the keyword, its type stubs do not
+    net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     steps = max(1, math.ceil(config.epochs * config.crops_per_image * len(pairs) / config.batch))
     optimiser = torch.optim.AdamW(
         net.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
