@@ -76,6 +76,7 @@ __all__ = [
     "Confirm",
     "Crossing",
     "CrossingPass",
+    "JunctionReadings",
     "meeting_point",
     "resolve_crossings",
 ]
@@ -157,6 +158,28 @@ class Crossing:
     tips: tuple[NDArray[np.intp], ...] = ()
 
 
+@dataclass(frozen=True, slots=True)
+class JunctionReadings:
+    """Junctions on the skeleton's cycles to read otherwise than the image ranks them.
+
+    Where the depth bears out two junctions of one cycle, or none, the image cannot tell which
+    is the crossing; the design can (a wrong reading leaves a graph that does not embed in
+    it: :func:`perception.stereo.match.match_sample`). Junctions are named by their centres
+    ``(row, col)``, :attr:`Crossing.centre`, which a rerun on the same mask finds again.
+
+    Attributes
+    ----------
+    avoid : frozenset of (int, int)
+        Never resolved: the harness's own branch points.
+    first : frozenset of (int, int)
+        Tried before every other junction, whatever the depth says of them (a T as well):
+        crossings, wherever the mask's test passes.
+    """
+
+    avoid: frozenset[tuple[int, int]] = frozenset()
+    first: frozenset[tuple[int, int]] = frozenset()
+
+
 def resolve_crossings(
     work: PathTree,
     dist: NDArray[np.float32],
@@ -166,7 +189,8 @@ def resolve_crossings(
     max_turn: float,
     max_ratio: float,
     confirm: Confirm | None = None,
-) -> tuple[PathTree, list[Crossing]]:
+    readings: JunctionReadings | None = None,
+) -> tuple[PathTree, list[Crossing], tuple[tuple[int, int], ...]]:
     """Rewire every junction on a cycle whose ends pass straight through (module notes).
 
     Parameters
@@ -198,6 +222,8 @@ def resolve_crossings(
         those, the X's it does not bear out and the T's whose tip stands
         :data:`LEFT_T_SHARE` high, the higher first. ``None`` (the default, a mask alone):
         the straightest first, and no T.
+    readings : JunctionReadings, optional
+        Junctions to leave as nodes, or to try first (the design's say, on a rerun).
 
     Returns
     -------
@@ -206,9 +232,15 @@ def resolve_crossings(
         ``work`` itself where there is none.
     crossings : list of Crossing
         In the order they were resolved.
+    junctions : tuple of (int, int)
+        The centre of every junction that passed the mask's test on a cycle, resolved or
+        not, in the order first met: what a rerun's ``readings`` can name.
     """
     crossings: list[Crossing] = []
     refused: set[_Key] = set()
+    seen: dict[tuple[int, int], None] = {}  # an ordered set
+    avoid = readings.avoid if readings is not None else frozenset()
+    first = readings.first if readings is not None else frozenset()
     while True:
         on_cycle = work.cycle_segments()
         if not on_cycle:
@@ -221,12 +253,15 @@ def resolve_crossings(
             is not None
             and plan.key not in refused
         ]
+        seen.update((p.crossing.centre, None) for p in plans)
+        forced = [p for p in plans if p.crossing.centre in first]
+        plans = [p for p in plans if p.crossing.centre not in avoid | first]
         if confirm is None:
             plans.sort(key=lambda p: p.turn)
         else:
             lift = {p.key: _lift(p, confirm) for p in plans}
             plans = _in_order(plans, lift)
-        for plan in plans:
+        for plan in forced + plans:
             rewired = _apply(work, plan)
             if rewired is not None:
                 work = rewired
@@ -235,7 +270,7 @@ def resolve_crossings(
             refused.add(plan.key)
         else:
             break
-    return work, crossings
+    return work, crossings, tuple(seen)
 
 
 def _in_order(plans: list[_Plan], lift: dict[_Key, float | None]) -> list[_Plan]:

@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from perception.image.clean import clean_mask_fast
 from perception.image.io import InvalidImage, binarize
 from perception.image.masks import background_mask, require_foreground
-from perception.stereo.crossings import meeting_point
+from perception.stereo.crossings import JunctionReadings, meeting_point
 from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
 from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
@@ -156,6 +156,9 @@ class StereoGraph:
     crossings : tuple of SeenCrossing
         The crossings resolved in the skeleton (``tree.crossings``), with the segments through
         each.
+    table : TablePlane
+        The table plane the shadows and crossings were judged on (``None`` where none was
+        fitted): with ``mask``, what a rerun needs to see the sample alike.
     """
 
     spec: ObservedGraphSpec
@@ -166,6 +169,7 @@ class StereoGraph:
     warnings: tuple[str, ...]
     timings_ms: dict[str, float]
     crossings: tuple[SeenCrossing, ...] = ()
+    table: TablePlane = None
 
 
 def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.bool_]:
@@ -229,6 +233,8 @@ def stereo_graph(
     mask: NDArray[np.bool_] | None = None,
     min_leaf_m: float | None = None,
     expected_branches: int | None = None,
+    table: TablePlane = None,
+    readings: JunctionReadings | None = None,
 ) -> StereoGraph:
     """The observed 3D graph of a stereo sample (see the module notes).
 
@@ -252,6 +258,12 @@ def stereo_graph(
         The defaults when omitted.
     mask : (H, W) ndarray of bool, optional
         A mask computed elsewhere (overrides the sample's mask source).
+    table : TablePlane, optional
+        With ``mask``: the table plane fitted with it (:attr:`StereoGraph.table` of an earlier
+        run); ``None`` fits it to ``mask``.
+    readings : JunctionReadings, optional
+        Junctions on the skeleton's cycles to leave as nodes or to resolve first
+        (:func:`perception.stereo.crossings.resolve_crossings`).
 
     Returns
     -------
@@ -281,7 +293,10 @@ def stereo_graph(
     opts = options or StereoOptions()
     clock = time.perf_counter()
     timings: dict[str, float] = {}
-    fg, table = _mask_and_table(sample, opts.background_threshold) if mask is None else (mask, None)
+    if mask is None:
+        fg, table = _mask_and_table(sample, opts.background_threshold)
+    else:
+        fg = mask
     timings["mask"] = _lap(clock)
     disparity = sample.disparity
     calib = sample.calibration
@@ -307,6 +322,7 @@ def stereo_graph(
             disparity, fg, calib.fx, table=None if table is None else table[0]
         ),
         dist=dist,
+        readings=readings,
     )
     timings["skeleton"] = _lap(clock)
     clock = time.perf_counter()
@@ -336,6 +352,7 @@ def stereo_graph(
         warnings=tuple(warnings),
         timings_ms=timings,
         crossings=_seen_crossings(tree, depth.upper, pixels),
+        table=table,
     )
 
 

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from functools import partial as bind
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,9 +28,11 @@ from graphs.cost import CostWeights
 from graphs.observed import build_observed
 from graphs.optimal import MatchResult, doubtful_segments, match
 from graphs.topology import NodeKind, Topology
+from perception.stereo.crossings import JunctionReadings
 from perception.stereo.graph import StereoGraph, StereoOptions, stereo_graph
 from perception.stereo.overlay import draw_graph
 from perception.stereo.sample import StereoSample
+from schemas.errors import LoomError, Unmatchable
 from schemas.sample import ATTACHMENT_LABEL
 
 __all__ = [
@@ -50,6 +53,9 @@ __all__ = [
 #: Design segments whose lengths differ by less than this (and whose diameters are equal)
 #: may be exchanged: no camera can tell them apart (ζ_feature at 5 mm).
 EXCHANGE_TOLERANCE_M = 0.005
+#: Most other readings of the skeleton's junctions tried where the first does not embed in the
+#: design (each is a perception and a match: about 0.1 s on a 2-core machine).
+MAX_READINGS = 8
 
 
 @dataclass(frozen=True)
@@ -170,31 +176,91 @@ def match_sample(
     StereoMatch
     """
     clock = time.perf_counter()
-    graph = stereo_graph(
+    perceive = bind(
+        stereo_graph,
         sample,
         expected_leaves=leaf_count(topology),
         options=options,
-        mask=mask,
         min_leaf_m=min_leaf_length(topology, options),
         expected_branches=branch_count(topology),
     )
+    graph = perceive(mask=mask)
     perceived = time.perf_counter()
-    result = match(
-        topology,
-        build_observed(graph.spec),
-        k=k,
-        partial=partial,
-        max_hidden=max_hidden,
-        weights=weights or CostWeights(),
-        noise=noise,
-    )
+
+    def solve(seen: StereoGraph) -> MatchResult:
+        return match(
+            topology,
+            build_observed(seen.spec),
+            k=k,
+            partial=partial,
+            max_hidden=max_hidden,
+            weights=weights or CostWeights(),
+            noise=noise,
+        )
+
+    readings_ms = None
+    try:
+        result = solve(graph)
+    except Unmatchable:
+        again = time.perf_counter()
+        read = _read_again(graph, perceive, solve)
+        if read is None:
+            raise
+        graph, result = read
+        readings_ms = round(1e3 * (time.perf_counter() - again), 2)
     done = time.perf_counter()
     timings = {
         **graph.timings_ms,
         "perception": round(1e3 * (perceived - clock), 2),
         "matching": round(1e3 * (done - perceived), 2),
     }
+    if readings_ms is not None:
+        timings["readings"] = readings_ms
     return StereoMatch(graph=graph, result=result, timings_ms=timings)
+
+
+def _read_again(
+    graph: StereoGraph,
+    perceive: Callable[..., StereoGraph],
+    solve: Callable[[StereoGraph], MatchResult],
+) -> tuple[StereoGraph, MatchResult] | None:
+    """The sample seen with one junction read the other way, where the first reading does not
+    embed in the design; ``None`` where no other reading does either.
+
+    A junction on a skeleton cycle is a crossing or the harness's own branch point, and the
+    depth cannot always tell (two junctions of one cycle both borne out, or none): a wrong
+    reading leaves a false leaf and a false branch point, or cuts a branch off its node, and
+    then no correspondence embeds. Each resolved crossing is tried as a node, and each
+    junction left a node tried as a crossing first (:class:`JunctionReadings`), one at a
+    time, on the same mask and table plane, at most :data:`MAX_READINGS`; of those that embed,
+    the one whose best correspondence costs least is kept, with a warning naming the junction.
+    """
+    resolved = {c.centre for c in graph.tree.crossings}
+    others = [JunctionReadings(avoid=frozenset({c})) for c in graph.tree.junctions if c in resolved]
+    others += [
+        JunctionReadings(first=frozenset({c})) for c in graph.tree.junctions if c not in resolved
+    ]
+    best: tuple[StereoGraph, MatchResult, JunctionReadings] | None = None
+    for reading in others[:MAX_READINGS]:
+        try:
+            seen = perceive(mask=graph.mask, table=graph.table, readings=reading)
+            if {c.centre for c in seen.tree.crossings} == resolved:
+                continue  # the junction's test refused the other reading: nothing changed
+            result = solve(seen)
+        except LoomError:
+            continue
+        if best is None or result.best.cost < best[1].best.cost:
+            best = (seen, result, reading)
+    if best is None:
+        return None
+    seen, result, reading = best
+    (centre,) = reading.avoid or reading.first
+    what = "the harness's own branch point" if reading.avoid else "a crossing"
+    warning = (
+        f"the junction at pixel {centre} (row, col) was read as {what}: the first reading of "
+        "it gave a graph that does not fit the design"
+    )
+    return replace(seen, warnings=(*seen.warnings, warning)), result
 
 
 def graph_overlay(image: NDArray[np.uint8], graph: StereoGraph) -> NDArray[np.uint8]:

@@ -54,7 +54,7 @@ from scipy.spatial import cKDTree
 
 from perception.dlo.crossing import CROSSING_RATIO, CROSSING_REACH, CROSSING_TURN
 from perception.image.thinning import thin
-from perception.stereo.crossings import Confirm, Crossing, resolve_crossings
+from perception.stereo.crossings import Confirm, Crossing, JunctionReadings, resolve_crossings
 from perception.stereo.partings import part_shallow_junctions
 from perception.stereo.pathtree import LengthOf, PathTree
 from schemas.errors import LoomError
@@ -171,6 +171,10 @@ class SkeletonTree:
     crossings : tuple of Crossing
         Junctions of the skeleton resolved into cables passing through them (a harness lying
         across itself): no node; each cable's stretch across it is in ``passes``.
+    junctions : tuple of (int, int)
+        The centre of every junction on a cycle that passed the mask's test, resolved or not
+        (:func:`perception.stereo.crossings.resolve_crossings`): the readings a rerun can
+        change.
     """
 
     shape: tuple[int, int]
@@ -184,6 +188,7 @@ class SkeletonTree:
     cut_pixels: frozenset[tuple[int, int]] = frozenset()
     merged_pixels: frozenset[tuple[int, int]] = frozenset()
     crossings: tuple[Crossing, ...] = ()
+    junctions: tuple[tuple[int, int], ...] = ()
 
     def degree(self) -> dict[int, int]:
         """The degree of every node.
@@ -315,6 +320,7 @@ def skeleton_tree(
     length_of: LengthOf | None = None,
     confirm_crossing: Confirm | None = None,
     dist: NDArray[np.float32] | None = None,
+    readings: JunctionReadings | None = None,
 ) -> SkeletonTree:
     """The skeleton tree of a harness mask (see the module notes).
 
@@ -333,6 +339,9 @@ def skeleton_tree(
         :func:`perception.stereo.crossings.resolve_crossings`.
     dist : (H, W) ndarray of float32, optional
         The mask's distance transform (:func:`mask_distance`), where the caller has it.
+    readings : JunctionReadings, optional
+        Junctions to leave as nodes or to resolve first, by their centres
+        (:attr:`SkeletonTree.junctions` of an earlier run on the same mask).
 
     Returns
     -------
@@ -378,11 +387,12 @@ def skeleton_tree(
     cut_pixels = {(int(pixels[i, 0]), int(pixels[i, 1])) for i in cut}
     length = length_of or pixel_length
     resolved = None
+    junctions: tuple[tuple[int, int], ...] = ()
     if opts.crossings:
         loops = _loop_closures(edges, tree, in_tree, max(8, round(opts.crossing_loop * width)))
         if len(loops):
-            resolved = _resolved(
-                pixels, tree, in_tree, loops, dist, width, opts, length, confirm_crossing
+            resolved, junctions = _resolved(
+                pixels, tree, in_tree, loops, dist, width, opts, length, confirm_crossing, readings
             )
     crossings: tuple[Crossing, ...] = ()
     if resolved is not None:
@@ -425,6 +435,7 @@ def skeleton_tree(
         cut_pixels=frozenset(cut_pixels),
         merged_pixels=frozenset(work.merged),
         crossings=crossings,
+        junctions=junctions,
     )
 
 
@@ -652,10 +663,14 @@ def _resolved(
     opts: TreeOptions,
     length: LengthOf,
     confirm: Confirm | None = None,
-) -> tuple[PathTree, list[Crossing], list[tuple[tuple[int, int], tuple[int, int]]]] | None:
+    readings: JunctionReadings | None = None,
+) -> tuple[
+    tuple[PathTree, list[Crossing], list[tuple[tuple[int, int], tuple[int, int]]]] | None,
+    tuple[tuple[int, int], ...],
+]:
     """The skeleton's paths with its loops closed again, crossings resolved and what cycles
-    remain cut open; with the crossings and the cuts. ``None`` where no crossing was found
-    (the MST's own tree stands)."""
+    remain cut open; with the crossings and the cuts (``None`` where no crossing was found:
+    the MST's own tree stands); and the centres of the junctions met on cycles."""
     stops = np.unique(loops.ravel())
     nodes, segments = _walk(tree, in_tree, stops)
     work = PathTree(
@@ -668,7 +683,7 @@ def _resolved(
             work.join_at(int(node))
     # thinning's stubs at a crossing would be ends of it: drop them first
     work.drop_spurs(length, opts.spur * width)
-    work, crossings = resolve_crossings(
+    work, crossings, junctions = resolve_crossings(
         work,
         dist,
         width,
@@ -676,10 +691,11 @@ def _resolved(
         max_turn=opts.crossing_turn,
         max_ratio=opts.crossing_ratio,
         confirm=confirm,
+        readings=readings,
     )
     if not crossings:
-        return None
-    return work, crossings, work.cut_cycles()
+        return None, junctions
+    return (work, crossings, work.cut_cycles()), junctions
 
 
 def mask_distance(mask: NDArray[np.bool_]) -> NDArray[np.float32]:

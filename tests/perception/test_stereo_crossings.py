@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from perception.stereo.crossings import JunctionReadings
 from perception.stereo.graph import StereoGraph, stereo_graph
 from perception.stereo.noise import LENGTH_NOISE, SegmentEnds, segment_ends
 from perception.stereo.sample import StereoSample
@@ -342,3 +343,59 @@ def test_a_four_way_node_on_a_t_s_loop_stays_a_node() -> None:
     assert len(crossing.tips) == 1
     assert [tree.nodes[k] for k, d in tree.degree().items() if d >= 3] == [(200, 100)]
     assert tree.degree()[next(k for k, xy in tree.nodes.items() if xy == (200, 100))] == 4
+
+
+# --- another reading of a junction, where the design asks for it -----------------------------
+
+
+def test_a_junction_can_be_read_the_other_way_on_a_rerun() -> None:
+    # Every junction that passes the mask's test on a cycle is named by its centre, resolved
+    # or not; a rerun on the same mask can leave a resolved one a node, or resolve first one
+    # the depth did not bear out (what match_sample asks where the design does not fit).
+    lifted = stereo_graph(_t_sample(0.009))
+    (crossing,) = lifted.tree.crossings
+    assert crossing.centre in lifted.tree.junctions
+    kept = stereo_graph(
+        _t_sample(0.009),
+        mask=lifted.mask,
+        table=lifted.table,
+        readings=JunctionReadings(avoid=frozenset({crossing.centre})),
+    ).tree
+    assert not kept.crossings
+    assert sorted(d for d in kept.degree().values() if d >= 3) == [3, 3]
+    low = stereo_graph(_t_sample(0.0005))
+    assert not low.tree.crossings and low.tree.junctions
+    (centre,) = [c for c in low.tree.junctions if abs(c[1] - 250) <= 10]
+    forced = stereo_graph(
+        _t_sample(0.0005), readings=JunctionReadings(first=frozenset({centre}))
+    ).tree
+    (crossing,) = forced.crossings
+    assert len(crossing.tips) == 1
+    assert [forced.nodes[k] for k, d in forced.degree().items() if d == 3] == [(200, 100)]
+
+
+@pytest.mark.parametrize("seed", [1020, 1045])
+def test_with_the_movo_harness_a_t_that_does_not_fit_the_design_is_read_again(
+    harness_dir, seed: int
+) -> None:
+    # Seed 1020 (one T): an X the depth cannot judge is resolved before the borne-out T on
+    # its cycle. Seed 1045: two T's on one cycle are both borne out, and the straighter is
+    # the design's own 4-way node (its branch stands 0.7 of a diameter high where it joins the
+    # thicker trunk). Either first reading left a graph that no correspondence embeds.
+    from graphs.formats import read_topology
+    from graphs.topology import build_topology
+    from perception.stereo import judge, match_sample, true_segments
+    from perception.synthetic import SynthKnobs, synthesize
+    from service.cli.eval.stereo import min_leaf_length
+    from tests.perception.test_synthetic import MOVO
+
+    topology = build_topology(read_topology((harness_dir / MOVO).read_bytes()).topology)
+    sample = synthesize(topology, seed=seed, knobs=SynthKnobs(tees=1))
+    found = match_sample(topology, sample)
+    truth = true_segments(found.graph, sample.segments, [s.id for s in sample.truth.segments])
+    shortest = min_leaf_length(topology)
+    visible = {s.id for s in sample.truth.segments if s.visible_fraction * s.length_m >= shortest}
+    verdict = judge(topology, found, truth, visible=visible)
+    assert verdict.right_or_flagged and not verdict.confidently_wrong
+    assert any("does not fit the design" in w for w in found.graph.warnings)
+    assert "readings" in found.timings_ms
