@@ -245,6 +245,7 @@ def test_with_the_movo_harness_the_crossing_the_depth_bears_out_is_resolved_firs
     verdict = judge(topology, found, truth, visible=visible)
     assert verdict.right_or_flagged and not verdict.confidently_wrong
     assert len(found.graph.tree.crossings) == 2
+    assert "readings" not in found.timings_ms  # the first reading embeds: none other tried
 
 
 # --- a T: a leaf's tip lying on another cable ---------------------------------------------------
