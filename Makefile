@@ -33,4 +33,4 @@ bench: setup
 LOOM_DATA ?= ../shared/data
 segmenter: setup
 	$(VENV)/bin/loom segmenter train --datasets $(LOOM_DATA)/cvf-dlo --init scratch \
-		--width 24 --epochs 40 --seed 0 --threads 1 -o perception/image/models/cable_segmenter.onnx
+		--width 32 --epochs 40 --seed 0 --threads 1 -o perception/image/models/cable_segmenter.onnx
