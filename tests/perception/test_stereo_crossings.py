@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -14,6 +16,10 @@ from perception.stereo.noise import LENGTH_NOISE, SegmentEnds, segment_ends
 from perception.stereo.sample import StereoSample
 from perception.stereo.tree import SkeletonTree, TreeOptions, pixel_length, skeleton_tree
 from schemas.sample import StereoCalibration
+
+if TYPE_CHECKING:
+    from perception.stereo import StereoMatch, Verdict
+    from perception.synthetic import SynthKnobs
 
 H, W, WIDTH = 500, 640, 9
 FX, B = 1400.0, 0.25
@@ -223,26 +229,33 @@ def test_the_depth_bears_out_a_cable_lying_on_another_and_not_a_flat_junction() 
     assert hidden(centre, _arms(), [9.0] * 4) is None
 
 
+def _judged_movo(harness_dir: Path, seed: int, knobs: SynthKnobs) -> tuple[StereoMatch, Verdict]:
+    """A movo sample synthesized with ``knobs``, matched, and the judge's verdict on it."""
+    from graphs.formats import read_topology
+    from graphs.topology import build_topology
+    from perception.stereo import judge, match_sample, true_segments
+    from perception.synthetic import synthesize
+    from service.cli.eval.stereo import min_leaf_length
+    from tests.perception.test_synthetic import MOVO
+
+    topology = build_topology(read_topology((harness_dir / MOVO).read_bytes()).topology)
+    sample = synthesize(topology, seed=seed, knobs=knobs)
+    found = match_sample(topology, sample)
+    truth = true_segments(found.graph, sample.segments, [s.id for s in sample.truth.segments])
+    shortest = min_leaf_length(topology)
+    visible = {s.id for s in sample.truth.segments if s.visible_fraction * s.length_m >= shortest}
+    return found, judge(topology, found, truth, visible=visible)
+
+
 def test_with_the_movo_harness_the_crossing_the_depth_bears_out_is_resolved_first(
     harness_dir,
 ) -> None:
     # Seed 1015 with two crossings: beside a true crossing, a 4-way branch point of the design
     # sits on the cycle it closes and passes the mask's test straighter; resolved first it
     # left the true crossing as two false branch points (no correspondence embedded).
-    from graphs.formats import read_topology
-    from graphs.topology import build_topology
-    from perception.stereo import judge, match_sample, true_segments
-    from perception.synthetic import SynthKnobs, synthesize
-    from service.cli.eval.stereo import min_leaf_length
-    from tests.perception.test_synthetic import MOVO
+    from perception.synthetic import SynthKnobs
 
-    topology = build_topology(read_topology((harness_dir / MOVO).read_bytes()).topology)
-    sample = synthesize(topology, seed=1015, knobs=SynthKnobs(crossings=2))
-    found = match_sample(topology, sample)
-    truth = true_segments(found.graph, sample.segments, [s.id for s in sample.truth.segments])
-    shortest = min_leaf_length(topology)
-    visible = {s.id for s in sample.truth.segments if s.visible_fraction * s.length_m >= shortest}
-    verdict = judge(topology, found, truth, visible=visible)
+    found, verdict = _judged_movo(harness_dir, 1015, SynthKnobs(crossings=2))
     assert verdict.right_or_flagged and not verdict.confidently_wrong
     assert len(found.graph.tree.crossings) == 2
     assert "readings" not in found.timings_ms  # the first reading embeds: none other tried
@@ -383,20 +396,9 @@ def test_with_the_movo_harness_a_t_that_does_not_fit_the_design_is_read_again(
     # its cycle. Seed 1045: two T's on one cycle are both borne out, and the straighter is
     # the design's own 4-way node (its branch stands 0.7 of a diameter high where it joins the
     # thicker trunk). Either first reading left a graph that no correspondence embeds.
-    from graphs.formats import read_topology
-    from graphs.topology import build_topology
-    from perception.stereo import judge, match_sample, true_segments
-    from perception.synthetic import SynthKnobs, synthesize
-    from service.cli.eval.stereo import min_leaf_length
-    from tests.perception.test_synthetic import MOVO
+    from perception.synthetic import SynthKnobs
 
-    topology = build_topology(read_topology((harness_dir / MOVO).read_bytes()).topology)
-    sample = synthesize(topology, seed=seed, knobs=SynthKnobs(tees=1))
-    found = match_sample(topology, sample)
-    truth = true_segments(found.graph, sample.segments, [s.id for s in sample.truth.segments])
-    shortest = min_leaf_length(topology)
-    visible = {s.id for s in sample.truth.segments if s.visible_fraction * s.length_m >= shortest}
-    verdict = judge(topology, found, truth, visible=visible)
+    found, verdict = _judged_movo(harness_dir, seed, SynthKnobs(tees=1))
     assert verdict.right_or_flagged and not verdict.confidently_wrong
     assert any("does not fit the design" in w for w in found.graph.warnings)
     assert "readings" in found.timings_ms
