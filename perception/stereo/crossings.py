@@ -239,8 +239,8 @@ def resolve_crossings(
     crossings: list[Crossing] = []
     refused: set[_Key] = set()
     seen: dict[tuple[int, int], None] = {}  # an ordered set
-    avoid = readings.avoid if readings is not None else frozenset()
     first = readings.first if readings is not None else frozenset()
+    aside = first | readings.avoid if readings is not None else frozenset()  # not in the ranking
     while True:
         on_cycle = work.cycle_segments()
         if not on_cycle:
@@ -255,7 +255,7 @@ def resolve_crossings(
         ]
         seen.update((p.crossing.centre, None) for p in plans)
         forced = [p for p in plans if p.crossing.centre in first]
-        plans = [p for p in plans if p.crossing.centre not in avoid | first]
+        plans = [p for p in plans if p.crossing.centre not in aside]
         if confirm is None:
             plans.sort(key=lambda p: p.turn)
         else:
