@@ -15,7 +15,6 @@ from urllib.parse import parse_qs, urlsplit
 import pytest
 import requests
 from selenium.webdriver.common.by import By
-from selenium.webdriver.support import expected_conditions
 from selenium.webdriver.support.ui import WebDriverWait
 
 from graphs.examples import paper_harness
@@ -33,12 +32,20 @@ def _signed_in(driver, live: Live, path: str) -> None:
     driver.get(f"{live.url}{path}{'&' if '?' in path else '?'}key={KEY_A}")
 
 
+_PAGE = "return [performance.timeOrigin, document.readyState]"
+
+
 def _follow(driver, by: str, value: str) -> None:
-    """Click what navigates and wait until the page it left is gone: reading right after the
-    click could otherwise find the old page's elements, gone stale a moment later."""
-    page = driver.find_element(By.TAG_NAME, "html")
+    """Click what navigates and wait until the next page has loaded: reading right after the
+    click could otherwise find the old page's elements, gone stale a moment later. Each page
+    has its own ``performance.timeOrigin``; asking for it holds no element of the old page
+    (Chromium's staleness check itself failed once, "node does not belong to the document",
+    when it asked an element that was being detached)."""
+    left = driver.execute_script(_PAGE)[0]
     driver.find_element(by, value).click()
-    WebDriverWait(driver, 30).until(expected_conditions.staleness_of(page))
+    WebDriverWait(driver, 30).until(
+        lambda d: (page := d.execute_script(_PAGE))[0] != left and page[1] == "complete"
+    )
 
 
 def _shot(driver, tmp_path: Path, name: str) -> Path:
