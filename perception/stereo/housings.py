@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter1d
 
@@ -118,34 +119,37 @@ def cross_widths(
     norm[norm == 0] = 1.0
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / norm[:, None]
     steps = np.arange(0.5, reach + 0.5, 0.5)
+    fg8 = np.ascontiguousarray(fg, dtype=np.bool_)
     width = np.full(n, 1.0)
-    # most runs end within a cable's width: the first quarter of the steps is looked at for
-    # every pixel, the rest only where the run has not ended yet (the same runs, 2-3× faster)
-    near = max(1, len(steps) // 4)
     for sign in (1.0, -1.0):
-        run = _run(xy, sign * normal, steps[:near], fg)
-        on = np.flatnonzero(run == near)
-        if on.size and near < len(steps):
-            run[on] += _run(xy[on], sign * normal[on], steps[near:], fg)
-        width += 0.5 * run
+        width += 0.5 * _runs(np.ascontiguousarray(xy), sign * normal, steps, fg8)
     return width
 
 
-def _run(
+@njit(cache=True, nogil=True)
+def _runs(
     xy: NDArray[np.float64],
     normal: NDArray[np.float64],
     steps: NDArray[np.float64],
     fg: NDArray[np.bool_],
-) -> NDArray[np.intp]:
-    """Per point, how many of ``steps`` along its ``normal`` stay on ``fg`` before one leaves."""
+) -> NDArray[np.float64]:
+    """Per point, how many of ``steps`` along its ``normal`` stay on ``fg`` before one leaves.
+
+    A loop that stops at the first step off the mask: most runs end within a cable's width,
+    while a vectorised form samples every step of every point (about 5 ms a movo sample).
+    """
     h, w = fg.shape
-    at = xy[:, None, :] + steps[None, :, None] * normal[:, None, :]
-    r = np.rint(at[..., 0]).astype(np.intp)
-    c = np.rint(at[..., 1]).astype(np.intp)
-    inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-    inside[inside] = fg[r[inside], c[inside]]
-    # the first step outside ends the run on this side
-    return np.where(inside.all(axis=1), len(steps), np.argmin(inside, axis=1)).astype(np.intp)
+    out = np.zeros(len(xy))
+    for i in range(len(xy)):
+        k = 0
+        while k < len(steps):
+            r = int(np.rint(xy[i, 0] + steps[k] * normal[i, 0]))
+            c = int(np.rint(xy[i, 1] + steps[k] * normal[i, 1]))
+            if r < 0 or r >= h or c < 0 or c >= w or not fg[r, c]:
+                break
+            k += 1
+        out[i] = k
+    return out
 
 
 def find_housing(path: NDArray[np.intp], fg: NDArray[np.bool_], width_px: float) -> Housing | None:
