@@ -33,4 +33,5 @@ bench: setup
 LOOM_DATA ?= ../shared/data
 segmenter: setup
 	$(VENV)/bin/loom segmenter train --datasets $(LOOM_DATA)/cvf-dlo --init scratch \
-		--width 32 --epochs 40 --seed 0 --threads 1 -o perception/image/models/cable_segmenter.onnx
+		--width 32 --epochs 40 --seed 0 --threads 1 --precision fp32 \
+		-o perception/image/models/cable_segmenter.onnx

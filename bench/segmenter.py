@@ -10,8 +10,10 @@ mask IoU pooled over the pictures, the mask's milliseconds per picture (the medi
 each, after a warm-up: as the peers are timed), and the instance pipeline's PQ_dlo / PQ on the
 model's masks, on the R101 masks and on the ground truth. The anchors are the issue's targets
 and the R101 figures (mask IoU 0.82 EWD, 0.81 BWH; PQ_dlo 65.2 / 57.5 on the whole dev split).
-``--all`` scores the whole dev split instead (training pictures included: not a measurement of
-how the model does on pictures it never saw).
+``--model FILE`` scores another model file in the ``model`` rows (a retrained or candidate
+network, beside the same R101 and ground-truth rows). ``--all`` scores the whole dev split
+instead (training pictures included: not a measurement of how the model does on pictures it
+never saw).
 
 ``--errors`` prints, instead, where the model's mask is wrong, per set, on the held-out pictures
 and on the training ones: the mask IoU at probability thresholds 0.3–0.7 (the file's is 0.5),
@@ -85,7 +87,7 @@ THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7)
 NEAR_PX = 2.0
 
 
-def mask_errors(data: Path) -> None:
+def mask_errors(data: Path, model_file: Path | None = None) -> None:
     """Print IoU by threshold and the near / far error shares per set (``--errors``)."""
     import cv2
 
@@ -93,7 +95,7 @@ def mask_errors(data: Path) -> None:
     from perception.image.segmenter import load_segmenter
     from service.cli.segmenter import dev_pairs
 
-    model = load_segmenter()
+    model = load_segmenter(model_file)
     train, held = split_holdout(dev_pairs(data), HOLDOUT)
     print(
         f"{'pictures':<9} {'set':<5} "
@@ -144,13 +146,17 @@ def main() -> None:
     parser.add_argument(
         "--errors", action="store_true", help="where the mask is wrong, held out and trained on"
     )
+    parser.add_argument(
+        "--model", type=Path, metavar="FILE", help="score this ONNX file instead of the shipped one"
+    )
     args = parser.parse_args()
     data = Path(os.environ.get("LOOM_DATA", REPO.parent / "shared" / "data")) / "cvf-dlo"
     if args.errors:
-        mask_errors(data)
+        mask_errors(data, args.model)
         return
     scope = "whole dev split (training pictures included)" if args.all else "held-out pictures"
-    print(f"Loom cable segmenter, {scope}; threads: onnxruntime default")
+    which = "the shipped model" if args.model is None else str(args.model)
+    print(f"Loom cable segmenter ({which}), {scope}; threads: onnxruntime default")
     print(
         f"{'set':<5} {'mask':<13} {'imgs':>4} {'IoU':>6} {'mask ms':>7} {'PQ_dlo':>7} {'PQ':>6}"
         f" {'inst ms':>7}   {'target IoU / PQ_dlo':>19}"
@@ -164,8 +170,11 @@ def main() -> None:
             if not args.all:
                 root = held_out_copy(name, root, pictures, Path(tmp))
             for source in (*sources, "gt"):
-                masks = evaluate_masks(name, root, mask=source) if source != "gt" else None
-                inst = evaluate_instances(name, root, mask=source)
+                model = args.model if source == "model" else None
+                masks = (
+                    evaluate_masks(name, root, mask=source, model=model) if source != "gt" else None
+                )
+                inst = evaluate_instances(name, root, mask=source, model=model)
                 target = "" if source != "model" else f"{iou_target or '—'} / {pq_target or '—'}"
                 iou = "—" if masks is None else f"{masks['mask_iou']:.3f}"
                 ms = "—" if masks is None else f"{masks['ms_per_image_median']:.1f}"

@@ -39,7 +39,7 @@ def add_parsers(commands: Any) -> None:
         "train",
         help="image/mask pairs -> a cable segmenter (ONNX)",
         description="Train the cable segmenter (needs the training extra: "
-        "pip install -e '.[train]'). Deterministic for the same --seed and --threads.",
+        "pip install -e '.[train]'). Deterministic for the same --seed, --threads and --precision.",
     )
     train.add_argument("--images", type=Path, metavar="DIR", help="the pictures")
     train.add_argument(
@@ -88,6 +88,14 @@ def add_parsers(commands: Any) -> None:
         type=_positive,
         metavar="N",
         help="torch threads (default: LOOM_SEGMENTER_THREADS, else all cores)",
+    )
+    train.add_argument(
+        "--precision",
+        choices=("auto", "bf16", "fp32"),
+        default="fp32",
+        help="the forward pass in float32 (default: what the shipped model was trained in) or "
+        "bfloat16 (about 1.4x as fast where the CPU has AVX-512); auto: bf16 where the CPU runs "
+        "it natively",
     )
     train.add_argument(
         "-o",
@@ -177,9 +185,24 @@ def _fit_and_export(
     init_name: str,
 ) -> dict[str, Any]:
     from perception.image.model import OnnxMaskModel
-    from perception.image.segmenter.training import TrainConfig, export_onnx, train_segmenter
+    from perception.image.segmenter.training import (
+        TrainConfig,
+        bf16_supported,
+        export_onnx,
+        train_segmenter,
+    )
 
+    precision = args.precision
+    if precision == "auto":
+        precision = "bf16" if bf16_supported() else "fp32"
+    elif precision == "bf16" and not bf16_supported():
+        print(
+            "warning: this CPU has no native bfloat16: --precision bf16 is emulated, slower "
+            "than fp32 (the weights are as deterministic)",
+            file=sys.stderr,
+        )
     config = TrainConfig(
+        precision=precision,
         epochs=args.epochs,
         crops_per_image=args.crops_per_image,
         seed=args.seed,

@@ -187,11 +187,18 @@ def test_a_model_with_two_output_channels_is_refused_at_load(tmp_path: Path) -> 
 # Training (the training extra)
 
 
-def _tiny_training(pairs: list[Pair], seed: int):  # -> TrainedModel
+def _tiny_training(pairs: list[Pair], seed: int, precision: str = "fp32"):  # -> TrainedModel
     from perception.image.segmenter.training import TrainConfig, train_segmenter
 
     config = TrainConfig(
-        epochs=2, crops_per_image=2, crop=32, batch=2, width=4, seed=seed, threads=1
+        epochs=2,
+        crops_per_image=2,
+        crop=32,
+        batch=2,
+        width=4,
+        seed=seed,
+        threads=1,
+        precision=precision,
     )
     return train_segmenter(pairs, config)
 
@@ -222,6 +229,27 @@ def test_training_is_deterministic_and_the_file_describes_itself(tmp_path: Path)
     restored = unpack_weights(props["loom.weights"])
     assert all(np.array_equal(restored[k], first.weights[k]) for k in first.weights)
     assert '"note": "test"' in props["loom.record"]
+
+
+@needs_torch
+def test_bfloat16_training_is_deterministic_and_not_the_float32_one() -> None:
+    # bf16 training (--precision bf16): the same seed must still give the same weights, and
+    # the precision must really change the arithmetic (else the option would do nothing)
+    pairs = [Pair(f"p{i}", *_cable_picture(i), "s") for i in range(4)]
+    first, second = _tiny_training(pairs, 0, "bf16"), _tiny_training(pairs, 0, "bf16")
+    exact = _tiny_training(pairs, 0, "fp32")
+    assert all(np.array_equal(first.weights[k], second.weights[k]) for k in first.weights)
+    assert not all(np.array_equal(first.weights[k], exact.weights[k]) for k in first.weights)
+    floats = {v.dtype for v in first.weights.values() if v.dtype.kind == "f"}
+    assert floats == {np.dtype(np.float32)}  # the weights stay float32
+    assert first.config.precision == "bf16"
+
+
+def test_an_unknown_precision_is_refused() -> None:
+    from perception.image.segmenter.training import TrainConfig
+
+    with pytest.raises(ValueError, match="precision must be one of"):
+        TrainConfig(precision="fp16")
 
 
 @needs_torch

@@ -28,6 +28,7 @@ def test_train_writes_a_model_and_scores_the_held_out_pictures(
     out = tmp_path / "station.onnx"
     argv = ["segmenter", "train", "--images", str(images), "--masks", str(masks)]
     argv += ["--init", "scratch", "--epochs", "1", "--crops-per-image", "2", "--threads", "1"]
+    argv += ["--precision", "bf16"]
     assert main([*argv, "--seed", "3", "-o", str(out), "--json"]) == 0
     captured = capsys.readouterr()
     assert "step 1/1" in captured.err  # the progress bar: 4 pictures × 2 crops, batches of 8
@@ -37,6 +38,10 @@ def test_train_writes_a_model_and_scores_the_held_out_pictures(
     assert record["held_out"]["per_set"]["images"]["images"] == 1
     model = OnnxMaskModel(out)
     assert model.declared is not None  # the file describes itself
+    import onnx
+
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert json.loads(props["loom.record"])["config"]["precision"] == "bf16"
     image = cv2.imread(str(images / "p0.jpg"))
     assert model.probabilities(image).shape == image.shape[:2]
     # the same seed gives the same model
@@ -56,6 +61,27 @@ def test_train_refuses_unusable_pictures_naming_the_file(
     assert main([*argv, "--init", "scratch", "-o", str(tmp_path / "m.onnx")]) == 1
     assert "p1.png is empty" in capsys.readouterr().err
     assert not (tmp_path / "m.onnx").exists()
+
+
+@needs_torch
+def test_bf16_on_a_cpu_without_it_warns_and_auto_falls_back(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import onnx
+
+    from perception.image.segmenter import training
+
+    monkeypatch.setattr(training, "bf16_supported", lambda: False)
+    images, masks = _write_pairs(tmp_path, 4)
+    argv = ["segmenter", "train", "--images", str(images), "--masks", str(masks), "--epochs", "1"]
+    argv += ["--init", "scratch", "--crops-per-image", "2", "--threads", "1", "--holdout", "0"]
+    assert main([*argv, "--precision", "bf16", "-o", str(tmp_path / "b.onnx")]) == 0
+    assert "no native bfloat16" in capsys.readouterr().err
+    out = tmp_path / "a.onnx"
+    assert main([*argv, "--precision", "auto", "-o", str(out)]) == 0
+    assert "bfloat16" not in capsys.readouterr().err
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert json.loads(props["loom.record"])["config"]["precision"] == "fp32"
 
 
 def test_train_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -33,8 +33,10 @@ from perception.image.segmenter.composite import Pair, background_photos, traini
 from perception.image.segmenter.metadata import InferenceSettings, metadata_props
 
 __all__ = [
+    "PRECISIONS",
     "TrainConfig",
     "TrainedModel",
+    "bf16_supported",
     "export_onnx",
     "normalise",
     "train_segmenter",
@@ -42,6 +44,9 @@ __all__ = [
 ]
 
 Progress = Callable[[int, int, float], None]
+
+#: The forward pass's arithmetic a training may use (``TrainConfig.precision``).
+PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +64,9 @@ class TrainConfig:
     seed: int = 0
     threads: int | None = None
     composite_share: float = 0.6
+    #: Arithmetic of the forward pass: ``"bf16"`` (torch's CPU autocast: convolutions in
+    #: bfloat16, weights, loss and optimiser in float32) or ``"fp32"``.
+    precision: str = "fp32"
 
     def __post_init__(self) -> None:
         for name in ("epochs", "crops_per_image", "crop", "batch", "width"):
@@ -68,6 +76,8 @@ class TrainConfig:
             raise ValueError(f"crop must be a multiple of 16, got {self.crop!r}")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"threads must be at least 1, got {self.threads!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
 
 
 @dataclass(slots=True)
@@ -146,7 +156,11 @@ def train_segmenter(
         x = x.contiguous(memory_format=torch.channels_last)
         y = torch.from_numpy(np.stack([mask[None] for _, mask in crops]).astype(np.float32))
         optimiser.zero_grad(set_to_none=True)
-        loss = _loss(net(x), y)
+        # bfloat16 where asked: on a CPU with AVX-512 a step is about 1.4 times as fast (width
+        # 32, one core: 0.51 → 0.36 s); the logit goes back to float32 before the loss
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.precision == "bf16"):
+            logit = net(x)
+        loss = _loss(logit.float(), y)
         loss.backward()
         optimiser.step()
         schedule.step()
@@ -221,6 +235,17 @@ def _pack(weights: dict[str, NDArray[np.float32]]) -> str:
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **cast(dict[str, Any], weights))
     return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def bf16_supported() -> bool:
+    """Whether torch's CPU kernels run bfloat16 natively here (AVX-512 or AMX; elsewhere
+    they emulate it, slower than float32)."""
+    import torch
+
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
 
 
 def _draw_weights(pairs: Sequence[Pair]) -> NDArray[np.float64]:
