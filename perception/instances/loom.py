@@ -21,7 +21,9 @@ bifurcation and ``False`` every one a crossing, as the paper's one switch per da
    cheapest sums of End Pair costs), the most consistent route of each end; a route through a
    bifurcation by the branched rule, every candidate but those that swap between two cables
    running together where colour decides it (:func:`~graphs.route_swaps.drop_swapped_routes`);
-   chains of paths on no route (loops, knots closed through junctions) become routes;
+   chains of paths on no route (loops, knots closed through junctions) become routes; a
+   route shorter than ``min_route_length`` widths (half that where it reaches the image
+   border) is a speck of false cable, not a cable, and is dropped (:func:`_long_routes`);
 4. :func:`_route_instances`: route masks come from the mask itself
    (:class:`~perception.instances.route_masks.ElementMasks`); the pixels of a crossing go to the
    cable whose colour they show, and near a bifurcation each route keeps its own lane
@@ -127,6 +129,7 @@ def segment_loom(
         skeleton, graph, routes, costs, forks=forks, branched=branched is True, options=options
     )
     kept += [(r, None) for r in _chains(skeleton, graph, {p for r, _ in kept for p in r.paths})]
+    kept = _long_routes(skeleton, kept, width, float(options.min_route_length))
     instances = _route_instances(
         img, skeleton, graph, pairings, kept, width, forks=forks, options=options
     )
@@ -266,6 +269,32 @@ def _branched_routes(
         chosen = drop_swapped_routes(routes, costs, single, ratio=float(options.swap_ratio))
         return [(routes[i], costs[i]) for i in chosen]
     return list(zip(routes, costs, strict=True))  # every candidate (the paper's)
+
+
+def _long_routes(
+    skeleton: Skeleton, kept: list[Priced], width: float, min_length: float
+) -> list[Priced]:
+    """Step 3b: the routes long enough to be cables (``min_length`` widths), or reaching the
+    image border.
+
+    A speck of false cable in a network's mask (a reflection, a printed stroke) is a route of
+    its own; measured on every set's masks (docs/BENCHMARKS.md), a route shorter than three
+    widths away from the border is one, never a cable — a cable that short is only seen where
+    it leaves the picture (its skeleton then ends within half a width of the border), and
+    there half the length is asked for.
+    """
+    if min_length <= 0:
+        return kept
+    h, w = skeleton.shape
+    margin = width / 2 + 2
+    long = []
+    for priced in kept:
+        pixels, _ = route_pixels(skeleton, priced[0])
+        low, high = pixels.min(axis=0), pixels.max(axis=0)
+        border = min(low[0], low[1], h - 1 - high[0], w - 1 - high[1]) <= margin
+        if len(pixels) >= (min_length / 2 if border else min_length) * width:
+            long.append(priced)
+    return long
 
 
 def _route_instances(

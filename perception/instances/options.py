@@ -167,9 +167,12 @@ class LoomOptions:
     #: this (CIE Lab, OpenCV's 8-bit scale); ``None``: split by nearness only.
     top_contrast: float | None = 20.0
     #: A free end this many widths from a junction's disc, facing it, joins it.
-    junction_gap: float = 1.0
+    junction_gap: float = 2.0
     #: Degrees: how far each path may turn from the chord across a gap.
     gap_turn: float = 30.0
+    #: A route shorter than this many widths that does not reach the image border is a speck
+    #: of the mask, not a cable (a cable is long for its width): dropped (0: keep every route).
+    min_route_length: float = 3.0
     #: Arc length, in widths, of the end-direction window (at least ``window`` px).
     direction_length: float = 1.5
     #: Degrees: the sharpest turn an End Pair may make.
@@ -205,6 +208,7 @@ class LoomOptions:
             "max_gap",
             "junction_gap",
             "gap_turn",
+            "min_route_length",
             "direction_length",
             "max_turn",
             "unmatched_cost",

@@ -294,6 +294,46 @@ def test_a_cable_broken_at_a_crossing_joins_the_crossing() -> None:
     assert len(apart.routes) == 3
 
 
+def test_a_break_of_one_and_a_half_widths_before_a_crossing_is_joined() -> None:
+    # a network's mask often thins out over more than a width where a cable dips under
+    # another (EWD c2_25): the default reach of two widths joins it, one width does not
+    img, m = _canvas()
+    a, b = np.zeros_like(m), np.zeros_like(m)
+    cv2.line(a, (100, 10), (100, 190), 1, WIDTH)  # on top
+    cv2.line(b, (10, 100), (190, 100), 1, WIDTH)
+    b[:, 82:95] = 0  # 13 px: about one and a half widths before the top cable's edge
+    img[b > 0], img[a > 0] = (220, 0, 0), (0, 0, 220)
+    out = segment_instances(
+        img, a | b, branched=False, method="loom", options=LoomOptions(max_gap=0)
+    )
+    assert len(out.routes) == 2
+    assert min(_best_ious([r.mask for r in out.routes], [a > 0, (b > 0) & (a == 0)])) > 0.9
+    short = LoomOptions(max_gap=0, junction_gap=1.0)
+    assert (
+        len(segment_instances(img, a | b, branched=False, method="loom", options=short).routes) == 3
+    )
+
+
+def test_a_speck_of_false_cable_is_no_route_but_a_short_end_at_the_border_is() -> None:
+    img, m = _canvas()
+    cv2.line(m, (20, 60), (180, 60), 1, WIDTH)  # a cable
+    # the same stroke, two and a half widths long, inside the picture (a speck) and at its
+    # border (a cable that only just enters it)
+    cv2.line(m, (90, 140), (112, 140), 1, WIDTH)
+    cv2.line(m, (0, 180), (22, 180), 1, WIDTH)
+    img[m > 0] = (0, 0, 200)
+    out = segment_instances(img, m, method="loom")
+    assert len(out.routes) == 2
+    assert all(not r.mask[136:145, 90:113].any() for r in out.routes)
+    assert any(r.mask[180, 5] for r in out.routes)
+    every = segment_instances(img, m, method="loom", options=LoomOptions(min_route_length=0))
+    assert len(every.routes) == 3
+    only = np.zeros_like(m)
+    cv2.line(only, (90, 140), (112, 140), 1, WIDTH)  # nothing but the speck: no route, said so
+    alone = segment_instances(img, only, method="loom")
+    assert alone.routes == () and alone.reason == "no route"
+
+
 def test_the_crossing_goes_to_the_cable_on_top() -> None:
     img, m = _canvas()
     red, blue = np.zeros_like(m), np.zeros_like(m)
