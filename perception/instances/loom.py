@@ -23,7 +23,7 @@ bifurcation and ``False`` every one a crossing, as the paper's one switch per da
    running together where colour decides it (:func:`~graphs.route_swaps.drop_swapped_routes`);
    chains of paths on no route (loops, knots closed through junctions) become routes; a
    route shorter than ``min_route_length`` widths (half that where it reaches the image
-   border) is a speck of false cable, not a cable, and is dropped (:func:`_long_routes`);
+   border) is a speck of false cable, not a cable, and is dropped (:func:`_long_enough`);
 4. :func:`_route_instances`: route masks come from the mask itself
    (:class:`~perception.instances.route_masks.ElementMasks`); the pixels of a crossing go to the
    cable whose colour they show, and near a bifurcation each route keeps its own lane
@@ -129,9 +129,12 @@ def segment_loom(
         skeleton, graph, routes, costs, forks=forks, branched=branched is True, options=options
     )
     kept += [(r, None) for r in _chains(skeleton, graph, {p for r, _ in kept for p in r.paths})]
-    kept = _long_routes(skeleton, kept, width, float(options.min_route_length))
+    lines = [route_pixels(skeleton, route) for route, _ in kept]  # once: filter and instances
+    long = _long_enough(skeleton.shape, [px for px, _ in lines], width, options.min_route_length)
+    kept = [k for k, ok in zip(kept, long, strict=True) if ok]
+    lines = [c for c, ok in zip(lines, long, strict=True) if ok]
     instances = _route_instances(
-        img, skeleton, graph, pairings, kept, width, forks=forks, options=options
+        img, skeleton, graph, pairings, kept, lines, width, forks=forks, options=options
     )
     reason = None if instances else "no route"
     return Instances(instances, skeleton, pairings, None, reason, kinds)
@@ -271,29 +274,24 @@ def _branched_routes(
     return list(zip(routes, costs, strict=True))  # every candidate (the paper's)
 
 
-def _long_routes(
-    skeleton: Skeleton, kept: list[Priced], width: float, min_length: float
-) -> list[Priced]:
-    """Step 3b: the routes long enough to be cables (``min_length`` widths), or reaching the
-    image border.
+def _long_enough(
+    shape: tuple[int, int], centrelines: list[NDArray[np.intp]], width: float, min_length: float
+) -> list[bool]:
+    """Step 3b: which routes are long enough to be cables (``min_length`` widths).
 
     A speck of false cable in a network's mask (a reflection, a printed stroke) is a route of
     its own; measured on every set's masks (docs/BENCHMARKS.md), a route shorter than three
     widths away from the border is one, never a cable — a cable that short is only seen where
     it leaves the picture (its skeleton then ends within half a width of the border), and
-    there half the length is asked for.
+    there half the length is asked for. ``min_length`` 0 keeps every route.
     """
-    if min_length <= 0:
-        return kept
-    h, w = skeleton.shape
+    h, w = shape
     margin = width / 2 + 2
     long = []
-    for priced in kept:
-        pixels, _ = route_pixels(skeleton, priced[0])
+    for pixels in centrelines:
         low, high = pixels.min(axis=0), pixels.max(axis=0)
         border = min(low[0], low[1], h - 1 - high[0], w - 1 - high[1]) <= margin
-        if len(pixels) >= (min_length / 2 if border else min_length) * width:
-            long.append(priced)
+        long.append(len(pixels) >= (min_length / 2 if border else min_length) * width)
     return long
 
 
@@ -303,12 +301,14 @@ def _route_instances(
     graph: RouteGraph,
     pairings: tuple[Pairing, ...],
     kept: list[Priced],
+    centrelines: list[tuple[NDArray[np.intp], tuple[int, ...]]],
     width: float,
     *,
     forks: frozenset[int],
     options: LoomOptions,
 ) -> tuple[RouteInstance, ...]:
-    """Step 4: each kept route's centreline and its mask taken from the mask itself.
+    """Step 4: each kept route with its centreline (``route_pixels``) and its mask taken from
+    the mask itself.
 
     The pixels of a crossing go to the cable whose colour they show; near a bifurcation each
     route keeps its own lane (``forks``: the bifurcations).
@@ -332,8 +332,7 @@ def _route_instances(
             skeleton, [r for r, _ in kept], masks, elements.pixels, width, at=forks
         )
     instances = []
-    for (route, cost), out in zip(kept, masks, strict=True):
-        pixels, inters = route_pixels(skeleton, route)
+    for (route, cost), out, (pixels, inters) in zip(kept, masks, centrelines, strict=True):
         out.setflags(write=False)
         ends = () if route.closed else (route.ends[0], route.ends[-1])
         instances.append(RouteInstance(pixels, out, ends, inters, cost, route.closed))

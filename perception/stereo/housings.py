@@ -120,9 +120,10 @@ def cross_widths(
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / norm[:, None]
     steps = np.arange(0.5, reach + 0.5, 0.5)
     fg8 = np.ascontiguousarray(fg, dtype=np.bool_)
+    xy = np.ascontiguousarray(xy)
     width = np.full(n, 1.0)
     for sign in (1.0, -1.0):
-        width += 0.5 * _runs(np.ascontiguousarray(xy), sign * normal, steps, fg8)
+        width += 0.5 * _runs(xy, sign * normal, steps, fg8)
     return width
 
 
