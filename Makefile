@@ -26,10 +26,11 @@ bench: setup
 	$(VENV)/bin/python bench/real_masks.py
 	$(VENV)/bin/python bench/instances.py
 	$(VENV)/bin/python bench/scene.py
+	$(VENV)/bin/python bench/scene_views.py
 	$(VENV)/bin/python bench/service.py
 	$(VENV)/bin/python bench/guards.py
 
-## Rebuild the shipped cable segmenter from the dev split (docs/SEGMENTER.md; about 65 minutes on 2 cores, nothing else running)
+## Rebuild the shipped cable segmenter from the dev split (docs/SEGMENTER.md; 72.5 minutes timed on this 2-core machine)
 LOOM_DATA ?= ../shared/data
 segmenter: setup
 	$(VENV)/bin/loom segmenter train --datasets $(LOOM_DATA)/cvf-dlo --init scratch \

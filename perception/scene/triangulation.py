@@ -9,9 +9,12 @@ cables lie (a primitive, a scan), the other views say where the cable is. Beyond
    within the field of view of *i* (the ``max_partners`` looking most alike), the epipolar
    line of ``p`` in *j* is intersected with *j*'s skeleton paths; each crossing ``q`` (where
    the path crosses the line at more than ``min_crossing``: along the line the match is
-   undefined) gives the closest points of the rays through ``p`` and ``q`` — a candidate, kept
-   when the rays nearly meet (``max_gap``), in front of both cameras within ``depth`` and at
-   least ``min_angle`` apart.
+   undefined) gives the point where the rays through ``p`` and ``q`` meet — a candidate, kept
+   in front of both cameras within ``depth`` and where the rays are at least ``min_angle``
+   apart. The two rays always meet: ``q`` lies on the epipolar line of ``p``, so its ray lies
+   in the plane of ``p``'s ray and both centres. Two views alone therefore never contradict
+   each other's poses or matches (every curve meets every other on epipolar lines); only
+   further views can (step 2).
 2. **Evidence.** A candidate is checked in every other view that should see it: projected
    onto the background (farther than ``off_mask_px`` from the mask) it is contradicted, which
    costs ``contradiction_cost`` (m) in the choice; each further partner view that gives a
@@ -84,8 +87,6 @@ class TriangulationParams:
     min_angle: float = math.radians(3.0)
     #: A partner's path must cross the epipolar line at more than this angle (radians).
     min_crossing: float = math.radians(20.0)
-    #: The two rays of a candidate must pass within this distance (m).
-    max_gap: float = 0.01
     #: Candidates lie this far in front of both cameras, (near, far) (m).
     depth: tuple[float, float] = (0.1, 5.0)
     #: A candidate projected farther than this from another view's mask (pixels) is
@@ -249,7 +250,6 @@ def _path_points(
             *ctx.flat[w.name],
             min_angle=p.min_angle,
             min_crossing=p.min_crossing,
-            max_gap=p.max_gap,
             depth=p.depth,
         )
         for w in partners
@@ -357,7 +357,6 @@ def _epipolar_candidates(
     *,
     min_angle: float,
     min_crossing: float,
-    max_gap: float,
     depth: tuple[float, float],
 ) -> NDArray[np.float64]:
     """(N, K, 3) triangulated candidates of path pixels of camera ``a`` against ``b``."""
@@ -398,7 +397,6 @@ def _epipolar_candidates(
         tb = (e_ - bb * d_) / denom
         xa = origin_a + da * ta[:, None]
         xb = origin_b + db * tb[:, None]
-        gap = np.linalg.norm(xa - xb, axis=1)
     keep = (
         (crossing >= math.sin(min_crossing))
         & (denom >= math.sin(min_angle) ** 2)
@@ -406,7 +404,6 @@ def _epipolar_candidates(
         & (ta < depth[1])
         & (tb > depth[0])
         & (tb < depth[1])
-        & (gap <= max_gap)
     )
     return _by_pixel(rows[keep], 0.5 * (xa[keep] + xb[keep]), n)
 
