@@ -1,4 +1,4 @@
-"""Benchmark: what LABD-Syn's views allow without a surface (the ceiling of ``--surface none``).
+"""Benchmark: how much of each LABD-Syn cable its views fix in depth without a surface.
 
 Run: ``.venv/bin/python bench/scene_views.py [--pixel-sigma PX] [--pose-sigma DEG,M]
 [--depth-sigma M]``
@@ -19,9 +19,10 @@ fix in depth at all, using the design only to know where the cable truly is:
    running along the epipolar plane has no defined match). A point is *fixed* when some pair
    gives ``σ ≤ M`` (default 20 mm; the identification tolerance is 30 mm). With
    ``--pose-sigma`` each ray's error also holds a pose's turn and shift.
-3. **The ceiling.** A cubic spline through the *true* positions of the fixed points (a perfect
-   fill of every gap, which no method has) and the share of the centreline within 30 mm of it:
-   what the best possible reconstruction from these views would cover.
+3. **What a smoothness prior could reach.** A cubic spline through the *true* positions of the
+   fixed points (exact anchors, interpolated across the gaps) and the share of the centreline
+   within 30 mm of it. It is not a bound: points less certain than ``M`` are not lost, only
+   left to averaging along the cable, so the answer is read as a function of ``M``.
 
 No anchor: the paper used a scan as the surface. Loom's measured row is ``bench/scene.py``'s
 ``none`` (0/14).
@@ -127,7 +128,7 @@ def fixed_points(
     return np.sum(seen, axis=0), best
 
 
-def ceiling(q: np.ndarray, fixed: np.ndarray) -> float:
+def spline_coverage(q: np.ndarray, fixed: np.ndarray) -> float:
     """Share of the centreline within the tolerance of a spline through its fixed points."""
     from scipy.interpolate import CubicSpline
     from scipy.spatial import cKDTree
@@ -178,21 +179,21 @@ def main() -> None:
         f" with rays {pixel_sigma:.2f} px off, poses {degrees} deg / {1000 * metres:.0f} mm off\n"
     )
     print(
-        f"{'cable':<7} {'length':>7} {'>=1 view':>9} {'>=2 views':>10} {'fixed':>6} {'ceiling':>8}"
+        f"{'cable':<7} {'length':>7} {'>=1 view':>9} {'>=2 views':>10} {'fixed':>6} {'spline':>7}"
     )
     reached = 0
     for cab, q in zip(design, cables, strict=True):
         count, sigma = fixed_points(views, dist_to_mask, q, pixel_sigma, pose_sigma)
-        cover = ceiling(q, sigma <= args.depth_sigma)
+        cover = spline_coverage(q, sigma <= args.depth_sigma)
         reached += cover >= COVERAGE_REQUIRED
         length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
         print(
             f"{cab.id:<7} {length:>6.2f}m {np.mean(count >= 1):>9.2f} "
             f"{np.mean(count >= 2):>10.2f} {np.mean(sigma <= args.depth_sigma):>6.2f} "
-            f"{cover:>8.2f}"
+            f"{cover:>7.2f}"
         )
     print(
-        f"\ncables a perfect fill could identify: {reached}/{len(design)} "
+        f"\ncables a spline through the exact fixed points brings to 80 %: {reached}/{len(design)} "
         f"(issue 17's target for --surface none: >= 10; Loom measured: bench/scene.py)"
     )
 

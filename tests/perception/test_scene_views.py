@@ -1,4 +1,4 @@
-"""The view-geometry ceiling of ``bench/scene_views.py``: which cable points two views fix.
+"""The depth model of ``bench/scene_views.py``: which cable points two views fix.
 
 The benchmark's verdict on issue 17's ``--surface none`` target rests on its depth model; these
 tests check it where the answer is known: a cable across the baseline of two cameras is fixed,
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.scene_views import ceiling, fixed_points
+from bench.scene_views import fixed_points, spline_coverage
 from perception.scene import PinholeCamera, SceneView
 
 K = np.array([[500.0, 0.0, 160.0], [0.0, 500.0, 120.0], [0.0, 0.0, 1.0]])
@@ -41,7 +41,7 @@ def test_cable_across_the_baseline_is_fixed() -> None:
     assert (count == 2).all()
     # e = 1.02 m · 0.5 px / 500 px ≈ 1 mm; θ ≈ 22.6°, α = 90°: σ ≈ 2.7 mm
     assert np.allclose(sigma, 0.0027, atol=0.0004)
-    assert ceiling(cable, sigma <= 0.02) == 1.0
+    assert spline_coverage(cable, sigma <= 0.02) == 1.0
 
 
 def test_cable_along_the_baseline_is_not_fixed() -> None:
@@ -50,7 +50,7 @@ def test_cable_along_the_baseline_is_not_fixed() -> None:
     count, sigma = fixed_points(views, dist, cable, pixel_sigma=0.5)
     assert (count == 2).all()
     assert (sigma > 1.0).all()
-    assert ceiling(cable, sigma <= 0.02) == 0.0
+    assert spline_coverage(cable, sigma <= 0.02) == 0.0
 
 
 def test_pose_error_widens_the_depth_error() -> None:
