@@ -14,9 +14,10 @@ for a truncated segment, with the length of them in view. Then
   |error| over the plain segments (not truncated, no merged or loose end), because the
   matcher's confidence counts 2σ as noise (a 95 % rule; the errors have heavy tails — gross
   misplacements of a junction — so their root mean square would widen every σ for the few);
-* ``s_merged`` (per merged end, in quadrature) and ``s_truncated``: the smallest values with
-  which 95 % of the segments with merged ends, and of the truncated ones, lie within 2σ (zero
-  where σ(L) already covers them).
+* ``s_merged`` (per merged end, in quadrature), ``s_unlocated`` (per end at a junction whose
+  centre was not found) and ``s_truncated``: the smallest values with which 95 % of the
+  segments with merged ends, with unlocated ends, and of the truncated ones, lie within 2σ
+  (zero where σ(L) already covers them).
 
 It prints the table by kind and length, and the constants to put into ``LENGTH_NOISE``.
 """
@@ -48,7 +49,7 @@ from perception.stereo.match import (  # noqa: E402
     min_leaf_length,
     true_segments,
 )
-from perception.stereo.noise import LENGTH_NOISE, LengthNoise, SegmentEnds, segment_ends  # noqa: E402
+from perception.stereo.noise import LENGTH_NOISE, LengthNoise, SegmentEnds  # noqa: E402
 from perception.synthetic import SynthKnobs, synthesize  # noqa: E402
 from schemas.errors import LoomError  # noqa: E402
 
@@ -76,6 +77,7 @@ class Record:
     truncated: bool
     merged: int
     loose: int
+    unlocated: int = 0  # records saved before the term was measured have none
 
     @property
     def error(self) -> float:
@@ -110,7 +112,7 @@ def measure(topology: Topology, name: str, seed: int, partial: bool) -> list[Rec
     ids = [s.id for s in truth.segments]
     on = true_segments(graph, sample.segments, ids)
     by_id = {s.id: s for s in truth.segments}
-    ends = segment_ends(graph.tree)
+    ends = graph.ends
     records = []
     for i, seg in enumerate(graph.spec.segments):
         designs = on.get(seg.id, frozenset())
@@ -127,20 +129,37 @@ def measure(topology: Topology, name: str, seed: int, partial: bool) -> list[Rec
             true = sum(p.length_m for p in parts)
         e: SegmentEnds = ends[i]
         records.append(
-            Record(name, seed, partial, seg.length, true, e.leaf, e.truncated, e.merged, e.loose)
+            Record(
+                name,
+                seed,
+                partial,
+                seg.length,
+                true,
+                e.leaf,
+                e.truncated,
+                e.merged,
+                e.loose,
+                e.unlocated,
+            )
         )
     return records
 
 
+def _plain(r: Record) -> bool:
+    return not r.truncated and not r.merged and not r.loose and not r.unlocated
+
+
 def fit(records: list[Record]) -> LengthNoise:
     """The model's constants (module docstring): 2σ at the 95th percentile of |error|."""
-    plain = [r for r in records if not r.truncated and not r.merged and not r.loose]
+    plain = [r for r in records if _plain(r)]
     a, b = _quantile_line(
         np.array([r.true_m for r in plain]), np.abs([r.error for r in plain]) / K, COVERAGE
     )
     model = LengthNoise(base_m=a, per_m=b, merged_m=0.0, truncated_m=0.0)
     merged = [r for r in records if r.merged and not r.truncated and not r.loose]
     model = replace(model, merged_m=_widening(merged, model, "merged_m"))
+    unlocated = [r for r in records if r.unlocated and not r.truncated and not r.loose]
+    model = replace(model, unlocated_m=_widening(unlocated, model, "unlocated_m"))
     truncated = [r for r in records if r.truncated and not r.loose]
     return replace(model, truncated_m=_widening(truncated, model, "truncated_m"))
 
@@ -182,7 +201,7 @@ def _widening(rows: list[Record], model: LengthNoise, name: str) -> float:
 
 
 def _ends(r: Record) -> SegmentEnds:
-    return SegmentEnds(r.leaf, r.truncated, r.merged, r.loose)
+    return SegmentEnds(r.leaf, r.truncated, r.merged, r.loose, unlocated=r.unlocated)
 
 
 def _row(label: str, rows: list[Record], model: LengthNoise) -> str:
@@ -205,20 +224,18 @@ def report(records: list[Record], model: LengthNoise) -> None:
     print(f"{'kind':<34} {'n':>5} {'mean':>7} {'rms':>7} {'p95|e|':>7} {'σ model':>7} {'≤2σ':>7}")
     print(f"{'':<34} {'':>5} {'mm':>7} {'mm':>7} {'mm':>7} {'mm':>7}")
     kinds = [
-        ("plain", lambda r: not r.truncated and not r.merged and not r.loose),
-        ("  plain leaf", lambda r: r.leaf and not r.truncated and not r.merged and not r.loose),
-        (
-            "  plain inner",
-            lambda r: not r.leaf and not r.truncated and not r.merged and not r.loose,
-        ),
+        ("plain", _plain),
+        ("  plain leaf", lambda r: r.leaf and _plain(r)),
+        ("  plain inner", lambda r: not r.leaf and _plain(r)),
         ("merged end(s)", lambda r: r.merged and not r.truncated and not r.loose),
+        ("unlocated junction end(s)", lambda r: r.unlocated and not r.truncated and not r.loose),
         ("truncated (vs in view)", lambda r: r.truncated and not r.merged and not r.loose),
         ("truncated, merged end", lambda r: r.truncated and r.merged),
         ("loose end (crossing cut)", lambda r: r.loose > 0),
     ]
     for label, keep in kinds:
         print(_row(label, [r for r in records if keep(r)], model))
-    plain = [r for r in records if not r.truncated and not r.merged and not r.loose]
+    plain = [r for r in records if _plain(r)]
     for lo, hi in itertools.pairwise(BINS_M):
         rows = [r for r in plain if lo <= r.true_m < hi]
         print(_row(f"plain, L {1e3 * lo:.0f}–{1e3 * hi:.0f} mm", rows, model))

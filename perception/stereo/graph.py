@@ -52,7 +52,7 @@ from perception.image.masks import background_mask, require_foreground
 from perception.stereo.crossings import JunctionReadings, meeting_point
 from perception.stereo.depth import TreeDepth, backproject, lifted_crossing
 from perception.stereo.housings import find_housing
-from perception.stereo.noise import LENGTH_NOISE, LengthNoise, segment_ends
+from perception.stereo.noise import LENGTH_NOISE, LengthNoise, SegmentEnds, segment_ends
 from perception.stereo.sample import StereoSample
 from perception.stereo.shadows import TablePlane, table_plane, table_shadows
 from perception.stereo.tree import (
@@ -159,6 +159,9 @@ class StereoGraph:
     table : TablePlane
         The table plane the shadows and crossings were judged on (``None`` where none was
         fitted): with ``mask``, what a rerun needs to see the sample alike.
+    ends : tuple of SegmentEnds
+        What each segment's ends are, in ``spec.segments`` order: what its ``length_std``
+        was made of (:mod:`perception.stereo.noise`).
     """
 
     spec: ObservedGraphSpec
@@ -170,6 +173,7 @@ class StereoGraph:
     timings_ms: dict[str, float]
     crossings: tuple[SeenCrossing, ...] = ()
     table: TablePlane = None
+    ends: tuple[SegmentEnds, ...] = ()
 
 
 def sample_mask(sample: StereoSample, *, threshold: float = 25.0) -> NDArray[np.bool_]:
@@ -342,7 +346,7 @@ def stereo_graph(
         cap = opts.min_leaf_m if min_leaf_m is None else min_leaf_m
         tree = merge_to_branches(tree, expected_branches, cap=cap, length_of=depth.length)
     timings["graph"] = _lap(clock)
-    spec, polylines, pixels = _observed_spec(tree, depth, fg, opts.length_noise)
+    spec, polylines, pixels, ends = _observed_spec(tree, depth, fg, opts.length_noise)
     return StereoGraph(
         spec=spec,
         tree=tree,
@@ -353,6 +357,7 @@ def stereo_graph(
         timings_ms=timings,
         crossings=_seen_crossings(tree, depth.upper, pixels),
         table=table,
+        ends=tuple(ends),
     )
 
 
@@ -448,18 +453,24 @@ def _seen_crossings(
 
 def _observed_spec(
     tree: SkeletonTree, depth: TreeDepth, fg: NDArray[np.bool_], noise: LengthNoise
-) -> tuple[ObservedGraphSpec, dict[str, NDArray[np.float64]], dict[str, NDArray[np.intp]]]:
-    """The tree as the matcher's observed graph, with each segment's 3D polyline and pixels.
+) -> tuple[
+    ObservedGraphSpec,
+    dict[str, NDArray[np.float64]],
+    dict[str, NDArray[np.intp]],
+    list[SegmentEnds],
+]:
+    """The tree as the matcher's observed graph, with each segment's 3D polyline, pixels and ends.
 
     Lengths run along the smoothed 3D path, plus a leaf's tip beyond where thinning stops and a
     branch end's run to the junction centre; node positions are at the junction centres; each
-    length's standard deviation is ``noise``'s for the segment's length and ends.
+    length's standard deviation is ``noise``'s for the segment's length and ends (an end at
+    a branch node whose centre is not found counts as unlocated).
     Segments are ``o0…`` and nodes ``on0…``: never a design's ``s…`` / ``n…``, so a match
     report or an overlay cannot mistake an observed id for a designed one.
     """
     deg = tree.degree()
-    ends = segment_ends(tree)
     centres = _junction_centres(tree, depth.dist)
+    ends = segment_ends(tree, located=centres.keys())
     crossed = {(int(r), int(c)) for x in tree.crossings for way in x.passes for r, c in way.pixels}
     node_xyz: dict[int, list[float]] = {}
     segments = []
@@ -520,7 +531,7 @@ def _observed_spec(
     # the polylines are attached after validation (finite by construction): checking some
     # 2,000 points one by one took a tenth of movo's perception time
     drawn = [s.model_copy(update={"polyline": _polyline(polylines[s.id])}) for s in spec.segments]
-    return spec.model_copy(update={"segments": drawn}), polylines, pixels
+    return spec.model_copy(update={"segments": drawn}), polylines, pixels, ends
 
 
 def _polyline(pts: NDArray[np.float64]) -> list[list[float]]:

@@ -137,10 +137,41 @@ def test_window_medians_equal_numpys_nanmedian() -> None:
 
 def test_each_segment_reports_its_length_std_from_the_error_model() -> None:
     graph = stereo_graph(_scene([(0, 300), (120, 250), (240, 200)]), expected_leaves=3)
-    ends = segment_ends(graph.tree)
-    for segment, end in zip(graph.spec.segments, ends, strict=True):
-        assert end.leaf and not end.truncated and end.merged == 0
+    assert graph.ends == tuple(segment_ends(graph.tree, located=graph.tree.branch_nodes))
+    for segment, end in zip(graph.spec.segments, graph.ends, strict=True):
+        assert end.leaf and not end.truncated and end.merged == 0 and end.unlocated == 0
         assert segment.length_std is not None and segment.length_std > 0
+        assert segment.length_std == pytest.approx(LENGTH_NOISE.std(segment.length, end), abs=1e-5)
+
+
+def test_ends_at_a_junction_without_a_centre_count_as_unlocated() -> None:
+    graph = stereo_graph(_scene([(0, 300), (120, 250), (240, 200)]), expected_leaves=3)
+    (node,) = graph.tree.branch_nodes
+    assert all(e.unlocated == 0 for e in segment_ends(graph.tree))  # none named: none counted
+    ends = segment_ends(graph.tree, located=())
+    assert [e.unlocated for e in ends] == [1, 1, 1]
+    assert all(e.unlocated == 0 for e in segment_ends(graph.tree, located=[node]))
+    wider = LENGTH_NOISE.std(0.2, ends[0])
+    assert wider == pytest.approx(
+        math.hypot(LENGTH_NOISE.std(0.2, SegmentEnds(leaf=True)), LENGTH_NOISE.unlocated_m)
+    )
+
+
+def test_a_junction_whose_lines_do_not_meet_widens_its_segments_length_std() -> None:
+    # Paper harness, development seed 60: at one branch node the lines of the segments do not
+    # meet within the junction, so its three segments are measured from where thinning put
+    # the node, and the model's unlocated term widens their σ (before it, such segments lay
+    # beyond 2σ in three cases of five and a correct harness could be called a mismatch).
+    topology = build_topology(paper_harness())
+    graph = match_sample(topology, synthesize(topology, seed=60, knobs=SynthKnobs())).graph
+    at = [(s, e) for s, e in zip(graph.spec.segments, graph.ends, strict=True) if e.unlocated]
+    assert len(at) == 3
+    for segment, end in at:
+        plain = LENGTH_NOISE.std(segment.length, replace(end, unlocated=0))
+        assert segment.length_std == pytest.approx(
+            math.hypot(plain, LENGTH_NOISE.unlocated_m), abs=1e-5
+        )
+    for segment, end in zip(graph.spec.segments, graph.ends, strict=True):
         assert segment.length_std == pytest.approx(LENGTH_NOISE.std(segment.length, end), abs=1e-5)
 
 
