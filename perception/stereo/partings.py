@@ -27,9 +27,11 @@ from perception.stereo.pathtree import PathTree
 
 __all__ = ["MAX_ANGLE", "MIN_ANGLE", "part_shallow_junctions"]
 
-#: Widest angle between two branches that is looked at: beyond it the cables overlap for less
-#: than a width past their node, which the branch point's own placement does not resolve.
-MAX_ANGLE: Final = math.radians(45.0)
+#: Widest angle between two branches that is looked at: where their overlap past the node,
+#: w̄ / (2 tan(θ/2)), falls below one mean width w̄ (θ = 2·atan(1/2), 53.1°), the branch
+#: point's own placement does not resolve it. (It was 45°, an overlap of 1.2 widths: thick
+#: branches parting at 46° — movo's 9 and 7 mm ones at Node_12 — were left 8–11 px off.)
+MAX_ANGLE: Final = 2.0 * math.atan(0.5)
 #: Narrowest: nearly parallel runs meet too far off for their lines to say where.
 MIN_ANGLE: Final = math.radians(10.0)
 #: The stretch of each branch its line is fitted to, in its own widths from the branch point
