@@ -1,7 +1,7 @@
 """Measure the stereo chain's length error and fit its model (``perception/stereo/noise.py``).
 
 Run: ``nice -n 10 .venv/bin/python bench/length_noise.py [--seeds 100] [--save FILE]
-[--load FILE]``.
+[--load FILE] [--hold]``.
 
 For seeds 0 … N−1 (development seeds: the evaluation uses seeds ≥ 1000) of the paper's
 harness and of movo, full and partial views, each sample is synthesized and perceived as
@@ -11,7 +11,7 @@ touches (:func:`perception.stereo.match.true_segments`) is compared with their t
 for a truncated segment, with the length of them in view. Then
 
 * ``a``, ``b`` of σ(L) = a + b·L by quantile regression: 2·(a + b·L) is the 95th percentile of
-  |error| over the plain segments (not truncated, no merged or loose end), because the
+  |error| over the plain segments (not truncated, no merged, loose or unlocated end), because the
   matcher's confidence counts 2σ as noise (a 95 % rule; the errors have heavy tails — gross
   misplacements of a junction — so their root mean square would widen every σ for the few);
 * ``s_merged`` (per merged end, in quadrature), ``s_unlocated`` (per end at a junction whose
@@ -19,7 +19,9 @@ for a truncated segment, with the length of them in view. Then
   segments with merged ends, with unlocated ends, and of the truncated ones, lie within 2σ
   (zero where σ(L) already covers them).
 
-It prints the table by kind and length, and the constants to put into ``LENGTH_NOISE``.
+It prints the table by kind and length, and the constants to put into ``LENGTH_NOISE``. With
+``--hold``, ``LENGTH_NOISE``'s other constants are kept and ``s_unlocated`` alone is fitted
+(how the constant in code was made).
 """
 
 from __future__ import annotations
@@ -149,6 +151,13 @@ def _plain(r: Record) -> bool:
     return not r.truncated and not r.merged and not r.loose and not r.unlocated
 
 
+def fit_unlocated(records: list[Record], model: LengthNoise) -> LengthNoise:
+    """``model`` with ``s_unlocated`` fitted and every other constant kept."""
+    unlocated = [r for r in records if r.unlocated and not r.truncated and not r.loose]
+    held = replace(model, unlocated_m=0.0)
+    return replace(held, unlocated_m=_widening(unlocated, held, "unlocated_m"))
+
+
 def fit(records: list[Record]) -> LengthNoise:
     """The model's constants (module docstring): 2σ at the 95th percentile of |error|."""
     plain = [r for r in records if _plain(r)]
@@ -158,8 +167,7 @@ def fit(records: list[Record]) -> LengthNoise:
     model = LengthNoise(base_m=a, per_m=b, merged_m=0.0, truncated_m=0.0)
     merged = [r for r in records if r.merged and not r.truncated and not r.loose]
     model = replace(model, merged_m=_widening(merged, model, "merged_m"))
-    unlocated = [r for r in records if r.unlocated and not r.truncated and not r.loose]
-    model = replace(model, unlocated_m=_widening(unlocated, model, "unlocated_m"))
+    model = fit_unlocated(records, model)
     truncated = [r for r in records if r.truncated and not r.loose]
     return replace(model, truncated_m=_widening(truncated, model, "truncated_m"))
 
@@ -250,6 +258,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=100, help="seeds 0 … N−1 (default 100)")
     parser.add_argument("--save", type=Path, help="write the records (JSON) here")
     parser.add_argument("--load", type=Path, help="fit records saved earlier instead")
+    parser.add_argument(
+        "--hold", action="store_true", help="keep LENGTH_NOISE's constants; fit s_unlocated only"
+    )
     args = parser.parse_args()
     if args.seeds > 1000:
         parser.error("seeds ≥ 1000 are the evaluation's: fit on development seeds only")
@@ -267,7 +278,7 @@ def main() -> None:
                 )
     if args.save:
         args.save.write_text(json.dumps([asdict(r) for r in records]))
-    model = fit(records)
+    model = fit_unlocated(records, LENGTH_NOISE) if args.hold else fit(records)
     seeds = sorted({r.seed for r in records})
     print(f"\n{len(records)} observed segments, seeds {seeds[0]}–{seeds[-1]}\n")
     report(records, model)

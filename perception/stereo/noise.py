@@ -115,11 +115,11 @@ class LengthNoise:
 #: paper harness and movo, full and partial views; the table is in docs/STEREO.md): a = 2.12 mm,
 #: b = 1.54 mm per metre, s_merged = 0, s_truncated = 3.29 mm; s_crossing is not measured and
 #: takes s_truncated's value (module notes). s_unlocated = 3.96 mm was fitted on 2026-12-25 by
-#: the same command with those constants held (84 segments with such an end among 6,471: 39 %
-#: of them within 2σ without it, 95 % with it). The full refit of that day gives a = 1.39 mm,
-#: b = 1.74 mm per metre, s_merged = 0.78 mm, s_truncated = 3.63 mm, s_unlocated = 4.30 mm: σ of
-#: a plain segment shorter than 3.6 m is smaller than with the constants here, which are kept
-#: (wider: more doubt, never less).
+#: the same command with ``--hold`` (those constants kept; 84 segments with such an end among
+#: 6,471: 39 % of them within 2σ without it, 95 % with it). The full refit of that day gives
+#: a = 1.39 mm, b = 1.74 mm per metre, s_merged = 0.78 mm, s_truncated = 3.63 mm, s_unlocated
+#: = 4.30 mm: σ of a plain segment shorter than 3.6 m is smaller than with the constants here,
+#: which are kept (wider: more doubt, never less).
 LENGTH_NOISE = LengthNoise(
     base_m=0.00212,
     per_m=0.00154,
@@ -179,11 +179,8 @@ def segment_ends(
     deg = tree.degree()
     merged = set(tree.merged_nodes)
     loose = set(tree.loose_ends)
-    unlocated = (
-        set()
-        if located is None
-        else {n for n, d in deg.items() if d >= 3 and n not in set(located)}
-    )
+    found = None if located is None else set(located)
+    unlocated = set() if found is None else {n for n, d in deg.items() if d >= 3 and n not in found}
     return [
         SegmentEnds(
             leaf=deg[s.a] == 1 or deg[s.b] == 1,
