@@ -44,24 +44,18 @@ from perception.dlo.skeleton import skeletonize_mask  # noqa: E402
 from perception.image.masks import clean_mask  # noqa: E402
 from perception.scene import SceneView, read_design_dir  # noqa: E402
 from perception.scene.identify import COVERAGE_REQUIRED, TOLERANCE  # noqa: E402
+from perception.scene.path3d import resample  # noqa: E402
 from service.cli.eval.scene import read_labd_views  # noqa: E402
 
 SAMPLES = 400
 SEEN_PX = 3.0
 
 
-def _count(polyline: list[list[float]], step: float) -> int:
-    """How many points sample a polyline every ``step`` (m)."""
-    p = np.asarray(polyline, dtype=np.float64)
-    return int(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)) / step) + 2
-
-
 def _centreline(polyline: list[list[float]], n: int) -> np.ndarray:
     """``n`` points evenly spaced along a designed cable's polyline."""
     p = np.asarray(polyline, dtype=np.float64)
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
-    t = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(t, s, p[:, k]) for k in range(3)], axis=1)
+    length = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    return resample(p, length / (n - 1.5))  # ceil(length / step) = n − 1 intervals
 
 
 def skeleton_offset_px(views: list[SceneView], polylines: list[list[list[float]]]) -> float:
@@ -72,7 +66,7 @@ def skeleton_offset_px(views: list[SceneView], polylines: list[list[list[float]]
     """
     from scipy.spatial import cKDTree
 
-    cables = [_centreline(p, _count(p, 0.00025)) for p in polylines]
+    cables = [resample(p, 0.00025) for p in polylines]
     out = []
     for v in views:
         sk = skeletonize_mask(clean_mask(v.mask))
